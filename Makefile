@@ -1,0 +1,31 @@
+# Two commands on a fresh machine: `make demo` (the node on a built-in scene) and `make test`.
+# Both create .venv and install the pinned requirements on first use.
+VENV ?= .venv
+PYTHON ?= python3
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test benchmark params clean
+
+$(STAMP): requirements.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=23"
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+demo: $(STAMP)
+	$(VENV)/bin/windrow_centerline_demo
+
+test: $(STAMP)
+	$(PY) -m pytest
+
+benchmark: $(STAMP)
+	$(VENV)/bin/windrow_centerline_benchmark --real ../shared/real
+
+# Regenerate the params file from the parameter table (a test checks it is current).
+params: $(STAMP)
+	$(VENV)/bin/windrow_centerline_params --format yaml > config/windrow_centerline.yaml
+
+clean:
+	rm -rf $(VENV) build *.egg-info

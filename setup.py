@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'windrow_centerline'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*')),
+    ],
+    install_requires=['setuptools', 'numpy', 'rosbags'],
+    zip_safe=True,
+    maintainer='windrow_centerline developers',
+    maintainer_email='windrow-centerline@users.noreply.github.com',
+    description='Live windrow centerline detection from LiDAR and stereo point clouds.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'windrow_centerline_node = windrow_centerline.ros.node:main',
+            'windrow_centerline_demo = windrow_centerline.ros.demo:main',
+            'windrow_centerline_params = windrow_centerline.params_cli:main',
+            'windrow_centerline_benchmark = windrow_centerline.ros.benchmark:main',
+        ],
+    },
+)

@@ -1,0 +1,173 @@
+"""The detector against geometry (answers known from the scene) and against a literal port
+of the reference C++ node (test/reference_port.py)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+import math
+
+import numpy as np
+import pytest
+
+from reference_port import reference_centerline
+from windrow_centerline.detector import detect, moving_average
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.params import DetectorSettings
+from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, to_vehicle_axes
+from windrow_centerline.cloud import xyz_view
+
+IDENTITY = RigidTransform.identity()
+DEFAULT = DetectorSettings()
+ROW_CENTRES = np.arange(4.5, 10.0, 1.0)  # rows 4-5 ... 9-10 m; the 7th (10-11) only gets y == 10
+
+
+def run(points: np.ndarray, settings: DetectorSettings = DEFAULT, transform: RigidTransform = IDENTITY):
+    return detect(points.astype(np.float32), transform, settings)
+
+
+@pytest.mark.parametrize('centre', [0.0, 0.2, -0.6, 1.0])
+def test_symmetric_ridge_on_a_cell_centre_or_boundary_is_found_exactly(centre):
+    # A lattice symmetric about every cell boundary, and a ridge centred on a cell centre or
+    # boundary: the weighted centroid is the centre up to float32 rounding.
+    points = RidgeScene(offset=centre).lattice(0.05, 0.05)
+    line = run(points).centerline
+    np.testing.assert_allclose(line.forward, ROW_CENTRES)
+    np.testing.assert_allclose(line.lateral_raw, centre, atol=1e-5)
+    np.testing.assert_allclose(line.lateral, centre, atol=1e-5)
+    # Path height: the weight-averaged height of the cells above the threshold, inside the ridge.
+    assert np.all((line.height > 0.1) & (line.height < 0.4))
+
+
+def test_offset_ridge_between_cells_is_within_the_quantization_bound():
+    # Cells are 0.4 m wide: a ridge centred at an arbitrary offset is pulled towards cell centres,
+    # by less than a quarter cell for a ridge of two or more cells.
+    for centre in np.linspace(-1.0, 1.0, 11):
+        line = run(RidgeScene(offset=centre, width=1.6).lattice(0.05, 0.05)).centerline
+        assert len(line) == 6
+        assert np.max(np.abs(line.lateral_raw - centre)) < 0.1
+
+
+def test_yawed_ridge_end_rows_carry_the_moving_average_bias():
+    # A straight ridge at 5 degrees: row centroids follow it; the shrinking-window average keeps
+    # the interior rows on the line but pulls the first/last rows by one row of slope
+    # (window 5, first row averages rows 0-2 = the value at row 1): 1.0 m * tan(5 deg) = 8.7 cm.
+    heading = math.radians(5.0)
+    scene = RidgeScene(offset=-0.5, heading=heading, width=1.6)
+    line = run(scene.lattice(0.05, 0.05)).centerline
+    truth = scene.centre(line.forward)
+    slope = math.tan(heading)
+    assert np.max(np.abs(line.lateral_raw - truth)) < 0.1  # cell quantization only
+    bias = moving_average(truth, 5) - truth
+    np.testing.assert_allclose(bias[[0, -1]], [slope * 1.0, -slope * 1.0], atol=1e-9)
+    np.testing.assert_allclose(bias[[1, -2]], [slope * 0.5, -slope * 0.5], atol=1e-9)
+    np.testing.assert_allclose(bias[2:-2], 0.0, atol=1e-9)
+    end_error = line.lateral[[0, -1]] - truth[[0, -1]]
+    np.testing.assert_allclose(end_error, [slope, -slope], atol=0.05)
+
+
+def test_rows_with_too_few_points_give_no_centerline_point():
+    # Points only up to 7 m ahead, and the far rows thinned below min_points_per_cell.
+    points = RidgeScene(offset=0.2, forward_span=(2.0, 7.0)).lattice(0.05, 0.05)
+    line = run(points).centerline
+    np.testing.assert_allclose(line.forward, [4.5, 5.5, 6.5])
+    sparse = RidgeScene(offset=0.2).lattice(0.4, 0.5)  # 2 points per cell
+    assert len(run(sparse).centerline) == 0
+    assert len(run(sparse, DetectorSettings(min_points_per_cell=2)).centerline) == 6
+
+
+def test_flat_field_gives_no_centerline():
+    points = RidgeScene(height=0.0).lattice(0.05, 0.05)
+    detection = run(points)
+    assert len(detection.centerline) == 0
+    assert detection.ridge_points.shape == (0, 3)
+    assert detection.points_in_grid > 0
+
+
+def test_no_points_at_all():
+    detection = run(np.empty((0, 3)))
+    assert len(detection.centerline) == 0 and detection.points_in_grid == 0
+
+
+def test_forward_axis_x_is_the_same_detector_turned():
+    points = RidgeScene(offset=0.4, heading=0.05).lattice(0.05, 0.05)
+    along_y = run(points).centerline
+    rep103 = DetectorSettings(forward_axis='x', x_min=4.0, x_max=10.0, y_min=-2.0, y_max=2.0,
+                              x_grid_resolution=1.0, y_grid_resolution=0.4)
+    along_x = run(to_vehicle_axes(points, 'x'), rep103).centerline
+    np.testing.assert_allclose(along_x.lateral, along_y.lateral, atol=1e-6)
+    np.testing.assert_allclose(along_x.xyz()[:, [1, 0, 2]], along_y.xyz(), atol=1e-6)
+
+
+def test_extrinsics_are_applied():
+    # The same scene seen from a sensor 3 m up and pitched down gives the same line.
+    points = RidgeScene(offset=0.2).lattice(0.05, 0.05)
+    sensor = RigidTransform.from_xyz_rpy((0.1, 0.26, 2.98), (0.0, -0.812851, -1.570796))
+    layout, data = ouster_cloud(into_sensor(points, sensor), rows=128, columns=512)
+    line = detect(xyz_view(layout, data), sensor, DEFAULT).centerline
+    np.testing.assert_allclose(line.lateral, 0.2, atol=1e-4)
+
+
+@pytest.mark.parametrize(('values', 'window', 'expected'), [
+    ([1.0, 2.0], 5, [1.0, 2.0]),  # fewer than three: unchanged
+    ([0.0, 3.0, 6.0, 9.0], 3, [1.5, 3.0, 6.0, 7.5]),
+    ([0.0, 3.0, 6.0, 9.0], 2, [1.5, 3.0, 6.0, 7.5]),  # even window widened to 3
+    ([0.0, 3.0, 6.0, 9.0, 12.0], 5, [3.0, 4.5, 6.0, 7.5, 9.0]),
+    ([1.0, 5.0, 2.0], 1, [1.0, 5.0, 2.0]),
+])
+def test_moving_average(values, window, expected):
+    np.testing.assert_allclose(moving_average(np.array(values), window), expected)
+
+
+# ----- against the port of the reference node -------------------------------------------
+
+def reference_params(settings: DetectorSettings) -> dict:
+    return asdict(settings)
+
+
+def assert_matches_reference(points: np.ndarray, settings: DetectorSettings) -> None:
+    points = points.astype(np.float32)
+    expected_line, expected_ridge = reference_centerline(points, reference_params(settings))
+    detection = detect(points, IDENTITY, settings)
+    got = detection.centerline.xyz()
+    assert len(got) == len(expected_line)
+    if expected_line:
+        np.testing.assert_allclose(got, np.array(expected_line), atol=1e-9)
+    ridge = detection.ridge_points
+    assert ridge.shape[0] == len(expected_ridge)
+    if expected_ridge:
+        np.testing.assert_allclose(ridge, np.array(expected_ridge, dtype=np.float32), atol=0)
+
+
+SWEEP = [
+    DEFAULT,
+    DetectorSettings(use_median=True),
+    DetectorSettings(x_grid_resolution=0.2, y_grid_resolution=0.5, smoothing_window=4),
+    DetectorSettings(height_threshold_percentile=0.8, min_points_per_cell=10, ridge_keep_percent=10.0),
+    DetectorSettings(height_threshold_percentile=0.0, smoothing_window=1, ridge_keep_percent=100.0),
+    DetectorSettings(x_grid_resolution=1.0, y_grid_resolution=1.0, x_min=-3.3, x_max=2.9, y_min=3.7, y_max=11.2),
+]
+
+
+@pytest.mark.parametrize('settings', SWEEP, ids=range(len(SWEEP)))
+def test_random_scenes_match_the_reference(settings):
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        scene = RidgeScene(offset=rng.uniform(-1, 1), heading=rng.uniform(-0.2, 0.2),
+                           curvature=rng.uniform(-0.02, 0.02), width=rng.uniform(1.0, 2.0),
+                           height=rng.uniform(0.2, 0.6), ground_noise=0.02)
+        assert_matches_reference(scene.scatter(20_000, rng), settings)
+
+
+@pytest.mark.parametrize('settings', SWEEP[:3], ids=range(3))
+def test_real_frames_match_the_reference(real_dir, settings):
+    from windrow_centerline.pcd import read_pcd  # noqa: PLC0415
+    from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
+
+    tree = load_urdf(real_dir / 'vario700_sensorrig_msa.urdf')
+    for name, frame in (('ouster_frame_000.pcd', 'os_sensor'), ('zed2i_frame_000.pcd', 'zed_left_camera_frame')):
+        points = read_pcd(real_dir / name).xyz()
+        in_vehicle = tree.transform('base_link', frame).apply(points)
+        assert_matches_reference(in_vehicle, settings)
+        # and the transform inside the detector changes nothing beyond float32 rounding
+        direct = detect(points, tree.transform('base_link', frame), settings).centerline
+        np.testing.assert_allclose(direct.xyz(), detect(in_vehicle, IDENTITY, settings).centerline.xyz(), atol=1e-4)

@@ -1,0 +1,65 @@
+"""The parameter table: settings validation, and the generated params file and README table."""
+
+from __future__ import annotations
+
+import pytest
+
+from windrow_centerline import params
+from windrow_centerline.errors import SettingsError
+from windrow_centerline.params import DetectorSettings
+
+
+def test_defaults_are_the_reference_nodes():
+    s = DetectorSettings()
+    assert (s.x_min, s.x_max, s.y_min, s.y_max) == (-2.0, 2.0, 4.0, 10.0)
+    assert (s.x_grid_resolution, s.y_grid_resolution) == (0.4, 1.0)
+    assert (s.height_threshold_percentile, s.min_points_per_cell, s.use_median) == (0.5, 3, False)
+    assert (s.smoothing_window, s.ridge_keep_percent, s.forward_axis) == (5, 30.0, 'y')
+    assert (s.lateral_cells, s.forward_cells) == (11, 7)  # floor(span / cell) + 1, as the reference
+
+
+@pytest.mark.parametrize(('values', 'message'), [
+    ({'x_min': 2.0}, r'x_min \(2.0\) must be less than x_max \(2.0\)'),
+    ({'y_min': 11.0}, r'y_min \(11.0\) must be less than y_max'),
+    ({'x_grid_resolution': 0.0}, 'x_grid_resolution must be >= 0.01'),
+    ({'y_grid_resolution': -1.0}, 'y_grid_resolution must be >= 0.01'),
+    ({'height_threshold_percentile': 1.5}, 'height_threshold_percentile must be <= 1.0'),
+    ({'height_threshold_percentile': -0.1}, 'height_threshold_percentile must be >= 0.0'),
+    ({'forward_axis': 'z'}, 'forward_axis must be one of y, x'),
+    ({'min_points_per_cell': 2.5}, 'min_points_per_cell must be an integer'),
+    ({'use_median': 1}, 'use_median must be a bool'),
+    ({'x_max': float('nan')}, 'x_max must be finite'),
+    ({'x_grid_resolution': 0.01, 'y_grid_resolution': 0.01, 'x_min': -100.0, 'x_max': 100.0},
+     'grid of 20001 x 601 cells'),
+])
+def test_invalid_settings_name_the_parameter(values, message):
+    with pytest.raises(SettingsError, match=message):
+        DetectorSettings.from_values(values)
+
+
+def test_topic_parameters():
+    assert params.sensor_topic_default('ouster') == '/ouster/points'
+    assert params.sensor_topic_default('zed') == '/zed/zed_node/point_cloud/cloud_registered'
+    assert params.sensor_topic_default('front') == '/front/points'
+    with pytest.raises(SettingsError, match='ouster.input_topic must be a non-empty topic name'):
+        params.check_parameter('ouster.input_topic', '')
+
+
+def test_committed_params_file_is_generated_from_the_table(repo):
+    committed = (repo / 'config' / 'windrow_centerline.yaml').read_text()
+    assert committed == params.params_yaml(), 'run `make params` after changing windrow_centerline/params.py'
+
+
+def test_params_file_loads_back_to_the_defaults(repo):
+    import yaml  # noqa: PLC0415 (PyYAML comes with the ROS wheels)
+
+    loaded = yaml.safe_load((repo / 'config' / 'windrow_centerline.yaml').read_text())
+    values = loaded['windrow_centerline']['ros__parameters']
+    for spec in params.PARAMETERS:
+        assert values[spec.name] == spec.default, spec.name
+    assert values['ouster'] == {'input_topic': '/ouster/points'}
+
+
+def test_readme_parameter_table_is_current(repo):
+    readme = (repo / 'README.md').read_text()
+    assert params.markdown_table() in readme, 'paste `windrow_centerline_params --format markdown` into README.md'

@@ -1,0 +1,308 @@
+"""The windrow detector: height grid, per-row weighted centroid, smoothing, ridge points.
+
+Reproduces the reference C++ node (Gunreben et al. 2025) step by step, vectorized:
+points in the target frame are binned into a (forward row, lateral cell) grid; per
+row, cells whose height exceeds the row's ``height_threshold_percentile`` pull the
+lateral centre towards them with weight (height - threshold); the row centres are
+smoothed with a shrinking moving average; the ridge points are the highest
+``ridge_keep_percent`` of points near each centerline point.
+
+Index arithmetic is done in float64 like the reference (float32 points, double
+bounds), so cell membership matches it point for point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+from typing import MutableMapping
+
+import numpy as np
+
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.params import DetectorSettings
+
+# float32 rounding of the cheap pre-filter is far below this [m]; exact tests follow in float64.
+_PREFILTER_SLACK = 1e-3
+
+
+@dataclass(frozen=True)
+class RegionPoints:
+    """The points near the grid, in the target frame: (M, 3) float32 plus float64 coordinates."""
+
+    points: np.ndarray
+    lateral: np.ndarray
+    forward: np.ndarray
+    height: np.ndarray
+
+
+@dataclass(frozen=True)
+class HeightGrid:
+    """Per-cell point counts and heights, shape (forward_cells, lateral_cells)."""
+
+    counts: np.ndarray
+    heights: np.ndarray  # NaN where the cell is empty
+    cell_of_point: np.ndarray  # flat cell index per RegionPoints point, -1 outside the grid
+
+    @property
+    def points_in_grid(self) -> int:
+        return int(self.counts.sum())
+
+
+@dataclass(frozen=True)
+class Centerline:
+    """One centerline point per forward row that has a windrow, near to far."""
+
+    rows: np.ndarray  # row index in the grid
+    forward: np.ndarray  # row centre [m]
+    lateral: np.ndarray  # fitted (smoothed) lateral position [m]
+    height: np.ndarray  # weighted mean cell height [m]
+    lateral_raw: np.ndarray  # per-row weighted centroid before smoothing
+    forward_axis: str = 'y'
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+    def xyz(self) -> np.ndarray:
+        """(K, 3) float64 points in the target frame."""
+        out = np.empty((len(self), 3))
+        lateral_index, forward_index = (0, 1) if self.forward_axis == 'y' else (1, 0)
+        out[:, lateral_index] = self.lateral
+        out[:, forward_index] = self.forward
+        out[:, 2] = self.height
+        return out
+
+    @classmethod
+    def empty(cls, forward_axis: str = 'y') -> Centerline:
+        nothing = np.empty(0)
+        return cls(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, forward_axis)
+
+
+@dataclass(frozen=True)
+class Detection:
+    centerline: Centerline
+    ridge_points: np.ndarray  # (P, 3) float32, target frame
+    points_in_grid: int
+
+
+class _StageClock:
+    """Adds the time of each stage to ``timings[stage]`` (milliseconds) when asked to."""
+
+    def __init__(self, timings: MutableMapping[str, float] | None) -> None:
+        self.timings = timings
+        self.last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        if self.timings is None:
+            return
+        now = time.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + (now - self.last) * 1e3
+        self.last = now
+
+
+def region_points(points: np.ndarray, transform: RigidTransform, settings: DetectorSettings) -> RegionPoints:
+    """Transform the points near the grid into the target frame; drop NaN and no-returns.
+
+    ``points`` is (..., 3) float32 in the sensor frame, usually a view of the cloud
+    buffer. Only the lateral and forward coordinates of all points are computed (one
+    small matrix product), then the full transform of the few points near the grid.
+    """
+    flat = points.reshape(-1, 3)
+    rotation = transform.rotation.astype(np.float32)
+    translation = transform.translation.astype(np.float32)
+    lat_i, fwd_i = settings.lateral_axis_index, settings.forward_axis_index
+    margin = settings.ridge_radius + _PREFILTER_SLACK
+    lateral_lo = settings.lateral_min - margin
+    lateral_hi = settings.lateral_min + settings.lateral_cells * settings.lateral_resolution + margin
+    forward_lo = settings.forward_min - margin
+    forward_hi = settings.forward_min + settings.forward_cells * settings.forward_resolution + margin
+    plane = rotation[[lat_i, fwd_i]] @ flat.T  # (2, N) contiguous
+    lateral, forward = plane[0], plane[1]
+    # NaN fails every comparison, so non-finite points drop out here.
+    near = lateral >= lateral_lo - translation[lat_i]
+    near &= lateral <= lateral_hi - translation[lat_i]
+    near &= forward >= forward_lo - translation[fwd_i]
+    near &= forward <= forward_hi - translation[fwd_i]
+    picked = flat[np.flatnonzero(near)]
+    picked = picked[picked.any(axis=1)]  # all-zero points are no-returns (Ouster)
+    target = picked @ rotation.T + translation
+    return RegionPoints(
+        target,
+        target[:, lat_i].astype(np.float64),
+        target[:, fwd_i].astype(np.float64),
+        target[:, 2].astype(np.float64),
+    )
+
+
+def build_grid(region: RegionPoints, settings: DetectorSettings) -> HeightGrid:
+    """Bin points into cells (bounds inclusive, indices clamped, as the reference)."""
+    n_lateral, n_forward = settings.lateral_cells, settings.forward_cells
+    lateral, forward = region.lateral, region.forward
+    inside = (
+        (lateral >= settings.lateral_min)
+        & (lateral <= settings.lateral_max)
+        & (forward >= settings.forward_min)
+        & (forward <= settings.forward_max)
+    )
+    lateral_index = ((lateral[inside] - settings.lateral_min) / settings.lateral_resolution).astype(np.int64)
+    forward_index = ((forward[inside] - settings.forward_min) / settings.forward_resolution).astype(np.int64)
+    np.clip(lateral_index, 0, n_lateral - 1, out=lateral_index)
+    np.clip(forward_index, 0, n_forward - 1, out=forward_index)
+    cell = forward_index * n_lateral + lateral_index
+    n_cells = n_lateral * n_forward
+    counts = np.bincount(cell, minlength=n_cells)
+    heights_in = region.height[inside]
+    with np.errstate(invalid='ignore', divide='ignore'):
+        if settings.use_median:
+            heights = _cell_medians(cell, region.points[inside, 2], counts)
+        else:
+            heights = np.bincount(cell, weights=heights_in, minlength=n_cells) / counts
+    cell_of_point = np.full(lateral.shape, -1, dtype=np.int64)
+    cell_of_point[inside] = cell
+    shape = (n_forward, n_lateral)
+    return HeightGrid(counts.reshape(shape), heights.reshape(shape), cell_of_point)
+
+
+def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Median height per cell; NaN for empty cells. Even counts average the middle pair in
+    float32 first, as the reference does."""
+    order = np.lexsort((height32, cell))
+    sorted_heights = height32[order]
+    starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    medians = np.full(counts.shape, np.nan)
+    filled = counts > 0
+    low = starts[filled] + (counts[filled] - 1) // 2
+    high = starts[filled] + counts[filled] // 2
+    pair_sum = sorted_heights[low] + sorted_heights[high]  # float32 + float32
+    medians[filled] = pair_sum.astype(np.float64) / 2.0
+    return medians
+
+
+def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:
+    """Per forward row: height-weighted lateral centroid of the cells above the row threshold."""
+    usable = grid.counts >= settings.min_points_per_cell
+    heights = np.where(usable, grid.heights, np.inf)
+    n_usable = usable.sum(axis=1)
+    rows_with_cells = n_usable > 0
+    ranked = np.sort(heights, axis=1)
+    pick = np.minimum((n_usable * settings.height_threshold_percentile).astype(np.int64), n_usable - 1)
+    threshold = np.take_along_axis(ranked, np.maximum(pick, 0)[:, None], axis=1)[:, 0]
+    above = usable & rows_with_cells[:, None] & (heights > threshold[:, None])
+    with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
+        weights = np.where(above, heights - threshold[:, None], 0.0)
+    lateral_index = np.arange(settings.lateral_cells)
+    cell_lateral = (
+        settings.lateral_min + lateral_index * settings.lateral_resolution + settings.lateral_resolution / 2.0
+    )
+    weight_sum = weights.sum(axis=1)
+    rows = np.flatnonzero(weight_sum > 0)
+    w = weights[rows]
+    lateral = (w * cell_lateral).sum(axis=1) / weight_sum[rows]
+    height = (w * np.where(above[rows], heights[rows], 0.0)).sum(axis=1) / weight_sum[rows]
+    forward = settings.forward_min + rows * settings.forward_resolution + settings.forward_resolution / 2.0
+    return Centerline(rows, forward, lateral, height, lateral, settings.forward_axis)
+
+
+def moving_average(values: np.ndarray, window: int) -> np.ndarray:
+    """Centred moving average whose window shrinks at the ends (the reference's smoothing).
+
+    Fewer than three values are returned unchanged; an even window is widened by one.
+    """
+    n = values.size
+    if n < 3:
+        return values.copy()
+    window = max(1, window)
+    if window % 2 == 0:
+        window += 1
+    half = window // 2
+    index = np.arange(n)
+    start = np.maximum(index - half, 0)
+    stop = np.minimum(index + half, n - 1) + 1
+    cumulative = np.concatenate(([0.0], np.cumsum(values)))
+    return (cumulative[stop] - cumulative[start]) / (stop - start)
+
+
+def smooth(centerline: Centerline, settings: DetectorSettings) -> Centerline:
+    return Centerline(
+        centerline.rows,
+        centerline.forward,
+        moving_average(centerline.lateral_raw, settings.smoothing_window),
+        centerline.height,
+        centerline.lateral_raw,
+        centerline.forward_axis,
+    )
+
+
+def ridge_points(
+    region: RegionPoints, grid: HeightGrid, centerline: Centerline, settings: DetectorSettings
+) -> np.ndarray:
+    """Points within ridge_radius (in the ground plane) of a centerline point and at least as
+    high as the ridge_keep_percent highest points of the cell under it.
+
+    Like the reference, a point near two centerline points is listed under both.
+    """
+    if len(centerline) == 0 or region.points.shape[0] == 0:
+        return np.empty((0, 3), dtype=np.float32)
+    n_lateral, n_forward = settings.lateral_cells, settings.forward_cells
+    cell_lateral = np.trunc((centerline.lateral - settings.lateral_min) / settings.lateral_resolution)
+    cell_forward = np.trunc((centerline.forward - settings.forward_min) / settings.forward_resolution)
+    height32 = region.points[:, 2]
+    # z threshold per centerline point: the k-th highest z in its cell (one pass per row).
+    z_floor = np.full(len(centerline), np.inf, dtype=np.float32)
+    for k in range(len(centerline)):
+        if not (0 <= cell_lateral[k] < n_lateral and 0 <= cell_forward[k] < n_forward):
+            continue
+        cell = int(cell_forward[k]) * n_lateral + int(cell_lateral[k])
+        cell_heights = height32[grid.cell_of_point == cell]
+        n = cell_heights.size
+        if n == 0:
+            continue
+        keep = min(max(1, int(n * settings.ridge_keep_percent / 100.0)), n)
+        z_floor[k] = np.partition(cell_heights, n - keep)[n - keep]
+    # Each point can only be within the radius (< row spacing) of the two nearest rows.
+    row_of = np.full(n_forward + 2, -1, dtype=np.int64)
+    row_of[centerline.rows + 1] = np.arange(len(centerline))
+    lower = np.floor((region.forward - settings.forward_min) / settings.forward_resolution - 0.5)
+    lower = np.clip(lower, -1, n_forward).astype(np.int64)
+    radius = settings.ridge_radius
+    chosen_point, chosen_line = [], []
+    for candidate_row in (lower, lower + 1):
+        line = row_of[np.clip(candidate_row, -1, n_forward) + 1]
+        has_line = np.flatnonzero(line >= 0)
+        line = line[has_line]
+        d_lateral = region.lateral[has_line] - centerline.lateral[line]
+        d_forward = region.forward[has_line] - centerline.forward[line]
+        hit = (np.sqrt(d_lateral * d_lateral + d_forward * d_forward) <= radius) & (
+            height32[has_line] >= z_floor[line]
+        )
+        chosen_point.append(has_line[hit])
+        chosen_line.append(line[hit])
+    point_index = np.concatenate(chosen_point)
+    line_index = np.concatenate(chosen_line)
+    order = np.lexsort((point_index, line_index))  # by centerline point, then cloud order
+    return region.points[point_index[order]]
+
+
+def detect(
+    points: np.ndarray,
+    transform: RigidTransform,
+    settings: DetectorSettings,
+    timings: MutableMapping[str, float] | None = None,
+    *,
+    with_ridge: bool = True,
+) -> Detection:
+    """The whole detector on one cloud's (..., 3) sensor-frame points.
+
+    ``timings``, when given, gets the milliseconds of each stage added under
+    'transform', 'grid', 'centroid', 'ridge'.
+    """
+    clock = _StageClock(timings)
+    region = region_points(points, transform, settings)
+    clock.lap('transform')
+    grid = build_grid(region, settings)
+    clock.lap('grid')
+    centerline = smooth(row_centroids(grid, settings), settings)
+    clock.lap('centroid')
+    ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
+    clock.lap('ridge')
+    return Detection(centerline, ridge, grid.points_in_grid)

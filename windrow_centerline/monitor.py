@@ -1,0 +1,82 @@
+"""Per-sensor health figures for diagnostics: input rate, processing time, rejections."""
+
+from __future__ import annotations
+
+from collections import Counter, deque
+from dataclasses import dataclass, field
+
+# Level names match diagnostic_msgs/DiagnosticStatus (OK=0, WARN=1, ERROR=2, STALE=3).
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+@dataclass
+class SensorMonitor:
+    """Rolling figures of one sensor's stream; times are seconds of a monotonic clock."""
+
+    window: int = 100
+    stale_after: float = 2.0
+    arrivals: deque = field(default_factory=deque)
+    processing_ms: deque = field(default_factory=deque)
+    received: int = 0
+    processed: int = 0
+    rejected: Counter = field(default_factory=Counter)
+    last_rejection: str = ''
+    points_in_grid: int = 0
+    rows_found: int = 0
+
+    def _push(self, queue: deque, value: float) -> None:
+        queue.append(value)
+        if len(queue) > self.window:
+            queue.popleft()
+
+    def on_input(self, now: float) -> None:
+        self.received += 1
+        self._push(self.arrivals, now)
+
+    def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int) -> None:
+        self.processed += 1
+        self._push(self.processing_ms, elapsed_ms)
+        self.points_in_grid = points_in_grid
+        self.rows_found = rows_found
+
+    def on_rejected(self, reason: str, text: str) -> None:
+        self.rejected[reason] += 1
+        self.last_rejection = text
+
+    def input_rate(self, now: float) -> float:
+        """Messages per second over the recent window; 0 once the stream is stale."""
+        if not self.arrivals or now - self.arrivals[-1] > self.stale_after:
+            return 0.0
+        if len(self.arrivals) < 2:
+            return 0.0
+        span = self.arrivals[-1] - self.arrivals[0]
+        return (len(self.arrivals) - 1) / span if span > 0 else 0.0
+
+    def status(self, now: float) -> tuple[int, str, dict[str, str]]:
+        """(level, message, key/values) for one DiagnosticStatus."""
+        times = list(self.processing_ms)
+        values = {
+            'input_rate_hz': f'{self.input_rate(now):.2f}',
+            'processing_ms_mean': f'{sum(times) / len(times):.3f}' if times else 'nan',
+            'processing_ms_max': f'{max(times):.3f}' if times else 'nan',
+            'points_in_grid': str(self.points_in_grid),
+            'rows_found': str(self.rows_found),
+            'messages_received': str(self.received),
+            'messages_processed': str(self.processed),
+            'messages_rejected': str(sum(self.rejected.values())),
+        }
+        for reason, count in sorted(self.rejected.items()):
+            values[f'rejected_{reason}'] = str(count)
+        if self.last_rejection:
+            values['last_rejection'] = self.last_rejection
+        if not self.arrivals:
+            return STALE, 'no input yet', values
+        if now - self.arrivals[-1] > self.stale_after:
+            return STALE, f'no input for {now - self.arrivals[-1]:.1f} s', values
+        if self.processed == 0 and self.rejected:
+            return ERROR, f'every message rejected: {self.last_rejection}', values
+        if self.rejected:
+            return WARN, f'{sum(self.rejected.values())} messages rejected, last: {self.last_rejection}', values
+        if self.rows_found == 0:
+            return WARN, 'no windrow in the grid', values
+        return OK, f'{self.rows_found} rows', values

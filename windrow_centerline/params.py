@@ -1,0 +1,297 @@
+"""The one table of the node's parameters, and the frozen settings the detector runs with.
+
+The node declares its parameters from PARAMETERS, ``config/windrow_centerline.yaml``
+and the README's table are generated from it (``windrow_centerline_params``),
+and a test checks that the committed copies still match.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields, replace
+import math
+from typing import Any, Iterable, Mapping
+
+from windrow_centerline.errors import SettingsError
+
+NODE_NAME = 'windrow_centerline'
+
+# Default input topics of the sensors the rig carries; any other sensor name gets /<name>/points.
+DEFAULT_SENSOR_TOPICS = {
+    'ouster': '/ouster/points',
+    'zed': '/zed/zed_node/point_cloud/cloud_registered',
+}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One ROS parameter: its type, default, allowed range and meaning."""
+
+    name: str
+    type: str  # 'double' | 'integer' | 'bool' | 'string' | 'string_array'
+    default: Any
+    description: str
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] = ()
+    read_only: bool = False
+    detector: bool = False  # part of DetectorSettings (changeable live)
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec('sensors', 'string_array', ['ouster', 'zed'],
+              'Sensor names; each gets <sensor>.input_topic and ~/<sensor>/... outputs.',
+              read_only=True),
+    ParamSpec('urdf_file', 'string', '',
+              'URDF with the rig extrinsics; empty: robot_description, else the packaged rig URDF.',
+              read_only=True),
+    ParamSpec('robot_description', 'string', '',
+              'URDF text (as robot_state_publisher takes it), used when urdf_file is empty.',
+              read_only=True),
+    ParamSpec('target_frame', 'string', 'base_link',
+              'Vehicle frame the grid and all outputs are in.', read_only=True),
+    ParamSpec('qos_reliability', 'string', 'best_effort',
+              'Input subscription reliability; drivers publish best_effort.',
+              choices=('best_effort', 'reliable'), read_only=True),
+    ParamSpec('qos_depth', 'integer', 5, 'Input subscription queue depth.',
+              minimum=1, maximum=100, read_only=True),
+    ParamSpec('agreement_max_stamp_diff', 'double', 0.2,
+              "Largest stamp difference [s] between the first two sensors' latest centerlines scored on ~/agreement.",
+              minimum=0.0, maximum=10.0),
+    ParamSpec('marker_lifetime', 'double', 1.0,
+              'Lifetime [s] of the RViz markers, so stale lines vanish; 0 keeps them forever.',
+              minimum=0.0, maximum=60.0),
+    ParamSpec('publish_ridge_points', 'bool', True,
+              'Publish ~/<sensor>/ridge_points (the ridge_keep_percent highest points per row).'),
+    ParamSpec('diagnostics_period', 'double', 1.0, 'Period [s] of /diagnostics.',
+              minimum=0.05, maximum=60.0, read_only=True),
+    # Detector: names and defaults of the reference node, so its YAML carries over.
+    ParamSpec('forward_axis', 'string', 'y',
+              'Target-frame axis pointing forward: y (Vario 700 base_link, x lateral) or x (REP-103, y lateral).',
+              choices=('y', 'x'), detector=True),
+    ParamSpec('x_min', 'double', -2.0, 'Grid lower bound along target-frame x [m].',
+              minimum=-200.0, maximum=200.0, detector=True),
+    ParamSpec('x_max', 'double', 2.0, 'Grid upper bound along target-frame x [m].',
+              minimum=-200.0, maximum=200.0, detector=True),
+    ParamSpec('y_min', 'double', 4.0, 'Grid lower bound along target-frame y [m].',
+              minimum=-200.0, maximum=200.0, detector=True),
+    ParamSpec('y_max', 'double', 10.0, 'Grid upper bound along target-frame y [m].',
+              minimum=-200.0, maximum=200.0, detector=True),
+    ParamSpec('x_grid_resolution', 'double', 0.40, 'Cell size along x [m].',
+              minimum=0.01, maximum=50.0, detector=True),
+    ParamSpec('y_grid_resolution', 'double', 1.0, 'Cell size along y [m].',
+              minimum=0.01, maximum=50.0, detector=True),
+    ParamSpec('height_threshold_percentile', 'double', 0.5,
+              'Per row, cells higher than this percentile of the row cell heights pull the centroid.',
+              minimum=0.0, maximum=1.0, detector=True),
+    ParamSpec('min_points_per_cell', 'integer', 3, 'Cells with fewer points are ignored.',
+              minimum=1, maximum=1_000_000, detector=True),
+    ParamSpec('use_median', 'bool', False, 'Cell height is the median (true) or mean (false) of its points.',
+              detector=True),
+    ParamSpec('smoothing_window', 'integer', 5,
+              'Moving-average window over centerline points (even values are made odd).',
+              minimum=1, maximum=99, detector=True),
+    ParamSpec('ridge_keep_percent', 'double', 30.0,
+              'Ridge points: the highest percent of points of the cell under each centerline point.',
+              minimum=0.0, maximum=100.0, detector=True),
+)
+
+SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
+MAX_GRID_CELLS = 1_000_000
+
+
+def sensor_topic_default(sensor: str) -> str:
+    return DEFAULT_SENSOR_TOPICS.get(sensor, f'/{sensor}/points')
+
+
+def sensor_topic_param(sensor: str) -> str:
+    return f'{sensor}.input_topic'
+
+
+@dataclass(frozen=True)
+class DetectorSettings:
+    """Everything the detector needs, validated as a whole; build a new one to change it."""
+
+    forward_axis: str = SPECS['forward_axis'].default
+    x_min: float = SPECS['x_min'].default
+    x_max: float = SPECS['x_max'].default
+    y_min: float = SPECS['y_min'].default
+    y_max: float = SPECS['y_max'].default
+    x_grid_resolution: float = SPECS['x_grid_resolution'].default
+    y_grid_resolution: float = SPECS['y_grid_resolution'].default
+    height_threshold_percentile: float = SPECS['height_threshold_percentile'].default
+    min_points_per_cell: int = SPECS['min_points_per_cell'].default
+    use_median: bool = SPECS['use_median'].default
+    smoothing_window: int = SPECS['smoothing_window'].default
+    ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
+
+    def __post_init__(self) -> None:
+        for item in fields(self):
+            value = getattr(self, item.name)
+            _check_value(SPECS[item.name], value)
+        if self.x_min >= self.x_max:
+            msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
+            raise SettingsError(msg)
+        if self.y_min >= self.y_max:
+            msg = f'y_min ({self.y_min}) must be less than y_max ({self.y_max})'
+            raise SettingsError(msg)
+        if self.lateral_cells * self.forward_cells > MAX_GRID_CELLS:
+            msg = (
+                f'grid of {self.lateral_cells} x {self.forward_cells} cells is over '
+                f'{MAX_GRID_CELLS}: raise x_grid_resolution / y_grid_resolution'
+            )
+            raise SettingsError(msg)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> DetectorSettings:
+        """Settings from parameter values; names that are not detector parameters are ignored."""
+        names = {item.name for item in fields(cls)}
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+    def with_values(self, values: Mapping[str, Any]) -> DetectorSettings:
+        names = {item.name for item in fields(self)}
+        return replace(self, **{k: v for k, v in values.items() if k in names})
+
+    # The grid in (lateral, forward) terms, whichever target axis is forward.
+    @property
+    def lateral_min(self) -> float:
+        return self.x_min if self.forward_axis == 'y' else self.y_min
+
+    @property
+    def lateral_max(self) -> float:
+        return self.x_max if self.forward_axis == 'y' else self.y_max
+
+    @property
+    def lateral_resolution(self) -> float:
+        return self.x_grid_resolution if self.forward_axis == 'y' else self.y_grid_resolution
+
+    @property
+    def forward_min(self) -> float:
+        return self.y_min if self.forward_axis == 'y' else self.x_min
+
+    @property
+    def forward_max(self) -> float:
+        return self.y_max if self.forward_axis == 'y' else self.x_max
+
+    @property
+    def forward_resolution(self) -> float:
+        return self.y_grid_resolution if self.forward_axis == 'y' else self.x_grid_resolution
+
+    @property
+    def lateral_axis_index(self) -> int:
+        return 0 if self.forward_axis == 'y' else 1
+
+    @property
+    def forward_axis_index(self) -> int:
+        return 1 if self.forward_axis == 'y' else 0
+
+    # The reference node sizes the grid as floor(span / resolution) + 1 cells; the last
+    # cell only catches points exactly on the upper bound. Kept for identical numbers.
+    @property
+    def lateral_cells(self) -> int:
+        return int((self.lateral_max - self.lateral_min) / self.lateral_resolution) + 1
+
+    @property
+    def forward_cells(self) -> int:
+        return int((self.forward_max - self.forward_min) / self.forward_resolution) + 1
+
+    @property
+    def ridge_radius(self) -> float:
+        return min(self.x_grid_resolution, self.y_grid_resolution) * 0.7
+
+
+def _check_value(spec: ParamSpec, value: Any) -> None:
+    """Type, range and choice check of one value, with a message naming the parameter."""
+    kinds = {'double': (int, float), 'integer': (int,), 'bool': (bool,), 'string': (str,)}
+    expected = kinds.get(spec.type)
+    if expected is not None:
+        wrong_bool = isinstance(value, bool) and spec.type != 'bool'
+        if not isinstance(value, expected) or wrong_bool:
+            msg = f'{spec.name} must be {"an" if spec.type[0] in "aeiou" else "a"} {spec.type}, got {value!r}'
+            raise SettingsError(msg)
+    if spec.type == 'double' and not math.isfinite(value):
+        msg = f'{spec.name} must be finite, got {value!r}'
+        raise SettingsError(msg)
+    if spec.minimum is not None and value < spec.minimum:
+        msg = f'{spec.name} must be >= {spec.minimum}, got {value!r}'
+        raise SettingsError(msg)
+    if spec.maximum is not None and value > spec.maximum:
+        msg = f'{spec.name} must be <= {spec.maximum}, got {value!r}'
+        raise SettingsError(msg)
+    if spec.choices and value not in spec.choices:
+        msg = f"{spec.name} must be one of {', '.join(spec.choices)}, got {value!r}"
+        raise SettingsError(msg)
+
+
+def check_parameter(name: str, value: Any) -> None:
+    """Validate one node parameter value on its own (cross-checks are DetectorSettings')."""
+    spec = SPECS.get(name)
+    if spec is not None:
+        _check_value(spec, value)
+    elif name.endswith('.input_topic') and (not isinstance(value, str) or not value):
+        msg = f'{name} must be a non-empty topic name, got {value!r}'
+        raise SettingsError(msg)
+
+
+def defaults() -> dict[str, Any]:
+    return {spec.name: spec.default for spec in PARAMETERS}
+
+
+# ----- generated documents -----------------------------------------------------------------
+
+def _yaml_scalar(value: Any) -> str:
+    if isinstance(value, bool):
+        return 'true' if value else 'false'
+    if isinstance(value, str):
+        return f"'{value}'" if value == '' or value in ('x', 'y') else value
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, list):
+        return '[' + ', '.join(_yaml_scalar(v) for v in value) + ']'
+    return str(value)
+
+
+def params_yaml(values: Mapping[str, Any] | None = None, sensors: Iterable[str] | None = None) -> str:
+    """A ROS 2 params file with ``values`` over the defaults (the form --params-file takes)."""
+    merged = defaults()
+    merged.update(values or {})
+    sensor_list = list(sensors if sensors is not None else merged['sensors'])
+    merged['sensors'] = sensor_list
+    lines = [
+        '# windrow_centerline node parameters (generated by windrow_centerline_params; see README).',
+        f'{NODE_NAME}:',
+        '  ros__parameters:',
+    ]
+    for spec in PARAMETERS:
+        lines.append(f'    # {spec.description}')
+        lines.append(f'    {spec.name}: {_yaml_scalar(merged[spec.name])}')
+        if spec.name == 'sensors':
+            for sensor in sensor_list:
+                topic = merged.get(sensor_topic_param(sensor), sensor_topic_default(sensor))
+                lines.append(f'    {sensor}:')
+                lines.append(f'      input_topic: {topic}')
+    return '\n'.join(lines) + '\n'
+
+
+def markdown_table() -> str:
+    """The README's parameter table."""
+    rows = ['| parameter | type | default | range | live | description |', '|---|---|---|---|---|---|']
+    for spec in PARAMETERS:
+        if spec.choices:
+            allowed = ' / '.join(f'`{c}`' for c in spec.choices)
+        elif spec.minimum is not None and spec.type == 'integer':
+            allowed = f'{int(spec.minimum)} .. {int(spec.maximum)}'
+        elif spec.minimum is not None:
+            allowed = f'{spec.minimum:g} .. {spec.maximum:g}'
+        else:
+            allowed = ''
+        default = _yaml_scalar(spec.default)
+        live = 'no' if spec.read_only else 'yes'
+        text = spec.description.replace('<', '&lt;')  # <sensor> is not an HTML tag
+        rows.append(f'| `{spec.name}` | {spec.type} | `{default}` | {allowed} | {live} | {text} |')
+        if spec.name == 'sensors':
+            rows.append(
+                '| `<sensor>.input_topic` | string | '
+                + ', '.join(f'{s}: `{t}`' for s, t in DEFAULT_SENSOR_TOPICS.items())
+                + ', others: `/<sensor>/points` |  | no | PointCloud2 input topic of each sensor. |'
+            )
+    return '\n'.join(rows) + '\n'

@@ -1,0 +1,1 @@
+"""ROS 2 glue around the numpy core: node, message builders, command-line tools."""

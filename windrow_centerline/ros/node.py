@@ -1,0 +1,291 @@
+"""The windrow_centerline node: one subscription per sensor, the numpy core per cloud.
+
+Parameters come from windrow_centerline.params (one table). Detector parameters
+can be changed live: the on-set callback validates the whole new set without side
+effects, the post-set callback swaps in one new frozen DetectorSettings, which the
+next cloud uses.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import sys
+import time
+import traceback
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Path
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import ParameterException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy, QoSHistoryPolicy, QoSDurabilityPolicy
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
+
+from windrow_centerline import params
+from windrow_centerline.agreement import paper_score
+from windrow_centerline.cloud import CloudLayout, xyz_view
+from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.monitor import SensorMonitor
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros import messages
+from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
+
+_ROS_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE,
+    'integer': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL,
+    'string': ParameterType.PARAMETER_STRING,
+    'string_array': ParameterType.PARAMETER_STRING_ARRAY,
+}
+_LOG_THROTTLE_S = 2.0
+
+
+def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
+    """A ROS descriptor from the table: ranges are enforced by rclpy itself."""
+    text = spec.description
+    if spec.choices:
+        text += f" One of: {', '.join(spec.choices)}."
+    desc = ParameterDescriptor(
+        name=spec.name, type=_ROS_TYPES[spec.type], description=text, read_only=spec.read_only
+    )
+    if spec.choices:
+        desc.additional_constraints = f"one of {', '.join(spec.choices)}"
+    if spec.minimum is not None and spec.type == 'double':
+        desc.floating_point_range = [FloatingPointRange(from_value=float(spec.minimum), to_value=float(spec.maximum))]
+    if spec.minimum is not None and spec.type == 'integer':
+        desc.integer_range = [IntegerRange(from_value=int(spec.minimum), to_value=int(spec.maximum), step=1)]
+    return desc
+
+
+@dataclass
+class SensorState:
+    name: str
+    colour: int
+    monitor: SensorMonitor
+    centerline_pub: Any
+    ridge_pub: Any
+    latest: Centerline | None = None
+    latest_stamp: float | None = None
+
+
+class StartupError(WindrowError):
+    """Configuration that keeps the node from starting; the message says what to fix."""
+
+
+def load_extrinsics(urdf_file: str, robot_description: str) -> UrdfTree:
+    if urdf_file:
+        return load_urdf(urdf_file)
+    if robot_description:
+        return parse_urdf(robot_description, 'robot_description')
+    return load_urdf(config_file(DEFAULT_URDF))
+
+
+class WindrowCenterlineNode(Node):
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(params.NODE_NAME, **node_kwargs)
+        for spec in params.PARAMETERS:
+            self._declare(spec.name, spec.default, descriptor(spec))
+        self.sensor_names: list[str] = list(self.get_parameter('sensors').value)
+        if not self.sensor_names or len(set(self.sensor_names)) != len(self.sensor_names):
+            raise StartupError(f'sensors must be a non-empty list of distinct names, got {self.sensor_names}')
+        for sensor in self.sensor_names:
+            name = params.sensor_topic_param(sensor)
+            self._declare(name, params.sensor_topic_default(sensor), ParameterDescriptor(
+                name=name, type=ParameterType.PARAMETER_STRING, read_only=True,
+                description=f'PointCloud2 input topic of sensor {sensor}.'))
+        values = self._current_values()
+        for name, value in values.items():
+            try:
+                params.check_parameter(name, value)
+            except SettingsError as err:
+                raise StartupError(f'invalid parameter: {err}') from err
+        try:
+            self.settings = params.DetectorSettings.from_values(values)
+        except SettingsError as err:
+            raise StartupError(f'invalid parameters: {err}') from err
+        self.target_frame: str = values['target_frame']
+        try:
+            self.urdf = load_extrinsics(values['urdf_file'], values['robot_description'])
+        except UrdfError as err:
+            raise StartupError(f'{err} (set urdf_file to the rig URDF)') from err
+        for warning in self.urdf.warnings:
+            self.get_logger().warning(warning)
+        if not self.urdf.has_frame(self.target_frame):
+            raise StartupError(
+                f"target_frame '{self.target_frame}' is not in {self.urdf.source}; "
+                f"frames there: {', '.join(self.urdf.frames())}")
+        self._extrinsics: dict[str, RigidTransform | UrdfError] = {}
+        self.agreement_max_stamp_diff: float = values['agreement_max_stamp_diff']
+        self.marker_lifetime: float = values['marker_lifetime']
+        self.publish_ridge: bool = values['publish_ridge_points']
+
+        qos = QoSProfile(
+            history=QoSHistoryPolicy.KEEP_LAST,
+            depth=values['qos_depth'],
+            reliability=(QoSReliabilityPolicy.BEST_EFFORT if values['qos_reliability'] == 'best_effort'
+                         else QoSReliabilityPolicy.RELIABLE),
+            durability=QoSDurabilityPolicy.VOLATILE,
+        )
+        self.sensors: dict[str, SensorState] = {}
+        for index, sensor in enumerate(self.sensor_names):
+            state = SensorState(
+                sensor, index, SensorMonitor(),
+                self.create_publisher(Path, f'~/{sensor}/centerline', 10),
+                self.create_publisher(PointCloud2, f'~/{sensor}/ridge_points', 5),
+            )
+            self.sensors[sensor] = state
+            topic = values[params.sensor_topic_param(sensor)]
+            self.create_subscription(
+                PointCloud2, topic, lambda msg, s=state: self.on_cloud(s, msg), qos)
+            self.get_logger().info(f'{sensor}: listening on {topic}')
+        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.agreement_pub = self.create_publisher(Float64, '~/agreement', 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
+        self.add_on_set_parameters_callback(self.validate_parameters)
+        self.add_post_set_parameters_callback(self.apply_parameters)
+        self.get_logger().info(
+            f'extrinsics from {self.urdf.source}, target_frame {self.target_frame}, grid '
+            f'x [{self.settings.x_min}, {self.settings.x_max}] y [{self.settings.y_min}, '
+            f'{self.settings.y_max}], forward axis {self.settings.forward_axis}')
+
+    def _declare(self, name: str, default: Any, desc: ParameterDescriptor) -> None:
+        try:
+            self.declare_parameter(name, default, desc)
+        except ParameterException as err:  # a params-file value outside the descriptor's range
+            raise StartupError(f'invalid parameter {name}: {err}') from err
+
+    # ----- parameters --------------------------------------------------------------------
+
+    def _current_values(self) -> dict[str, Any]:
+        return {name: p.value for name, p in self.get_parameters_by_prefix('').items()}
+
+    def _values_with(self, changes: list[Parameter]) -> dict[str, Any]:
+        values = self._current_values()
+        values.update({p.name: p.value for p in changes})
+        return values
+
+    def validate_parameters(self, changes: list[Parameter]) -> SetParametersResult:
+        """The whole candidate set must be valid; nothing is changed here."""
+        try:
+            for change in changes:
+                params.check_parameter(change.name, change.value)
+            params.DetectorSettings.from_values(self._values_with(changes))
+        except SettingsError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        return SetParametersResult(successful=True)
+
+    def apply_parameters(self, changes: list[Parameter]) -> None:
+        values = self._values_with([])
+        self.settings = params.DetectorSettings.from_values(values)
+        self.agreement_max_stamp_diff = values['agreement_max_stamp_diff']
+        self.marker_lifetime = values['marker_lifetime']
+        self.publish_ridge = values['publish_ridge_points']
+        self.get_logger().info('parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in changes))
+
+    # ----- clouds ------------------------------------------------------------------------
+
+    def extrinsics(self, frame: str) -> RigidTransform:
+        cached = self._extrinsics.get(frame)
+        if cached is None:
+            try:
+                if not frame:
+                    raise UrdfError('cloud has an empty header.frame_id')
+                cached = self.urdf.transform(self.target_frame, frame)
+            except UrdfError as err:
+                cached = err
+            self._extrinsics[frame] = cached
+        if isinstance(cached, UrdfError):
+            raise cached
+        return cached
+
+    def on_cloud(self, sensor: SensorState, msg: PointCloud2) -> None:
+        started = time.perf_counter()
+        sensor.monitor.on_input(time.monotonic())
+        settings = self.settings  # one frozen snapshot for the whole cloud
+        try:
+            transform = self.extrinsics(msg.header.frame_id)
+            points = xyz_view(CloudLayout.from_msg(msg), msg.data)
+            detection = detect(points, transform, settings, with_ridge=self.publish_ridge)
+        except WindrowError as err:
+            reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
+            self._reject(sensor, reason, str(err))
+            return
+        except Exception as err:  # noqa: BLE001 - the node must outlive any one bad message
+            self._reject(sensor, 'internal', f'{type(err).__name__}: {err}')
+            self.get_logger().error(traceback.format_exc(), throttle_duration_sec=_LOG_THROTTLE_S)
+            return
+        header = messages.output_header(msg.header.stamp, self.target_frame)
+        centerline = detection.centerline
+        sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
+        if self.publish_ridge:
+            sensor.ridge_pub.publish(messages.xyz_cloud(detection.ridge_points, header))
+        self.markers_pub.publish(MarkerArray(markers=messages.centerline_markers(
+            sensor.name, sensor.colour, centerline, header, self.marker_lifetime)))
+        sensor.latest = centerline
+        sensor.latest_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        self.publish_agreement()
+        sensor.monitor.on_processed((time.perf_counter() - started) * 1e3, detection.points_in_grid, len(centerline))
+
+    def _reject(self, sensor: SensorState, reason: str, text: str) -> None:
+        sensor.monitor.on_rejected(reason, text)
+        self.get_logger().warning(f'{sensor.name}: message skipped: {text}', throttle_duration_sec=_LOG_THROTTLE_S)
+
+    def publish_agreement(self) -> None:
+        """The paper's score between the first two sensors, when their latest lines are close in time."""
+        if len(self.sensor_names) < 2:
+            return
+        first, second = (self.sensors[name] for name in self.sensor_names[:2])
+        if first.latest is None or second.latest is None:
+            return
+        if abs(first.latest_stamp - second.latest_stamp) > self.agreement_max_stamp_diff:
+            return
+        score = paper_score(first.latest, second.latest)
+        if score is not None:
+            self.agreement_pub.publish(Float64(data=score))
+
+    def publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        array = DiagnosticArray()
+        array.header.stamp = self.get_clock().now().to_msg()
+        for sensor in self.sensors.values():
+            level, text, values = sensor.monitor.status(now)
+            array.status.append(messages.diagnostic_status(
+                f'{self.get_name()}: {sensor.name}', sensor.name, level, text, values))
+        self.diagnostics_pub.publish(array)
+
+
+def main(args: list[str] | None = None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = WindrowCenterlineNode()
+    except WindrowError as err:
+        print(f'windrow_centerline_node: {err}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
