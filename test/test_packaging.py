@@ -1,0 +1,53 @@
+"""What colcon and pip install: entry points, the ament resource marker, package.xml, config/."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+import zipfile
+
+import pytest
+
+EXECUTABLES = {'windrow_centerline_node', 'windrow_centerline_demo', 'windrow_centerline_params',
+               'windrow_centerline_benchmark'}
+
+
+@pytest.fixture(scope='module')
+def wheel(repo, tmp_path_factory):
+    out = tmp_path_factory.mktemp('wheel')
+    subprocess.run([sys.executable, '-m', 'pip', 'wheel', '--quiet', '--no-deps', '--no-build-isolation',
+                    '-w', str(out), str(repo)], check=True, cwd=out)
+    (path,) = out.glob('windrow_centerline-*.whl')
+    return zipfile.ZipFile(path)
+
+
+def test_wheel_installs_share_files(wheel, repo):
+    names = set(wheel.namelist())
+    data = 'windrow_centerline-0.1.0.data/data/share/'
+    assert data + 'ament_index/resource_index/packages/windrow_centerline' in names
+    assert data + 'windrow_centerline/package.xml' in names
+    for config in (repo / 'config').iterdir():
+        assert f'{data}windrow_centerline/config/{config.name}' in names
+    entry_points = wheel.read('windrow_centerline-0.1.0.dist-info/entry_points.txt').decode()
+    for executable in EXECUTABLES:
+        assert f'{executable} = ' in entry_points
+    assert not any(name.startswith('test/') for name in names)
+
+
+def test_colcon_finds_the_executables_where_ros2_run_looks(repo):
+    # ros2 run looks in lib/<package>; setup.cfg points setuptools' script install there.
+    text = (repo / 'setup.cfg').read_text()
+    assert 'script_dir=$base/lib/windrow_centerline' in text
+    assert 'install_scripts=$base/lib/windrow_centerline' in text
+    assert (repo / 'resource' / 'windrow_centerline').is_file()
+
+
+def test_package_xml_declares_the_runtime_dependencies(repo):
+    root = ET.parse(repo / 'package.xml').getroot()
+    assert root.get('format') == '3'
+    assert root.findtext('name') == 'windrow_centerline'
+    assert root.find('export/build_type').text == 'ament_python'
+    depends = {e.text for e in root.findall('exec_depend')}
+    assert {'rclpy', 'sensor_msgs', 'nav_msgs', 'geometry_msgs', 'visualization_msgs', 'std_msgs',
+            'diagnostic_msgs', 'python3-numpy'} <= depends
