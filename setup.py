@@ -25,6 +25,9 @@ setup(
             'windrow_centerline_demo = windrow_centerline.ros.demo:main',
             'windrow_centerline_params = windrow_centerline.params_cli:main',
             'windrow_centerline_benchmark = windrow_centerline.ros.benchmark:main',
+            'windrow_centerline_replay = windrow_centerline.ros.replay:main',
+            'windrow_centerline_make_slice = windrow_centerline.slice_cli:make_slice',
+            'windrow_centerline_pack_real = windrow_centerline.slice_cli:pack_real',
         ],
     },
 )

@@ -38,3 +38,24 @@ def ros():
     rclpy.init()
     yield rclpy
     rclpy.try_shutdown()
+
+
+# Short slices, made once per test session (a few seconds each to simulate).
+SLICE_SECONDS = 1.2
+
+
+@pytest.fixture(scope='session')
+def slices(tmp_path_factory, real_dir):
+    """{'db3': straight scenario as sqlite3, 'mcap': curve as mcap, 'real': the real frames}."""
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.slices import SliceOptions, write_real_slice, write_scenario_slice  # noqa: PLC0415
+
+    folder = tmp_path_factory.mktemp('slices')
+    options = SliceOptions(ouster_columns=512)
+    return {
+        'db3': write_scenario_slice(folder / 'straight_db3', build('straight', SLICE_SECONDS, 3), 3, 'db3',
+                                    options=options),
+        'mcap': write_scenario_slice(folder / 'curve_mcap', build('curve', SLICE_SECONDS, 4), 4, 'mcap',
+                                     options=options),
+        'real': write_real_slice(folder / 'real_mcap', real_dir, 1.0, 'mcap'),
+    }

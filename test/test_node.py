@@ -17,7 +17,9 @@ from windrow_centerline.dds import loopback_environment
 from windrow_centerline.detector import detect
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, ouster_frame, zed_cloud, zed_frame
+from windrow_centerline.sim.frames import sensor_frame, zed_model_for
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
 from windrow_centerline.urdf import load_urdf
 
 URDF = str(config_file(DEFAULT_URDF))
@@ -199,10 +201,10 @@ def test_accepted_parameter_change_applies_to_the_next_cloud(node):
 def test_full_size_clouds_cross_processes(node):
     # 6.3 MB Ouster frames and 4 MB ZED frames, best effort, through the Fast DDS profile.
     probe, _ = node
-    scene = RidgeScene(offset=0.3, heading=0.03)
-    clouds = {'ouster': ouster_frame(scene, TREE.transform('base_link', 'os_sensor')),
-              'zed': zed_frame(scene, TREE.transform('base_link', 'zed_left_camera_frame'), 250_000)}
-    assert len(clouds['ouster'][1]) == 128 * 1024 * 48 and len(clouds['zed'][1]) == 250_000 * 16
+    scenario = build('offset', 2.0, seed=2)
+    clouds = {'ouster': sensor_frame(scenario, 'ouster'),
+              'zed': sensor_frame(scenario, 'zed', model=zed_model_for(260_000))}
+    assert len(clouds['ouster'][1]) == 128 * 1024 * 48 and len(clouds['zed'][1]) > 4_000_000
     for sensor, (layout, data) in clouds.items():
         for _ in range(3):
             _, path = send(probe, sensor, layout, data)

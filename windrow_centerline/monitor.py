@@ -23,6 +23,7 @@ class SensorMonitor:
     last_rejection: str = ''
     points_in_grid: int = 0
     rows_found: int = 0
+    stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
 
     def _push(self, queue: deque, value: float) -> None:
         queue.append(value)
@@ -33,9 +34,12 @@ class SensorMonitor:
         self.received += 1
         self._push(self.arrivals, now)
 
-    def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int) -> None:
+    def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
+                     stages: dict[str, float] | None = None) -> None:
         self.processed += 1
         self._push(self.processing_ms, elapsed_ms)
+        for stage, ms in (stages or {}).items():
+            self._push(self.stage_ms.setdefault(stage, deque()), ms)
         self.points_in_grid = points_in_grid
         self.rows_found = rows_found
 
@@ -65,6 +69,8 @@ class SensorMonitor:
             'messages_processed': str(self.processed),
             'messages_rejected': str(sum(self.rejected.values())),
         }
+        for stage, recent in self.stage_ms.items():
+            values[f'stage_ms_{stage}'] = f'{sum(recent) / len(recent):.3f}'
         for reason, count in sorted(self.rejected.items()):
             values[f'rejected_{reason}'] = str(count)
         if self.last_rejection:

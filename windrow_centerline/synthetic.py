@@ -106,66 +106,16 @@ def ouster_cloud(points_sensor: np.ndarray, rows: int = 128, columns: int = 1024
     return layout, encode_points(OUSTER_FIELDS, OUSTER_POINT_STEP, values)
 
 
-def zed_cloud(points_sensor: np.ndarray) -> tuple[CloudLayout, bytes]:
-    """An unorganized cloud in the ZED wrapper's x y z rgb layout (16 bytes a point)."""
+def zed_cloud(points_sensor: np.ndarray, colour: np.ndarray | None = None) -> tuple[CloudLayout, bytes]:
+    """An unorganized cloud in the ZED wrapper's x y z rgb layout (16 bytes a point).
+
+    ``colour``: 0xRRGGBB per point (default straw yellow); packed with alpha 255 in the top
+    byte as the wrapper does, so the float32 'rgb' is a NaN bit pattern, as in real data.
+    """
     count = points_sensor.shape[0]
-    rgb = np.full(count, 0x00FFB040, dtype=np.uint32).view(np.float32)
+    rgb24 = np.full(count, 0xD8B040, dtype=np.uint32) if colour is None else colour.astype(np.uint32)
+    rgb = ((rgb24 & 0xFFFFFF) | np.uint32(0xFF000000)).view(np.float32)
     values = {'x': points_sensor[:, 0], 'y': points_sensor[:, 1], 'z': points_sensor[:, 2], 'rgb': rgb}
     layout = CloudLayout.packed(ZED_FIELDS, ZED_POINT_STEP, 1, count)
     return layout, encode_points(ZED_FIELDS, ZED_POINT_STEP, values)
 
-
-def _ground_hits(
-    scene: RidgeScene, sensor_to_vehicle: RigidTransform, directions: np.ndarray, max_range: float
-) -> np.ndarray:
-    """Sensor-frame points where sensor-frame ray ``directions`` (..., 3) meet the flat ground,
-    raised to the scene surface there; rays that miss or go beyond max_range give NaN.
-
-    A first-order ray cast (exact for the ground, approximate on the windrow's flanks):
-    enough for benchmark frames with the right number and spread of points.
-    """
-    origin = sensor_to_vehicle.translation
-    world = directions @ sensor_to_vehicle.rotation.T
-    with np.errstate(divide='ignore', invalid='ignore'):
-        distance = -origin[2] / world[..., 2]
-    hit = origin + distance[..., None] * world
-    hit[..., 2] = scene.surface(hit[..., 0], hit[..., 1])
-    valid = (world[..., 2] < 0) & (distance * np.linalg.norm(world, axis=-1) <= max_range)
-    points = into_sensor(hit.reshape(-1, 3), sensor_to_vehicle).reshape(hit.shape)
-    points[~valid] = np.nan
-    return points
-
-
-def ouster_frame(
-    scene: RidgeScene, sensor_to_vehicle: RigidTransform, rows: int = 128, columns: int = 1024,
-    max_range: float = 50.0,
-) -> tuple[CloudLayout, bytes]:
-    """A full OS0-style frame: ``rows`` beams over +-45 degrees, ``columns`` azimuths over 360;
-    beams that hit nothing are no-returns (zeros), as the driver sends them."""
-    elevation = np.deg2rad(np.linspace(45.0, -45.0, rows))[:, None]
-    azimuth = np.linspace(0.0, 2 * np.pi, columns, endpoint=False)[None, :]
-    directions = np.stack(np.broadcast_arrays(
-        np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)), axis=-1)
-    points = _ground_hits(scene, sensor_to_vehicle, directions, max_range)
-    points = np.nan_to_num(points, nan=0.0).reshape(-1, 3)
-    return ouster_cloud(points, rows, columns)
-
-
-def zed_frame(
-    scene: RidgeScene, sensor_to_vehicle: RigidTransform, n_points: int = 230_000, max_range: float = 20.0,
-) -> tuple[CloudLayout, bytes]:
-    """A ZED-style frame: rays over the 110 x 70 degree field of view of the left camera
-    (x forward), points that hit the ground within max_range, ``n_points`` of them."""
-    aspect = np.tan(np.deg2rad(35.0)) / np.tan(np.deg2rad(55.0))
-    columns = int(np.ceil(np.sqrt(n_points * 4 / aspect)))
-    rows = int(np.ceil(n_points * 4 / columns))
-    lateral = np.tan(np.deg2rad(55.0)) * np.linspace(1, -1, columns)[None, :]
-    vertical = np.tan(np.deg2rad(35.0)) * np.linspace(1, -1, rows)[:, None]
-    directions = np.stack(np.broadcast_arrays(np.ones_like(lateral * vertical), lateral, vertical), axis=-1)
-    points = _ground_hits(scene, sensor_to_vehicle, directions, max_range).reshape(-1, 3)
-    points = points[np.isfinite(points).all(axis=1)]
-    if points.shape[0] < n_points:
-        msg = f'only {points.shape[0]} rays hit the ground within {max_range} m'
-        raise ValueError(msg)
-    keep = np.linspace(0, points.shape[0] - 1, n_points).astype(np.int64)
-    return zed_cloud(points[keep])

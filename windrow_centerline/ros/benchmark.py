@@ -1,6 +1,6 @@
 """windrow_centerline_benchmark: milliseconds per stage, median and p90, per frame kind.
 
-Stages: decode (PointCloud2 message to a points view), transform (to the target
+Stages: decode (serialized PointCloud2 to a points view, see cdr.py), transform (to the target
 frame, cropped to the grid), grid, centroid (row centroids and smoothing), ridge,
 messages (Path, ridge cloud, markers). 'core' is decode to ridge; 'callback' is
 the node's whole cloud callback including publishing, measured on a node in this
@@ -20,7 +20,8 @@ import numpy as np
 from windrow_centerline.dds import apply_loopback_environment
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.synthetic import RidgeScene, ouster_frame, zed_frame
+from windrow_centerline.sim.frames import sensor_frame, zed_model_for
+from windrow_centerline.sim.scenarios import build
 from windrow_centerline.urdf import load_urdf
 
 STAGES = ('decode', 'transform', 'grid', 'centroid', 'ridge', 'messages')
@@ -38,12 +39,11 @@ def frames(real_dir: FilePath | None) -> list[tuple[str, str, object, bytes, str
             cloud = read_pcd(real_dir / file)
             out.append((f'{name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf))
     urdf = str(config_file(DEFAULT_URDF))
-    tree = load_urdf(urdf)
-    scene = RidgeScene(offset=0.3, heading=0.03, ground_noise=0.01)
-    layout, data = ouster_frame(scene, tree.transform('base_link', 'os_sensor'))
-    out.append(('Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf))
-    layout, data = zed_frame(scene, tree.transform('base_link', 'zed_left_camera_frame'), 230_000)
-    out.append(('ZED 230000 pts', 'zed', layout, data, urdf))
+    scenario = build('straight', 2.0, seed=1)
+    layout, data = sensor_frame(scenario, 'ouster')
+    out.append(('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf))
+    layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000))
+    out.append((f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf))
     return out
 
 
@@ -58,12 +58,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', type=FilePath, help='also write the figures here')
     args = parser.parse_args(argv)
     apply_loopback_environment()
+    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+
+    keep_large_buffers()
     import rclpy  # noqa: PLC0415
     from rclpy.parameter import Parameter  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415
     from visualization_msgs.msg import MarkerArray  # noqa: PLC0415
 
-    from windrow_centerline.cloud import CloudLayout, xyz_view  # noqa: PLC0415
+    from rclpy.serialization import serialize_message  # noqa: PLC0415
+
+    from windrow_centerline.cdr import parse_pointcloud2  # noqa: PLC0415
+    from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.detector import detect  # noqa: PLC0415
     from windrow_centerline.ros import messages  # noqa: PLC0415
     from windrow_centerline.ros.harness import Probe, stamp  # noqa: PLC0415
@@ -79,12 +85,14 @@ def main(argv: list[str] | None = None) -> int:
         transform = load_urdf(urdf).transform('base_link', 'os_sensor' if sensor == 'ouster' else 'zed_left_camera_frame')
         frame_id = 'os_sensor' if sensor == 'ouster' else 'zed_left_camera_frame'
         msg = messages.cloud_message(layout, data, Header(stamp=stamp(1.0), frame_id=frame_id))
+        raw = serialize_message(msg)  # what the node's raw subscription hands it
         header = Header(stamp=msg.header.stamp, frame_id='base_link')
         samples: dict[str, list[float]] = {s: [] for s in (*STAGES, 'core')}
         for _ in range(args.repeats):
             timings: dict[str, float] = {}
             started = time.perf_counter()
-            points = xyz_view(CloudLayout.from_msg(msg), msg.data)
+            cloud = parse_pointcloud2(raw)
+            points = xyz_view(cloud.layout, cloud.data)
             timings['decode'] = (time.perf_counter() - started) * 1e3
             detection = detect(points, transform, settings, timings)
             core_done = time.perf_counter()
@@ -101,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         callback = []
         for _ in range(args.repeats):
             started = time.perf_counter()
-            node.on_cloud(state, msg)
+            node.on_cloud(state, raw)
             callback.append((time.perf_counter() - started) * 1e3)
         samples['callback'] = callback
         listener.destroy_node()

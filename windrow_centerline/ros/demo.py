@@ -1,132 +1,148 @@
-"""windrow_centerline_demo: the node on a built-in scene (or the real frames), end to end.
+"""windrow_centerline_demo: the main job, end to end, on a built-in sample slice.
 
-Starts the node in its own process on loopback DDS, publishes an Ouster-layout and
-a ZED-layout cloud of a generated windrow (or of the real PCD frames with --real),
-and prints what the node answered: per row the centerline of each sensor against
-the truth, the agreement score and the node's processing time.
+Builds a short simulated bag slice (both sensors, a gently curved windrow) unless it is
+there already, starts the node in its own process on loopback DDS, replays the slice
+through it at the recorded rate, and prints the hardware-in-the-loop figures and the
+lateral error against the ground truth; writes a PNG of one frame and of error and latency
+over time. With --real DIR the real frames are packed into a slice and replayed instead.
 """
 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path as FilePath
+from pathlib import Path
 import sys
 import time
 
 import numpy as np
 
 from windrow_centerline import params
+from windrow_centerline.bagread import PATH_TYPE, open_reader, read_paths
+from windrow_centerline.bagwrite import OUSTER_TOPIC, TRUTH_TOPIC
 from windrow_centerline.dds import apply_loopback_environment, loopback_environment
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.hil import table, write_report
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
-from windrow_centerline.urdf import load_urdf
 
-SENSOR_FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
-REAL_FILES = {'ouster': 'ouster_frame_000.pcd', 'zed': 'zed2i_frame_000.pcd'}
-REAL_URDF = 'vario700_sensorrig_msa.urdf'
-# A gently curving windrow 0.3 m right of the tractor, 1.6 m wide and 0.4 m high.
-DEMO_SCENE = RidgeScene(offset=0.3, heading=0.02, curvature=0.004, width=1.6, height=0.4, ground_noise=0.01)
+SAMPLE = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
+# Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
+MAX_RMSE = 0.10
 
 
-def generated_clouds(urdf_path: str, seed: int) -> dict[str, tuple]:
-    tree = load_urdf(urdf_path)
-    rng = np.random.default_rng(seed)
-    clouds = {}
-    for sensor, n_points, pack in (('ouster', 100_000, ouster_cloud), ('zed', 66_000, zed_cloud)):
-        frame = SENSOR_FRAMES[sensor]
-        points = into_sensor(DEMO_SCENE.scatter(n_points, rng), tree.transform('base_link', frame))
-        clouds[sensor] = (*pack(points), frame)
-    return clouds
+def ensure_slice(out: Path, real: Path | None) -> tuple[Path, Path]:
+    """(bag, urdf) of the slice to replay; built when missing."""
+    from windrow_centerline.slices import write_real_slice, write_scenario_slice  # noqa: PLC0415
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+
+    if real is not None:
+        bag = out / 'real_frames_slice'
+        if not bag.exists():
+            print(f'packing the real frames of {real} into {bag} ...')
+            write_real_slice(bag, real, 2.0, 'mcap')
+        return bag, real / 'vario700_sensorrig_msa.urdf'
+    bag = out / f"sample_{SAMPLE['scenario']}_{SAMPLE['seconds']:g}s_seed{SAMPLE['seed']}"
+    if not bag.exists():
+        started = time.perf_counter()
+        print(f'building the sample slice {bag} (a {SAMPLE["seconds"]:g} s drive along a curving windrow) ...')
+        write_scenario_slice(bag, build(SAMPLE['scenario'], SAMPLE['seconds'], SAMPLE['seed']), SAMPLE['seed'],
+                             'mcap')
+        print(f'  done in {time.perf_counter() - started:.0f} s')
+    return bag, config_file(DEFAULT_URDF)
 
 
-def real_clouds(folder: FilePath) -> dict[str, tuple]:
-    from windrow_centerline.pcd import read_pcd  # noqa: PLC0415
+def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
+    """The Ouster cloud nearest ``stamp_near`` in the vehicle frame (for the figure)."""
+    from windrow_centerline.cloud import CloudLayout, decode_xyz  # noqa: PLC0415
+    from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
 
-    clouds = {}
-    for sensor, name in REAL_FILES.items():
-        cloud = read_pcd(folder / name)
-        clouds[sensor] = (cloud.layout, cloud.data, SENSOR_FRAMES[sensor])
-    return clouds
+    with open_reader(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == OUSTER_TOPIC]
+        best = None
+        for connection, _, raw in reader.messages(connections=connections):
+            message = reader.deserialize(raw, connection.msgtype)
+            stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+            if best is None or abs(stamp - stamp_near) < abs(best[0] - stamp_near):
+                best = (stamp, message)
+    if best is None:
+        return np.empty((0, 3))
+    message = best[1]
+    points = decode_xyz(CloudLayout.from_msg(message), message.data)
+    return load_urdf(urdf).transform('base_link', message.header.frame_id).apply(points)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
-    parser.add_argument('--real', type=FilePath, metavar='DIR',
-                        help='folder with ouster_frame_000.pcd, zed2i_frame_000.pcd and the msa URDF')
-    parser.add_argument('--frames', type=int, default=10, help='clouds per sensor (default 10)')
-    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
+    parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
     args = parser.parse_args(argv)
     apply_loopback_environment()
+    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+
+    keep_large_buffers()
     import rclpy  # noqa: PLC0415 (after the DDS environment is set)
 
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
 
-    if args.real:
-        urdf_path = str(args.real / REAL_URDF)
-        clouds = real_clouds(args.real)
-        truth = None
-        print(f'real frames from {args.real}, extrinsics {urdf_path}')
-    else:
-        urdf_path = str(config_file(DEFAULT_URDF))
-        clouds = generated_clouds(urdf_path, args.seed)
-        truth = DEMO_SCENE
-        print('generated windrow: centre 0.30 m right of the tractor, curving right; '
-              'Ouster 128 x 1024 and ZED 66k-point clouds')
-    topics = {s: params.sensor_topic_default(s) for s in clouds}
+    try:
+        bag, urdf = ensure_slice(args.out, args.real)
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_demo: {err}', file=sys.stderr)
+        return 2
     rclpy.init()
-    probe = Probe(topics, probe_name='windrow_demo')
-    with NodeProcess(['-p', f'urdf_file:={urdf_path}'], env=loopback_environment()) as node:
-        if not probe.wait_for_node(30.0, node):
-            print('the node did not come up:\n' + node.log(), file=sys.stderr)
-            return 1
-        for frame in range(args.frames):
-            for sensor, (layout, data, frame_id) in clouds.items():
-                probe.publish_cloud(sensor, layout, data, frame_id, 1000.0 + frame * 0.1)
-            probe.spin_for(0.1)
-        probe.spin_until(lambda: all(len(probe.paths[s]) >= args.frames for s in clouds), 10.0)
-        probe.spin_until(lambda: len(probe.diagnostics) > 0 and probe.latest_diagnostics('zed') is not None
-                         and probe.latest_diagnostics('zed')[2].get('messages_processed') != '0', 3.0)
-        diagnostics = {s: probe.latest_diagnostics(s) for s in clouds}
-    ok = report(probe, clouds, truth, diagnostics, args.frames)
-    probe.destroy_node()
-    rclpy.try_shutdown()
-    return 0 if ok else 1
-
-
-def report(probe, clouds, truth, diagnostics, frames: int) -> bool:
-    ok = True
+    try:
+        with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=args.out) as node:
+            print(f'node started (log: {node.log_path}); replaying {bag} at 1x ...')
+            report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=1.0), sensor_topics([]))
+            recorder.close()
+            if not node.running():
+                print('the node stopped:\n' + node.log(), file=sys.stderr)
+                return 1
+    finally:
+        rclpy.try_shutdown()
+    print('\nhardware-in-the-loop (after a 1 s warm-up that is not counted):')
+    print(table(report))
+    ok = all(row['dropped'] == 0 and row['frames_in'] > 0 for row in report.values())
+    accuracy = {}
+    errors_over_time, latency_over_time = {}, {}
+    with open_reader(bag) as reader:
+        truths = read_paths(reader, TRUTH_TOPIC) if any(c.topic == TRUTH_TOPIC and c.msgtype == PATH_TYPE
+                                                         for c in reader.connections) else {}
+    start = min((min(t.sent) for t in recorder.times.values() if t.sent), default=0.0)
+    for sensor, times in recorder.times.items():
+        stamps = sorted(s for s in times.sent if s in times.answered)
+        latency_over_time[sensor] = (np.array(stamps) - start,
+                                     np.array([(times.answered[s] - times.sent[s]) * 1e3 for s in stamps]))
+        if truths:
+            per_frame = [lateral_errors(times.lines[s], truths[s]) for s in stamps if s in truths]
+            accuracy[sensor] = error_summary(per_frame, len(times.sent))
+            errors_over_time[sensor] = (np.array(stamps) - start,
+                                        np.array([np.nanmean(e) if np.isfinite(e).any() else np.nan for e in per_frame]))
+    if accuracy:
+        print('\nlateral error against the ground truth, rows 4-10 m ahead:')
+        print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {'bias cm':>8s} {'frames with a line':>19s}")
+        for sensor, row in accuracy.items():
+            print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} "
+                  f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
+            ok &= row['rmse'] < MAX_RMSE
+    write_report(report, args.out / 'demo_report.json', args.out / 'demo_report.csv',
+                 {'bag': str(bag), 'accuracy': accuracy})
+    middle = sorted(recorder.times['ouster'].answered)[len(recorder.times['ouster'].answered) // 2] \
+        if recorder.times.get('ouster') and recorder.times['ouster'].answered else start
     lines = {}
-    for sensor in clouds:
-        answered = len(probe.paths[sensor])
-        ok &= answered == frames
-        if not answered:
-            print(f'{sensor}: no centerline received')
-            continue
-        path = probe.paths[sensor][-1][1]
-        lines[sensor] = np.array([[p.pose.position.x, p.pose.position.y] for p in path.poses])
-        diag = diagnostics.get(sensor)
-        timing = f"{diag[2].get('processing_ms_mean')} ms mean, {diag[2].get('processing_ms_max')} ms max" if diag else 'n/a'
-        print(f'{sensor}: {answered}/{frames} clouds answered; node processing {timing}')
-    print('\n forward [m] | ' + ' | '.join(f'{s} lateral [m]' for s in lines) + (' | truth [m]' if truth else ''))
-    rows = sorted({round(y, 3) for line in lines.values() for y in line[:, 1]})
-    errors = []
-    for y in rows:
-        cells = []
-        for line in lines.values():
-            match = line[np.isclose(line[:, 1], y)]
-            cells.append(f'{match[0, 0]:+.3f}' if match.size else '   -  ')
-            if match.size and truth is not None:
-                errors.append(match[0, 0] - float(truth.centre(y)))
-        true = f' | {float(truth.centre(y)):+.3f}' if truth is not None else ''
-        print(f'   {y:5.1f}     | ' + ' | '.join(f'{c:>14}' for c in cells) + true)
-    if probe.agreement:
-        print(f'\nagreement (paper score, 1 = identical): {probe.agreement[-1]:.3f}')
-    if errors:
-        rmse = float(np.sqrt(np.mean(np.square(errors))))
-        print(f'lateral error against the truth: RMSE {rmse * 100:.1f} cm, max {np.max(np.abs(errors)) * 100:.1f} cm')
-        ok &= rmse < 0.10
-    print('\nOK' if ok else '\nFAILED: see above')
-    return ok
+    for sensor, times in recorder.times.items():
+        if times.lines:
+            nearest = min(times.lines, key=lambda s: abs(s - middle))
+            lines[sensor] = times.lines[nearest]
+    from windrow_centerline.plots import demo_figure  # noqa: PLC0415
+
+    figure = args.out / 'demo.png'
+    demo_figure(figure, one_frame_cloud(bag, urdf, middle), lines, truths.get(middle), errors_over_time,
+                latency_over_time, f'{bag.name}: lateral error and latency')
+    print(f'\nfigure: {figure}   report: {args.out / "demo_report.json"}, {args.out / "demo_report.csv"}')
+    print('OK' if ok else 'FAILED: frames dropped or the centerline is far off (see above)')
+    return 0 if ok else 1
 
 
 if __name__ == '__main__':

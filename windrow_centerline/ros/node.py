@@ -14,6 +14,7 @@ import time
 import traceback
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Path
 import rclpy
@@ -35,13 +36,15 @@ from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import params
 from windrow_centerline.agreement import paper_score
-from windrow_centerline.cloud import CloudLayout, xyz_view
+from windrow_centerline.cdr import parse_pointcloud2
+from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.monitor import SensorMonitor
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
+from windrow_centerline.ros.allocator import keep_large_buffers
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
 _ROS_TYPES = {
@@ -149,19 +152,32 @@ class WindrowCenterlineNode(Node):
             )
             self.sensors[sensor] = state
             topic = values[params.sensor_topic_param(sensor)]
+            # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
             self.create_subscription(
-                PointCloud2, topic, lambda msg, s=state: self.on_cloud(s, msg), qos)
+                PointCloud2, topic, lambda raw, s=state: self.on_cloud(s, raw), qos, raw=True)
             self.get_logger().info(f'{sensor}: listening on {topic}')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.agreement_pub = self.create_publisher(Float64, '~/agreement', 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
+        self._warm_up()
         self.add_on_set_parameters_callback(self.validate_parameters)
         self.add_post_set_parameters_callback(self.apply_parameters)
         self.get_logger().info(
             f'extrinsics from {self.urdf.source}, target_frame {self.target_frame}, grid '
             f'x [{self.settings.x_min}, {self.settings.x_max}] y [{self.settings.y_min}, '
             f'{self.settings.y_max}], forward axis {self.settings.forward_axis}')
+
+    def _warm_up(self) -> None:
+        """Run the core and the message builders once, so the first real cloud is not the slow one."""
+        from windrow_centerline.synthetic import RidgeScene  # noqa: PLC0415
+
+        points = RidgeScene().lattice(0.1, 0.1).astype('float32')
+        detection = detect(points, RigidTransform.identity(), self.settings)
+        header = messages.output_header(self.get_clock().now().to_msg(), self.target_frame)
+        messages.centerline_path(detection.centerline, header)
+        messages.xyz_cloud(detection.ridge_points, header)
+        messages.centerline_markers('warmup', 0, detection.centerline, header, 1.0)
 
     def _declare(self, name: str, default: Any, desc: ParameterDescriptor) -> None:
         try:
@@ -213,14 +229,20 @@ class WindrowCenterlineNode(Node):
             raise cached
         return cached
 
-    def on_cloud(self, sensor: SensorState, msg: PointCloud2) -> None:
+    def on_cloud(self, sensor: SensorState, raw: bytes) -> None:
+        """One serialized PointCloud2 of ``sensor``."""
         started = time.perf_counter()
         sensor.monitor.on_input(time.monotonic())
         settings = self.settings  # one frozen snapshot for the whole cloud
+        stages: dict[str, float] = {}
         try:
-            transform = self.extrinsics(msg.header.frame_id)
-            points = xyz_view(CloudLayout.from_msg(msg), msg.data)
-            detection = detect(points, transform, settings, with_ridge=self.publish_ridge)
+            cloud = parse_pointcloud2(raw)
+            transform = self.extrinsics(cloud.frame_id)
+            points = xyz_view(cloud.layout, cloud.data)
+            stages['decode'] = (time.perf_counter() - started) * 1e3
+            # Ridge points and markers cost a few ms a cloud: only made when someone listens.
+            want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
+            detection = detect(points, transform, settings, stages, with_ridge=want_ridge)
         except WindrowError as err:
             reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
             self._reject(sensor, reason, str(err))
@@ -229,17 +251,21 @@ class WindrowCenterlineNode(Node):
             self._reject(sensor, 'internal', f'{type(err).__name__}: {err}')
             self.get_logger().error(traceback.format_exc(), throttle_duration_sec=_LOG_THROTTLE_S)
             return
-        header = messages.output_header(msg.header.stamp, self.target_frame)
+        core_done = time.perf_counter()
+        header = messages.output_header(Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec), self.target_frame)
         centerline = detection.centerline
         sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
-        if self.publish_ridge:
+        if want_ridge:
             sensor.ridge_pub.publish(messages.xyz_cloud(detection.ridge_points, header))
-        self.markers_pub.publish(MarkerArray(markers=messages.centerline_markers(
-            sensor.name, sensor.colour, centerline, header, self.marker_lifetime)))
+        if self.markers_pub.get_subscription_count() > 0:
+            self.markers_pub.publish(MarkerArray(markers=messages.centerline_markers(
+                sensor.name, sensor.colour, centerline, header, self.marker_lifetime)))
         sensor.latest = centerline
-        sensor.latest_stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+        sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
-        sensor.monitor.on_processed((time.perf_counter() - started) * 1e3, detection.points_in_grid, len(centerline))
+        finished = time.perf_counter()
+        stages['publish'] = (finished - core_done) * 1e3
+        sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages)
 
     def _reject(self, sensor: SensorState, reason: str, text: str) -> None:
         sensor.monitor.on_rejected(reason, text)
@@ -270,6 +296,7 @@ class WindrowCenterlineNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    keep_large_buffers()  # before the first cloud is taken: see allocator.py
     rclpy.init(args=args)
     try:
         node = WindrowCenterlineNode()

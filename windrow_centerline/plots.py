@@ -1,0 +1,56 @@
+"""PNG figures (matplotlib, Agg: no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+SENSOR_COLOURS = {'ouster': '#00b7c7', 'zed': '#ff8c00'}
+
+
+def demo_figure(path: Path, cloud: np.ndarray, lines: Mapping[str, np.ndarray], truth: np.ndarray | None,
+                errors: Mapping[str, tuple[np.ndarray, np.ndarray]],
+                latencies: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str) -> None:
+    """Left: top-down height map of one frame (vehicle frame), both sensors' centerlines and the
+    truth. Right: lateral error and end-to-end latency over time."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    figure, (top, series) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={'width_ratios': [1, 1.5]})
+    near = (np.abs(cloud[:, 0]) < 4) & (cloud[:, 1] > 0) & (cloud[:, 1] < 14)
+    shown = cloud[near]
+    low, high = np.percentile(shown[:, 2], [2, 99.5]) if shown.size else (0, 1)
+    image = top.scatter(shown[:, 0], shown[:, 1], c=shown[:, 2], s=1.5, cmap='viridis', vmin=low, vmax=high)
+    figure.colorbar(image, ax=top, label='height in base_link [m]', fraction=0.05)
+    if truth is not None and len(truth):
+        top.plot(truth[:, 0], truth[:, 1], '--', color='#e0218a', lw=1.8, label='ground truth')
+    for (sensor, line), marker in zip(lines.items(), 'os^v'):
+        if len(line):
+            top.plot(line[:, 0], line[:, 1], marker + '-', color=SENSOR_COLOURS.get(sensor), lw=1.5, ms=6,
+                     mfc='none', mew=1.5, label=f'{sensor} centerline')
+    top.axhspan(4, 10, color='white', alpha=0.06)
+    top.set(xlim=(-4, 4), ylim=(0, 14), xlabel='lateral x [m]', ylabel='forward y [m]', aspect='equal',
+            title='one frame, top-down')
+    top.legend(loc='upper left', fontsize=8)
+    for sensor, (times, values) in errors.items():
+        series.plot(times, values * 100, '.-', color=SENSOR_COLOURS.get(sensor), label=f'{sensor} lateral error')
+    series.axhline(0, color='grey', lw=0.5)
+    series.set(xlabel='time [s]', ylabel='mean lateral error over the rows [cm]', title=title)
+    latency_axis = series.twinx()
+    for sensor, (times, values) in latencies.items():
+        latency_axis.plot(times, values, ':', color=SENSOR_COLOURS.get(sensor), alpha=0.8, label=f'{sensor} latency')
+    latency_axis.set_ylabel('end-to-end latency [ms]')
+    handles = series.get_legend_handles_labels()
+    more = latency_axis.get_legend_handles_labels()
+    series.legend(handles[0] + more[0], handles[1] + more[1], loc='upper right', fontsize=8)
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    partial = path.with_name(f'.{path.name}.partial.png')
+    figure.savefig(partial, dpi=110)
+    plt.close(figure)
+    partial.replace(path)

@@ -1,0 +1,31 @@
+"""Keep glibc from mapping and unmapping a fresh region for every multi-megabyte cloud.
+
+rclpy takes each message into a newly allocated buffer. Above glibc's mmap threshold every
+such buffer is a fresh mapping whose pages fault in one by one: measured here, taking a 6 MB
+cloud cost 9 ms that way and 2.6 ms with the threshold raised. The heap keeps the memory
+instead; resident memory stays flat because the same sizes are reused.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+
+_M_TRIM_THRESHOLD = -1
+_M_MMAP_THRESHOLD = -3
+_MMAP_THRESHOLD = 32 * 1024 * 1024  # glibc's upper limit on 64-bit
+_TRIM_THRESHOLD = 256 * 1024 * 1024
+
+
+def keep_large_buffers() -> bool:
+    """Raise the mmap and trim thresholds (glibc only); False where that is not possible."""
+    name = ctypes.util.find_library('c')
+    if name is None:
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
+    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))

@@ -1,0 +1,417 @@
+"""windrow_centerline_replay: publish a bag's clouds with their recorded timing, and time the node.
+
+The serialized messages are forwarded as they are in the bag (no decoding). With --hil the
+tool also listens to the node's centerlines and reports, per sensor, frames in / out /
+dropped, output rate, end-to-end latency (publish to centerline received) and the node's
+processing time, as a table and as JSON / CSV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import dataclass
+import importlib
+from pathlib import Path
+import queue
+import sys
+import threading
+import time
+
+from windrow_centerline import params
+from windrow_centerline.bagread import (
+    CLOUD_TYPE,
+    BagReadError,
+    connections_of,
+    header_stamp,
+    open_reader,
+    raw_messages,
+    with_header_stamp,
+)
+from windrow_centerline.dds import apply_loopback_environment
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.hil import SensorTimes, summarize, table, write_atomically, write_report
+
+STATIC_TOPICS = ('/robot_description', '/tf_static')
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    rate: float = 1.0  # 0: as fast as the node answers
+    loop: int = 1  # passes over the bag (0: until interrupted)
+    topics: tuple[str, ...] | None = None  # cloud topics; None: every PointCloud2 topic
+    start: float = 0.0  # [s] from the bag's start
+    duration: float | None = None
+    clock: bool = False
+    keep_stamps: bool = False  # on later passes, do not shift stamps forward
+    answer_timeout: float = 1.0  # rate 0: give up waiting for an answer after this
+    progress: bool = True
+    warmup: float = 0.0  # [s] of the bag played first, stamps shifted back, not timed
+
+# Warm-up clouds carry stamps this far in the past, so that no answer is taken for a timed one.
+WARMUP_STAMP_SHIFT = -3600.0
+
+
+def message_class(msgtype: str):
+    """The rclpy class of 'pkg/msg/Name', or None where this environment lacks the package."""
+    package, _, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+def qos_from_bag(connection, fallback):
+    from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
+
+    offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
+    if not offered:
+        return fallback
+    first = offered[0]
+    return QoSProfile(
+        history=QoSHistoryPolicy.KEEP_LAST,
+        depth=max(1, int(first.depth) or 1),
+        reliability=QoSReliabilityPolicy.RELIABLE if first.reliability.name == 'RELIABLE'
+        else QoSReliabilityPolicy.BEST_EFFORT,
+        durability=QoSDurabilityPolicy.TRANSIENT_LOCAL if first.durability.name == 'TRANSIENT_LOCAL'
+        else QoSDurabilityPolicy.VOLATILE,
+    )
+
+
+class Recorder:
+    """Listens to the node's centerlines and diagnostics (in its own executor thread)."""
+
+    def __init__(self, sensors: dict[str, str], node_name: str = params.NODE_NAME) -> None:
+        import rclpy  # noqa: PLC0415
+        from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+        from nav_msgs.msg import Path as PathMsg  # noqa: PLC0415
+        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+
+        self.node = rclpy.create_node('windrow_replay_recorder')
+        self.node_name = node_name
+        self.sensor_of_topic = sensors
+        self.times = {sensor: SensorTimes() for sensor in sensors.values()}
+        self.lock = threading.Lock()
+        self.answer = threading.Condition(self.lock)
+        for sensor in sensors.values():
+            self.node.create_subscription(PathMsg, f'/{node_name}/{sensor}/centerline',
+                                          lambda m, s=sensor: self._on_path(s, m), 50)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - shutdown while spinning
+            pass
+
+    def _on_path(self, sensor: str, message) -> None:
+        received = time.perf_counter()
+        stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
+        import numpy as np  # noqa: PLC0415
+
+        line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
+        with self.answer:
+            times = self.times[sensor]
+            if stamp in times.sent and stamp not in times.answered:
+                times.answered[stamp] = received
+                times.lines[stamp] = line.reshape(-1, 3)
+            self.answer.notify_all()
+
+    def _on_diagnostics(self, message) -> None:
+        for status in message.status:
+            prefix = f'{self.node_name}: '
+            sensor = status.name[len(prefix):] if status.name.startswith(prefix) else None
+            if sensor in self.times:
+                values = {kv.key: kv.value for kv in status.values}
+                with self.lock:
+                    self.times[sensor].node_ms_mean = float(values.get('processing_ms_mean', 'nan'))
+                    self.times[sensor].node_ms_max = float(values.get('processing_ms_max', 'nan'))
+
+    def sent(self, sensor: str, stamp: float, at: float) -> None:
+        with self.lock:
+            self.times[sensor].sent[round(stamp, 6)] = at
+
+    def wait_answer(self, sensor: str, stamp: float, timeout: float) -> bool:
+        key = round(stamp, 6)
+        with self.answer:
+            return self.answer.wait_for(lambda: key in self.times[sensor].answered, timeout)
+
+    def wait_idle(self, timeout: float) -> None:
+        """Until every cloud sent has been answered, or ``timeout``."""
+        with self.answer:
+            self.answer.wait_for(lambda: all(len(t.answered) == len(t.sent) for t in self.times.values()), timeout)
+
+    def close(self) -> None:
+        self.executor.shutdown(timeout_sec=1.0)
+        self.thread.join(timeout=2.0)
+        self.node.destroy_node()
+
+
+def _reader_thread(bag: Path, options: ReplayOptions, out: queue.Queue, stop: threading.Event) -> None:
+    """Reads messages ahead of the publisher, so disk time does not delay publishing."""
+    try:
+        with open_reader(bag) as reader:
+            clouds = connections_of(reader, options.topics, CLOUD_TYPE)
+            statics = [c for c in reader.connections if c.topic in STATIC_TOPICS]
+            first_cloud = next(raw_messages(reader, clouds), None)
+            if first_cloud is None:
+                out.put(('error', f'bag {bag} has no clouds on {", ".join(c.topic for c in clouds) or "any topic"}'))
+                return
+            start_ns = first_cloud[1] + int(options.start * 1e9)
+            stop_ns = start_ns + int(options.duration * 1e9) if options.duration is not None else reader.end_time + 1
+            out.put(('connections', clouds, statics, start_ns, stop_ns))
+            for topic, recorded, raw in raw_messages(reader, statics):
+                out.put(('static', topic, recorded, raw))
+            if options.warmup > 0:
+                for topic, recorded, raw in raw_messages(reader, clouds, start_ns, start_ns + int(options.warmup * 1e9)):
+                    out.put(('warmup', topic, recorded, raw))
+            passes = 0
+            while not stop.is_set() and (options.loop == 0 or passes < options.loop):
+                for topic, recorded, raw in raw_messages(reader, clouds, start_ns, stop_ns):
+                    if stop.is_set():
+                        break
+                    out.put(('cloud', passes, topic, recorded, raw))
+                passes += 1
+            out.put(('end',))
+    except WindrowError as err:
+        out.put(('error', str(err)))
+    except Exception as err:  # noqa: BLE001
+        out.put(('error', f'{type(err).__name__}: {err}'))
+
+
+def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
+           stop: threading.Event | None = None, wait_for_subscribers: float = 10.0) -> dict:
+    """Publish the bag; returns {'published': {topic: n}, 'seconds': wall time}."""
+    import rclpy  # noqa: PLC0415
+    from rclpy.qos import qos_profile_sensor_data  # noqa: PLC0415
+
+    stop = stop or threading.Event()  # set by the caller to interrupt
+    finished = threading.Event()  # set here when this replay is over, for the reader thread
+    messages: queue.Queue = queue.Queue(maxsize=16)
+    reader = threading.Thread(target=_reader_thread, args=(Path(bag), options, messages, finished), daemon=True)
+    reader.start()
+    first = messages.get()
+    if first[0] == 'error':
+        raise BagReadError(first[1])
+    _, clouds, statics, start_ns, stop_ns = first
+    node = rclpy.create_node('windrow_replay')
+    publishers = {}
+    try:
+        for connection in (*clouds, *statics):
+            cls = message_class(connection.msgtype)
+            if cls is None:
+                print(f'replay: {connection.topic} not republished ({connection.msgtype} is not installed here)',
+                      file=sys.stderr)
+                continue
+            publishers[connection.topic] = node.create_publisher(
+                cls, connection.topic, qos_from_bag(connection, qos_profile_sensor_data))
+        clock_pub = None
+        if options.clock:
+            from rosgraph_msgs.msg import Clock  # noqa: PLC0415
+            clock_pub = node.create_publisher(Clock, '/clock', 10)
+        cloud_topics = [c.topic for c in clouds if c.topic in publishers]
+        deadline = time.monotonic() + wait_for_subscribers
+        while time.monotonic() < deadline and not all(publishers[t].get_subscription_count() for t in cloud_topics):
+            time.sleep(0.05)
+        if recorder is not None:
+            # the answers must be able to come back too before the first cloud goes out
+            while time.monotonic() < deadline and not all(
+                    node.count_publishers(f'/{recorder.node_name}/{s}/centerline')
+                    for t, s in recorder.sensor_of_topic.items() if t in cloud_topics):
+                time.sleep(0.05)
+        time.sleep(0.3)  # writer-side match is seen slightly before reader-side
+        window = (stop_ns - start_ns) / 1e9
+        published = {t: 0 for t in cloud_topics}
+        wall0 = time.perf_counter()
+        timing = False
+        last_progress = 0.0
+        while not stop.is_set():
+            try:
+                item = messages.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            if item[0] == 'end':
+                break
+            if item[0] == 'error':
+                raise BagReadError(item[1])
+            if item[0] == 'static':
+                _, topic, _, raw = item
+                if topic in publishers:
+                    publishers[topic].publish(raw)
+                continue
+            if item[0] == 'warmup':
+                # DDS maps a new writer's shared memory, and the node's first clouds are slow:
+                # warm both up on the bag's first seconds before anything is timed.
+                _, topic, recorded, raw = item
+                if topic in publishers:
+                    due = wall0 + (recorded - start_ns) / 1e9 / max(options.rate, 1.0)
+                    stop.wait(max(0.0, due - time.perf_counter()))
+                    publishers[topic].publish(with_header_stamp(raw, header_stamp(raw) + WARMUP_STAMP_SHIFT))
+                continue
+            if not timing:
+                timing = True
+                if options.warmup > 0:
+                    stop.wait(0.5)  # let the warm-up answers drain
+                wall0 = time.perf_counter()
+            _, passes, topic, recorded, raw = item
+            if topic not in publishers:
+                continue
+            offset = passes * window
+            if options.rate > 0:
+                due = wall0 + ((recorded - start_ns) / 1e9 + offset) / options.rate
+                pause = due - time.perf_counter()
+                if pause > 0:
+                    stop.wait(pause)
+            if passes and not options.keep_stamps:
+                raw = with_header_stamp(raw, header_stamp(raw) + offset)
+            if clock_pub is not None:
+                clock_pub.publish(_clock(recorded + int(offset * 1e9)))
+            sensor = recorder.sensor_of_topic.get(topic) if recorder is not None else None
+            stamp = header_stamp(raw)
+            if sensor is not None:
+                recorder.sent(sensor, stamp, time.perf_counter())
+            publishers[topic].publish(raw)
+            published[topic] += 1
+            if options.rate == 0 and sensor is not None:
+                recorder.wait_answer(sensor, stamp, options.answer_timeout)
+            now = time.perf_counter()
+            if options.progress and now - last_progress > 0.5:
+                last_progress = now
+                counts = '  '.join(f'{t.rsplit("/", 2)[-2] if t.count("/") > 1 else t} {n}' for t, n in published.items())
+                print(f'\rreplay {(recorded - start_ns) / 1e9 + offset:7.2f} s of {window:.2f} s  {counts}   ',
+                      end='', file=sys.stderr, flush=True)
+        if options.progress:
+            print(file=sys.stderr)
+        seconds = time.perf_counter() - wall0
+        if recorder is not None:
+            recorder.wait_idle(2.0)
+        return {'published': published, 'seconds': seconds}
+    finally:
+        finished.set()
+        while reader.is_alive():  # let the reader see the stop instead of blocking on a full queue
+            try:
+                messages.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        node.destroy_node()
+
+
+def _clock(nanoseconds: int):
+    from builtin_interfaces.msg import Time  # noqa: PLC0415
+    from rosgraph_msgs.msg import Clock  # noqa: PLC0415
+
+    return Clock(clock=Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000))
+
+
+def sensor_topics(pairs: list[str]) -> dict[str, str]:
+    """topic -> sensor name: the package defaults, overridden by NAME=TOPIC arguments."""
+    mapping = {topic: sensor for sensor, topic in params.DEFAULT_SENSOR_TOPICS.items()}
+    for pair in pairs:
+        name, sep, topic = pair.partition('=')
+        if not sep or not name or not topic:
+            msg = f'--sensor takes NAME=TOPIC, got {pair!r}'
+            raise SystemExit(msg)
+        mapping = {t: s for t, s in mapping.items() if s != name}
+        mapping[topic] = name
+    return mapping
+
+
+def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_name: str = params.NODE_NAME,
+            stop: threading.Event | None = None) -> tuple[dict, Recorder]:
+    """Replay with a recorder attached; returns (report, recorder). The caller closes the recorder."""
+    recorder = Recorder(sensors, node_name)
+    result = replay(bag, options, recorder, stop)
+    time.sleep(0.1)
+    used = {s: t for s, t in recorder.times.items() if t.sent}
+    # the node publishes diagnostics periodically: wait for one that covers the last clouds
+    time.sleep(1.1)
+    return summarize(used, result['seconds']), recorder
+
+
+def sweep_rates(args, options: ReplayOptions, stop: threading.Event) -> int:
+    from dataclasses import replace  # noqa: PLC0415
+
+    results = {}
+    for rate in args.rates:
+        report, recorder = run_hil(args.bag, replace(options, rate=rate), sensor_topics(args.sensor), args.node_name, stop)
+        recorder.close()
+        results[rate] = report
+        dropped = sum(row['dropped'] for row in report.values())
+        worst = max(row['latency_ms']['p99'] for row in report.values())
+        print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms')
+    clean = [rate for rate, report in results.items() if all(row['dropped'] == 0 for row in report.values())]
+    best = max(clean) if clean else None
+    print(f'highest rate with no drops: {best:g}x' if best is not None else 'frames dropped at every rate tried')
+    if args.json:
+        write_atomically(args.json, json.dumps({'bag': str(args.bag), 'highest_rate_without_drops': best,
+                                                'rates': {f'{r:g}': rep for r, rep in results.items()}}, indent=2))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_replay', description=__doc__.split('\n')[0])
+    parser.add_argument('bag', type=Path, help='rosbag2 folder (db3 or mcap)')
+    parser.add_argument('--rate', type=float, default=1.0, help='speed factor; 0 = as fast as the node keeps up')
+    parser.add_argument('--loop', action='store_true', help='repeat until interrupted')
+    parser.add_argument('--passes', type=int, default=1, help='repeat this many times (default 1)')
+    parser.add_argument('--topics', nargs='+', help='cloud topics to publish (default: all PointCloud2 topics)')
+    parser.add_argument('--start', type=float, default=0.0, help='seconds from the bag start')
+    parser.add_argument('--duration', type=float, help='seconds to play')
+    parser.add_argument('--clock', action='store_true', help='publish /clock from the recording time (use_sim_time)')
+    parser.add_argument('--keep-stamps', action='store_true', help='do not shift stamps forward on later passes')
+    parser.add_argument('--hil', action='store_true', help="time the running node's answers")
+    parser.add_argument('--rates', type=lambda text: [float(v) for v in text.split(',')], metavar='R1,R2,...',
+                        help='HIL at each rate in turn; reports the highest at which no frame was dropped')
+    parser.add_argument('--sensor', action='append', default=[], metavar='NAME=TOPIC',
+                        help='node sensor NAME listens on TOPIC (defaults: ouster, zed)')
+    parser.add_argument('--node-name', default=params.NODE_NAME)
+    parser.add_argument('--json', type=Path, help='HIL report as JSON')
+    parser.add_argument('--csv', type=Path, help='HIL report as CSV')
+    parser.add_argument('--warmup', type=float, default=None,
+                        help='seconds of the bag played first and not timed (default: 1 with --hil, else 0)')
+    parser.add_argument('--no-progress', action='store_true')
+    args = parser.parse_args(argv)
+    if args.rate < 0:
+        parser.error('--rate must be >= 0')
+    options = ReplayOptions(rate=args.rate, loop=0 if args.loop else max(1, args.passes),
+                            topics=tuple(args.topics) if args.topics else None, start=args.start,
+                            duration=args.duration, clock=args.clock, keep_stamps=args.keep_stamps,
+                            progress=not args.no_progress,
+                            warmup=args.warmup if args.warmup is not None else (1.0 if args.hil or args.rate == 0 else 0.0))
+    apply_loopback_environment()
+    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+
+    keep_large_buffers()
+    import rclpy  # noqa: PLC0415
+
+    rclpy.init()
+    stop = threading.Event()
+    try:
+        if args.rates:
+            return sweep_rates(args, options, stop)
+        if args.hil or args.rate == 0:
+            report, recorder = run_hil(args.bag, options, sensor_topics(args.sensor), args.node_name, stop)
+            recorder.close()
+            print(table(report))
+            write_report(report, args.json, args.csv, {'bag': str(args.bag), 'rate': args.rate})
+        else:
+            result = replay(args.bag, options, None, stop)
+            print(f"published {sum(result['published'].values())} clouds in {result['seconds']:.2f} s")
+        return 0
+    except KeyboardInterrupt:
+        stop.set()
+        print('\nreplay: interrupted', file=sys.stderr)
+        return 130
+    except WindrowError as err:
+        print(f'windrow_centerline_replay: {err}', file=sys.stderr)
+        return 2
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""The tractor's motion: driving along a windrow with a wandering offset, yaw, roll and pitch."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from windrow_centerline.geometry import RigidTransform, rotation_from_rpy
+from windrow_centerline.sim.field import Field, Windrow
+
+
+@dataclass(frozen=True)
+class Oscillation:
+    """mean + amplitude * sin(2 pi t / period + phase)."""
+
+    mean: float = 0.0
+    amplitude: float = 0.0
+    period: float = 10.0
+    phase: float = 0.0
+
+    def __call__(self, t: float) -> float:
+        return self.mean + self.amplitude * math.sin(2 * math.pi * t / self.period + self.phase)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """Follows ``windrow`` at ``speed`` from Y = start_y; offsets and angles in the vehicle's terms:
+    offset > 0 puts the tractor to the right (+X) of the windrow centre, yaw > 0 turns its nose
+    left (counter-clockwise), roll > 0 lifts its left side, pitch > 0 lifts its nose."""
+
+    windrow: Windrow
+    speed: float = 2.8  # m/s (10 km/h); 5-15 km/h is 1.4-4.2 m/s
+    start_y: float = 0.0
+    offset: Oscillation = Oscillation()
+    yaw: Oscillation = Oscillation()  # rad, relative to the windrow direction
+    roll: Oscillation = Oscillation()
+    pitch: Oscillation = Oscillation()
+
+    def vehicle_to_world(self, t: float, surface: Field) -> RigidTransform:
+        """T_world_vehicle at time t (base_link on the ground under the tractor)."""
+        y = self.start_y + self.speed * t
+        direction = float(self.windrow.course_direction(y))
+        heading = -math.atan(direction) + self.yaw(t)  # base_link y along the row, turned by yaw
+        x = float(self.windrow.course(y)) + self.offset(t)
+        z = float(surface.ground(np.array(x), np.array(y)))
+        # base_link: x right, y forward, z up; roll is about y (forward), pitch about x (lateral).
+        rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.pitch(t), 0.0, 0.0)
+                    @ rotation_from_rpy(0.0, self.roll(t), 0.0))
+        return RigidTransform(rotation, np.array([x, y, z]))

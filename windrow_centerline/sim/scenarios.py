@@ -1,0 +1,86 @@
+"""Named scenarios: a field and a drive along it, irregularities drawn from a seed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+
+import numpy as np
+
+from windrow_centerline.sim.field import Field, Windrow, Wobble
+from windrow_centerline.sim.motion import Drive, Oscillation
+
+DESCRIPTIONS = {
+    'straight': 'a straight windrow, the tractor wandering +-10 cm and +-1.5 degrees about it',
+    'curve': 'a gently curving windrow (2 m over 60 m, radius down to about 45 m)',
+    'offset': 'the tractor 0.5 m right of the windrow and turned 4 degrees to it',
+    'end': 'the windrow ends halfway through the slice',
+    'gaps': 'the windrow has gaps of 2-3 m',
+    'two-windrows': 'a neighbouring windrow 3.5 m to the left',
+    'slope': 'ground sloping 6 % across and 3 % along the drive',
+}
+NAMES = tuple(DESCRIPTIONS)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    surface: Field
+    drive: Drive
+    seconds: float
+
+    @property
+    def followed(self) -> Windrow:
+        return self.drive.windrow
+
+    def distance(self) -> float:
+        return self.drive.speed * self.seconds
+
+
+def irregular_windrow(rng: np.random.Generator, **fields) -> Windrow:
+    """A windrow with hay-like irregularity: centre meander ~2 cm, width and height +-10 %."""
+    base = Windrow(
+        width=float(rng.uniform(1.3, 1.8)),
+        height=float(rng.uniform(0.3, 0.5)),
+        meander=Wobble.random(rng, 0.02, (3.0, 12.0)),
+        width_wobble=Wobble.random(rng, 0.08, (2.0, 10.0)),
+        height_wobble=Wobble.random(rng, 0.08, (1.5, 8.0)),
+    )
+    return replace(base, **fields)
+
+
+def build(name: str, seconds: float = 10.0, seed: int = 0) -> Scenario:
+    """The scenario ``name`` (one of NAMES) lasting ``seconds``."""
+    if name not in DESCRIPTIONS:
+        msg = f"unknown scenario '{name}' (choose from {', '.join(NAMES)})"
+        raise ValueError(msg)
+    rng = np.random.default_rng(seed)
+    speed = 10 / 3.6
+    windrow = irregular_windrow(rng)
+    drive = dict(
+        speed=speed,
+        offset=Oscillation(0.0, 0.10, float(rng.uniform(6, 10)), float(rng.uniform(0, 6))),
+        yaw=Oscillation(0.0, math.radians(1.5), float(rng.uniform(5, 9)), float(rng.uniform(0, 6))),
+        roll=Oscillation(0.0, math.radians(1.0), float(rng.uniform(2, 4)), float(rng.uniform(0, 6))),
+        pitch=Oscillation(0.0, math.radians(0.5), float(rng.uniform(1.5, 3)), float(rng.uniform(0, 6))),
+    )
+    surface = dict(slope_x=0.01, slope_y=0.005, roughness=Wobble.random(rng, 0.015, (1.5, 8.0), two_d=True),
+                   stubble=0.04)
+    others: tuple[Windrow, ...] = ()
+    travel = speed * seconds
+    if name == 'curve':
+        windrow = replace(windrow, bend=2.0, bend_length=60.0)
+        drive['speed'] = 8 / 3.6
+    elif name == 'offset':
+        drive['offset'] = Oscillation(0.5, 0.05, 8.0)
+        drive['yaw'] = Oscillation(math.radians(4.0), math.radians(0.5), 7.0)
+    elif name == 'end':
+        windrow = replace(windrow, end=travel / 2 + 6.0)  # the hay in view runs out halfway
+    elif name == 'gaps':
+        starts = np.arange(8.0, travel + 20.0, 10.0) + rng.uniform(-1, 1, int(np.ceil((travel + 12) / 10)))
+        windrow = replace(windrow, gaps=tuple((float(s), float(s + rng.uniform(2, 3))) for s in starts))
+    elif name == 'two-windrows':
+        others = (irregular_windrow(rng, x0=-3.5),)
+    elif name == 'slope':
+        surface.update(slope_x=0.06, slope_y=0.03)
+    return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)

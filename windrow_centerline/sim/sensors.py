@@ -1,0 +1,135 @@
+"""Sensor models: Ouster OS0-128 and ZED2i by ray casting the field from their poses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from windrow_centerline.cloud import CloudLayout
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.sim.field import Field, HeightRaster
+from windrow_centerline.synthetic import ouster_cloud, zed_cloud
+
+
+def _stubble_lift(surface: Field, world: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Ground returns come from somewhere up the cut stalks: up to ``stubble`` above the soil."""
+    bare = surface.hay(world[:, 0], world[:, 1]) < 0.01
+    return np.where(bare, rng.uniform(0.0, surface.stubble, world.shape[0]), 0.0)
+
+
+@dataclass(frozen=True)
+class OusterModel:
+    """OS0-128: ``rows`` beams evenly over a 90 degree vertical field, ``columns`` azimuths.
+
+    Row 0 is the top beam (+45 degrees). Column j looks at azimuth pi - 2 pi j / columns in
+    os_sensor (column 0 backwards, turning clockwise seen from above, as the sensor spins).
+    """
+
+    rows: int = 128
+    columns: int = 1024
+    vertical_fov_deg: float = 90.0
+    rate_hz: float = 18.3
+    max_range: float = 50.0
+    min_range: float = 0.3
+    range_noise: float = 0.01  # 1 sigma [m]
+    dropout: float = 0.01  # fraction of valid returns lost anyway
+
+    def elevations(self) -> np.ndarray:
+        half = math.radians(self.vertical_fov_deg) / 2
+        return np.linspace(half, -half, self.rows)
+
+    def azimuths(self) -> np.ndarray:
+        return np.pi - 2 * np.pi * np.arange(self.columns) / self.columns
+
+    def directions(self) -> np.ndarray:
+        """(rows, columns, 3) unit vectors in os_sensor."""
+        elevation = self.elevations()[:, None]
+        azimuth = self.azimuths()[None, :]
+        return np.stack(np.broadcast_arrays(np.cos(elevation) * np.cos(azimuth),
+                                            np.cos(elevation) * np.sin(azimuth),
+                                            np.sin(elevation)), axis=-1)
+
+    def capture(self, surface: Field, raster: HeightRaster, sensor_to_world: RigidTransform,
+                rng: np.random.Generator) -> tuple[CloudLayout, bytes]:
+        """One organized frame in the driver's layout; no-returns are all-zero points."""
+        local = self.directions().reshape(-1, 3)
+        world = local @ sensor_to_world.rotation.T
+        distance = raster.cast(sensor_to_world.translation, world, self.max_range)
+        distance = distance + rng.normal(0.0, self.range_noise, distance.shape)
+        valid = np.isfinite(distance) & (distance >= self.min_range) & (distance <= self.max_range)
+        valid &= rng.random(distance.shape) >= self.dropout
+        points = np.zeros_like(local)
+        points[valid] = local[valid] * distance[valid, None]
+        hits = sensor_to_world.apply(points[valid])
+        lift = _stubble_lift(surface, hits, rng)
+        points[valid] += lift[:, None] * sensor_to_world.rotation[2]  # world up, in sensor axes
+        return ouster_cloud(points.astype(np.float32), self.rows, self.columns)
+
+
+@dataclass(frozen=True)
+class ZedModel:
+    """ZED2i left camera as a pinhole (zed_left_camera_frame: x forward, y left, z up) with
+    stereo depth noise sigma_z = z^2 * disparity_noise / (focal * baseline).
+
+    The disparity error has a smooth part (stereo matching errs in patches) and a white part.
+    ``columns`` x ``rows`` rays stand for the wrapper's downsampled cloud; returns beyond
+    ``max_depth`` are clipped and isolated points removed, as the dataset's filter did.
+    """
+
+    columns: int = 440
+    rows: int = 248
+    horizontal_fov_deg: float = 110.0
+    vertical_fov_deg: float = 70.0
+    focal_px: float = 448.0  # at the native 1280 px width
+    native_width: int = 1280
+    baseline: float = 0.12
+    disparity_noise_px: float = 0.08
+    smooth_fraction: float = 0.8  # of the disparity error that is spatially smooth
+    rate_hz: float = 23.5
+    max_depth: float = 10.0
+    min_depth: float = 0.3
+    voxel: float = 0.15  # isolated-point filter: voxels with fewer than 2 points are dropped
+
+    def directions(self) -> np.ndarray:
+        """(rows, columns, 3) rays (x = 1) in zed_left_camera_frame."""
+        half_h = math.tan(math.radians(self.horizontal_fov_deg) / 2)
+        half_v = math.tan(math.radians(self.vertical_fov_deg) / 2)
+        left = np.linspace(half_h, -half_h, self.columns)[None, :]
+        up = np.linspace(half_v, -half_v, self.rows)[:, None]
+        return np.stack(np.broadcast_arrays(np.ones_like(left * up), left, up), axis=-1)
+
+    def depth_sigma(self, depth: np.ndarray) -> np.ndarray:
+        """1-sigma depth error [m] at ``depth``: grows with its square."""
+        return depth**2 * self.disparity_noise_px / (self.focal_px * self.baseline)
+
+    def capture(self, surface: Field, raster: HeightRaster, sensor_to_world: RigidTransform,
+                rng: np.random.Generator) -> tuple[CloudLayout, bytes]:
+        rays = self.directions()
+        norms = np.linalg.norm(rays, axis=-1)
+        unit = (rays / norms[..., None]).reshape(-1, 3)
+        world = unit @ sensor_to_world.rotation.T
+        distance = raster.cast(sensor_to_world.translation, world, self.max_depth * norms.max())
+        depth = distance / norms.reshape(-1)  # along the optical axis (x)
+        # disparity error: smooth over the image plus white
+        v, u = np.meshgrid(np.linspace(0, 1, self.rows), np.linspace(0, 1, self.columns), indexing='ij')
+        smooth = np.zeros_like(u)
+        for _ in range(4):
+            k = rng.uniform(2, 8, 2) * 2 * np.pi
+            smooth += np.cos(k[0] * u + k[1] * v + rng.uniform(0, 2 * np.pi)) / math.sqrt(2)
+        error = (self.smooth_fraction * smooth / 2 + (1 - self.smooth_fraction) * rng.normal(size=u.shape))
+        depth = depth + self.depth_sigma(depth) * error.reshape(-1)
+        valid = np.isfinite(depth) & (depth >= self.min_depth) & (depth <= self.max_depth)
+        points = rays.reshape(-1, 3)[valid] * depth[valid, None]
+        hits = sensor_to_world.apply(points)
+        points = points + _stubble_lift(surface, hits, rng)[:, None] * sensor_to_world.rotation[2]
+        keep = self._not_isolated(points)
+        hay = surface.hay(hits[keep, 0], hits[keep, 1]) > 0.02
+        colour = np.where(hay, 0xD8B040, 0x6B5B3A)  # straw on brown stubble
+        return zed_cloud(points[keep].astype(np.float32), colour)
+
+    def _not_isolated(self, points: np.ndarray) -> np.ndarray:
+        keys = np.floor(points / self.voxel).astype(np.int64)
+        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        return counts[inverse.reshape(-1)] >= 2

@@ -1,0 +1,70 @@
+"""windrow_centerline_make_slice / windrow_centerline_pack_real: write bag slices."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+import time
+
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.sim.scenarios import DESCRIPTIONS, NAMES, build
+from windrow_centerline.slices import SliceOptions, write_real_slice, write_scenario_slice
+
+
+def _progress(done: int, total: int) -> None:
+    if done == total or done % 10 == 0:
+        print(f'\r  frame {done} of {total}', end='\n' if done == total else '', file=sys.stderr, flush=True)
+
+
+def make_slice(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='windrow_centerline_make_slice',
+        description='Simulate a scenario and write it as a ROS 2 bag like the windrow dataset\'s, '
+                    'with ground truth on /ground_truth/centerline.',
+        epilog='scenarios: ' + '; '.join(f'{k}: {v}' for k, v in DESCRIPTIONS.items()))
+    parser.add_argument('output', type=Path, help='bag folder to create (must not exist)')
+    parser.add_argument('--scenario', choices=NAMES, default='straight')
+    parser.add_argument('--seconds', type=float, default=10.0)
+    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--format', choices=('db3', 'mcap'), default='mcap')
+    parser.add_argument('--urdf', type=Path, help='rig URDF (default: the packaged Vario 700 rig)')
+    parser.add_argument('--ouster-columns', type=int, choices=(512, 1024, 2048), default=1024)
+    parser.add_argument('--ouster-rate', type=float, default=18.3, help='Hz (the driver offers 10 or 20; the dataset 18.3)')
+    parser.add_argument('--ouster-sensor-clock', type=float, metavar='OFFSET',
+                        help='stamp Ouster clouds from the sensor clock: ROS time minus OFFSET seconds')
+    parser.add_argument('--workers', type=int, default=2)
+    args = parser.parse_args(argv)
+    if args.seconds <= 0:
+        parser.error('--seconds must be positive')
+    options = SliceOptions(ouster_columns=args.ouster_columns, ouster_rate=args.ouster_rate,
+                           sensor_clock_offset=args.ouster_sensor_clock, workers=args.workers)
+    started = time.perf_counter()
+    try:
+        summary = write_scenario_slice(args.output, build(args.scenario, args.seconds, args.seed), args.seed,
+                                       args.format, args.urdf, options, progress=_progress)
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_make_slice: {err}', file=sys.stderr)
+        return 2
+    print(f"wrote {summary['path']}: {args.scenario}, {args.seconds:g} s, {summary['frames']['ouster']} Ouster and "
+          f"{summary['frames']['zed']} ZED clouds, in {time.perf_counter() - started:.1f} s")
+    return 0
+
+
+def pack_real(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='windrow_centerline_pack_real',
+        description='Pack the real Ouster and ZED frames (PCD) into a bag slice, each repeated at its rate.')
+    parser.add_argument('real_dir', type=Path, help='folder with ouster_frame_000.pcd, zed2i_frame_000.pcd, URDFs')
+    parser.add_argument('output', type=Path, help='bag folder to create (must not exist)')
+    parser.add_argument('--seconds', type=float, default=2.0)
+    parser.add_argument('--format', choices=('db3', 'mcap'), default='mcap')
+    parser.add_argument('--urdf-name', default='vario700_sensorrig_msa.urdf')
+    args = parser.parse_args(argv)
+    try:
+        summary = write_real_slice(args.output, args.real_dir, args.seconds, args.format, args.urdf_name)
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_pack_real: {err}', file=sys.stderr)
+        return 2
+    print(f"wrote {summary['path']}: {summary['frames']['ouster']} Ouster and {summary['frames']['zed']} ZED clouds")
+    return 0

@@ -1,0 +1,156 @@
+"""Bag slices: simulated scenarios with ground truth, and the real frames packed as a slice.
+
+They look like the windrow dataset's bags (Zenodo 17486318): the same topics, driver
+layouts and rates (Ouster 18.3 Hz, ZED 23.5 Hz), /tf_static and /robot_description from
+the rig URDF, recording times a little after the stamps. Simulated slices add the truth
+on /ground_truth/centerline (and the edges), one Path per cloud, stamped like that cloud.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+import os
+from pathlib import Path
+
+import numpy as np
+
+from windrow_centerline import bagwrite
+from windrow_centerline.bagwrite import OUSTER_TOPIC, TRUTH_EDGE_TOPICS, TRUTH_TOPIC, ZED_TOPIC
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.sim.field import HeightRaster
+from windrow_centerline.sim.scenarios import Scenario
+from windrow_centerline.sim.sensors import OusterModel, ZedModel
+from windrow_centerline.sim.truth import truth_in_vehicle
+from windrow_centerline.urdf import parse_urdf
+
+# 2025-08-01 10:00 UTC, a summer morning: the clock of the simulated drives.
+EPOCH = 1_754_042_400.0
+FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
+TOPICS = {'ouster': OUSTER_TOPIC, 'zed': ZED_TOPIC}
+# Driver to recorder delay [s] (mean, spread): recording time = stamp + this.
+LATENCY = {'ouster': (0.012, 0.002), 'zed': (0.040, 0.005)}
+
+
+@dataclass(frozen=True)
+class SliceOptions:
+    ouster_columns: int = 1024
+    ouster_rate: float = 18.3
+    zed_rate: float = 23.5
+    sensor_clock_offset: float | None = None  # Ouster stamps from its own clock: EPOCH - this
+    workers: int = 2
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    sensor: str
+    index: int
+    time: float  # seconds since the drive started
+
+
+_WORKER: dict = {}
+
+
+def _init_worker(scenario: Scenario, urdf_text: str, options: SliceOptions) -> None:
+    """Per process: the rasterized field and the sensor models (the field is static)."""
+    travel = scenario.distance()
+    xs = scenario.followed.course(np.array([scenario.drive.start_y, scenario.drive.start_y + travel]))
+    x_range = (float(xs.min()) - 30.0, float(xs.max()) + 30.0)
+    y_range = (scenario.drive.start_y - 15.0, scenario.drive.start_y + travel + 35.0)
+    tree = parse_urdf(urdf_text, 'slice URDF')
+    _WORKER.update(
+        scenario=scenario,
+        raster=HeightRaster.build(scenario.surface, x_range, y_range),
+        models={'ouster': OusterModel(columns=options.ouster_columns, rate_hz=options.ouster_rate),
+                'zed': ZedModel(rate_hz=options.zed_rate)},
+        mounts={s: tree.transform('base_link', f) for s, f in FRAMES.items()},
+    )
+
+
+def _render(job: FrameJob, seed: int) -> tuple[FrameJob, object, bytes, object]:
+    scenario: Scenario = _WORKER['scenario']
+    rng = np.random.default_rng([seed, job.index, 0 if job.sensor == 'ouster' else 1])
+    vehicle = scenario.drive.vehicle_to_world(job.time, scenario.surface)
+    sensor = vehicle @ _WORKER['mounts'][job.sensor]
+    layout, data = _WORKER['models'][job.sensor].capture(scenario.surface, _WORKER['raster'], sensor, rng)
+    truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle)
+    return job, layout, data, truth
+
+
+def frame_jobs(seconds: float, options: SliceOptions) -> list[FrameJob]:
+    jobs = []
+    for sensor, rate, phase in (('ouster', options.ouster_rate, 0.0), ('zed', options.zed_rate, 0.013)):
+        count = int(np.floor((seconds - phase) * rate)) + 1
+        jobs += [FrameJob(sensor, k, phase + k / rate) for k in range(count) if phase + k / rate < seconds]
+    return sorted(jobs, key=lambda job: job.time)
+
+
+def write_scenario_slice(destination: Path, scenario: Scenario, seed: int = 0, fmt: str = 'mcap',
+                         urdf_path: Path | None = None, options: SliceOptions = SliceOptions(),
+                         progress=None) -> dict:
+    """Simulate ``scenario`` and write it as a bag at ``destination``; returns a summary."""
+    urdf_path = Path(urdf_path) if urdf_path is not None else config_file(DEFAULT_URDF)
+    urdf_text = urdf_path.read_text()
+    tree = parse_urdf(urdf_text, str(urdf_path))
+    jobs = frame_jobs(scenario.seconds, options)
+    rng = np.random.default_rng([seed, 99])
+    counts = {'ouster': 0, 'zed': 0}
+    with bagwrite.open_bag(destination, fmt) as bag:
+        _statics(bag, tree, urdf_text)
+        for topic in (TRUTH_TOPIC, *TRUTH_EDGE_TOPICS):
+            bag.add(topic, 'nav_msgs/msg/Path', bagwrite.qos(True, 10))
+        workers = max(1, min(options.workers, os.cpu_count() or 1))
+        with ProcessPoolExecutor(workers, initializer=_init_worker,
+                                 initargs=(scenario, urdf_text, options)) as pool:
+            for done, (job, layout, data, truth) in enumerate(
+                    pool.map(_render, jobs, [seed] * len(jobs), chunksize=2)):
+                stamp = EPOCH + job.time
+                sensor_stamp = stamp
+                if job.sensor == 'ouster' and options.sensor_clock_offset is not None:
+                    sensor_stamp = stamp - options.sensor_clock_offset
+                mean, spread = LATENCY[job.sensor]
+                recorded = int(round((stamp + mean + rng.uniform(-spread, spread)) * 1e9))
+                bag.write(TOPICS[job.sensor], recorded, bagwrite.cloud_msg(layout, data, sensor_stamp, FRAMES[job.sensor]))
+                bag.write(TRUTH_TOPIC, recorded, bagwrite.path_msg(truth.centre, sensor_stamp, 'base_link'))
+                for topic, edge in zip(TRUTH_EDGE_TOPICS, (truth.left, truth.right)):
+                    bag.write(topic, recorded, bagwrite.path_msg(edge, sensor_stamp, 'base_link'))
+                counts[job.sensor] += 1
+                if progress is not None:
+                    progress(done + 1, len(jobs))
+    return {'path': str(destination), 'scenario': scenario.name, 'seconds': scenario.seconds, 'seed': seed,
+            'format': fmt, 'frames': counts}
+
+
+def _statics(bag: bagwrite.BagOutput, tree, urdf_text: str) -> None:
+    """/robot_description and /tf_static, latched, recorded at the start; sensor connections."""
+    bag.add('/robot_description', 'std_msgs/msg/String', bagwrite.LATCHED)
+    bag.add('/tf_static', 'tf2_msgs/msg/TFMessage', bagwrite.LATCHED)
+    for topic in (OUSTER_TOPIC, ZED_TOPIC):
+        bag.add(topic, 'sensor_msgs/msg/PointCloud2', bagwrite.SENSOR_QOS[topic])
+    start = int((EPOCH - 0.5) * 1e9)
+    bag.write('/robot_description', start, bagwrite.string_msg(urdf_text))
+    bag.write('/tf_static', start, bagwrite.tf_static_msg(tree, EPOCH - 0.5))
+
+
+def write_real_slice(destination: Path, real_dir: Path, seconds: float = 2.0, fmt: str = 'mcap',
+                     urdf_name: str = 'vario700_sensorrig_msa.urdf') -> dict:
+    """The two real frames as a slice: each published at its sensor's rate for ``seconds``
+    (the same scene throughout), with the rig URDF of the recordings. No ground truth."""
+    from windrow_centerline.pcd import read_pcd  # noqa: PLC0415
+
+    real_dir = Path(real_dir)
+    urdf_text = (real_dir / urdf_name).read_text()
+    tree = parse_urdf(urdf_text, str(real_dir / urdf_name))
+    clouds = {'ouster': read_pcd(real_dir / 'ouster_frame_000.pcd'),
+              'zed': read_pcd(real_dir / 'zed2i_frame_000.pcd')}
+    options = SliceOptions()
+    counts = {'ouster': 0, 'zed': 0}
+    with bagwrite.open_bag(destination, fmt) as bag:
+        _statics(bag, tree, urdf_text)
+        for job in frame_jobs(seconds, options):
+            cloud = clouds[job.sensor]
+            stamp = EPOCH + job.time
+            recorded = int(round((stamp + LATENCY[job.sensor][0]) * 1e9))
+            bag.write(TOPICS[job.sensor], recorded, bagwrite.cloud_msg(cloud.layout, cloud.data, stamp, FRAMES[job.sensor]))
+            counts[job.sensor] += 1
+    return {'path': str(destination), 'scenario': 'real', 'seconds': seconds, 'format': fmt, 'frames': counts}
