@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test benchmark params clean
+.PHONY: demo test benchmark hil params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -22,6 +22,9 @@ test: $(STAMP)
 
 benchmark: $(STAMP)
 	$(VENV)/bin/windrow_centerline_benchmark --real ../shared/real
+
+hil: $(STAMP)
+	scripts/hil_benchmark.sh
 
 # Regenerate the params file from the parameter table (a test checks it is current).
 params: $(STAMP)

@@ -58,9 +58,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', type=FilePath, help='also write the figures here')
     args = parser.parse_args(argv)
     apply_loopback_environment()
-    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
 
-    keep_large_buffers()
+    tune_process()
     import rclpy  # noqa: PLC0415
     from rclpy.parameter import Parameter  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415

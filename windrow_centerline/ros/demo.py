@@ -77,9 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
     args = parser.parse_args(argv)
     apply_loopback_environment()
-    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
 
-    keep_large_buffers()
+    tune_process()
     import rclpy  # noqa: PLC0415 (after the DDS environment is set)
 
     from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415

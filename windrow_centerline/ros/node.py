@@ -44,7 +44,7 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.monitor import SensorMonitor
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
-from windrow_centerline.ros.allocator import keep_large_buffers
+from windrow_centerline.ros.process import tune_process
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
 _ROS_TYPES = {
@@ -296,7 +296,7 @@ class WindrowCenterlineNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    keep_large_buffers()  # before the first cloud is taken: see allocator.py
+    tune_process()  # before the first cloud is taken: see process.py
     rclpy.init(args=args)
     try:
         node = WindrowCenterlineNode()

@@ -343,9 +343,13 @@ def sweep_rates(args, options: ReplayOptions, stop: threading.Event) -> int:
         dropped = sum(row['dropped'] for row in report.values())
         worst = max(row['latency_ms']['p99'] for row in report.values())
         print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms')
-    clean = [rate for rate, report in results.items() if all(row['dropped'] == 0 for row in report.values())]
-    best = max(clean) if clean else None
-    print(f'highest rate with no drops: {best:g}x' if best is not None else 'frames dropped at every rate tried')
+    best = None  # the highest rate up to which no rate tried dropped a frame
+    for rate in sorted(results):
+        if any(row['dropped'] for row in results[rate].values()):
+            break
+        best = rate
+    print(f'highest rate with no drops (at it and every lower rate tried): {best:g}x' if best is not None
+          else f'frames dropped already at {min(results):g}x')
     if args.json:
         write_atomically(args.json, json.dumps({'bag': str(args.bag), 'highest_rate_without_drops': best,
                                                 'rates': {f'{r:g}': rep for r, rep in results.items()}}, indent=2))
@@ -381,11 +385,11 @@ def main(argv: list[str] | None = None) -> int:
                             topics=tuple(args.topics) if args.topics else None, start=args.start,
                             duration=args.duration, clock=args.clock, keep_stamps=args.keep_stamps,
                             progress=not args.no_progress,
-                            warmup=args.warmup if args.warmup is not None else (1.0 if args.hil or args.rate == 0 else 0.0))
+                            warmup=args.warmup if args.warmup is not None else (1.0 if args.hil or args.rates or args.rate == 0 else 0.0))
     apply_loopback_environment()
-    from windrow_centerline.ros.allocator import keep_large_buffers  # noqa: PLC0415
+    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
 
-    keep_large_buffers()
+    tune_process()
     import rclpy  # noqa: PLC0415
 
     rclpy.init()

@@ -1,4 +1,6 @@
-"""Keep glibc from mapping and unmapping a fresh region for every multi-megabyte cloud.
+"""Process settings for streaming large clouds: the allocator, and BLAS threads.
+
+Keep glibc from mapping and unmapping a fresh region for every multi-megabyte cloud.
 
 rclpy takes each message into a newly allocated buffer. Above glibc's mmap threshold every
 such buffer is a fresh mapping whose pages fault in one by one: measured here, taking a 6 MB
@@ -29,3 +31,21 @@ def keep_large_buffers() -> bool:
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
     return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
+
+
+def single_threaded_blas() -> bool:
+    """One BLAS thread: the core's matrix products are 2 x 3 by 3 x N, too small to share, and
+    OpenBLAS's idle workers spin. Measured here: the node's BLAS worker burned a third of a
+    core during a 3x replay, slowing the callback it was meant to help."""
+    try:
+        from threadpoolctl import threadpool_limits  # noqa: PLC0415
+    except ImportError:
+        return False
+    threadpool_limits(limits=1, user_api='blas')
+    return True
+
+
+def tune_process() -> None:
+    """Both, before the first cloud."""
+    keep_large_buffers()
+    single_threaded_blas()
