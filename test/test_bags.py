@@ -30,7 +30,7 @@ from conftest import SLICE_SECONDS
 
 def cloud_records(bag: Path):
     with open_reader(bag) as reader:
-        connections = connections_of(reader, [OUSTER_TOPIC, ZED_TOPIC], CLOUD_TYPE)
+        connections = connections_of(reader, None, CLOUD_TYPE)
         return [(topic, recorded * 1e-9, header_stamp(raw)) for topic, recorded, raw in raw_messages(reader, connections)]
 
 
@@ -158,3 +158,31 @@ def test_unreadable_bags_say_why(tmp_path):
     with pytest.raises(BagReadError, match='no metadata.yaml'):
         with open_reader(tmp_path / 'empty'):
             pass
+
+
+def test_jazzy_version_9_bags_are_read(tmp_path):
+    from rosbags.rosbag2 import Writer  # noqa: PLC0415
+
+    from windrow_centerline.bagwrite import TYPESTORE, cloud_msg  # noqa: PLC0415
+    from windrow_centerline.cloud import XYZ_FIELDS, XYZ_POINT_STEP  # noqa: PLC0415
+
+    layout = CloudLayout.packed(XYZ_FIELDS, XYZ_POINT_STEP, 1, 2)
+    with Writer(tmp_path / 'jazzy', version=9) as writer:
+        connection = writer.add_connection(OUSTER_TOPIC, 'sensor_msgs/msg/PointCloud2', typestore=TYPESTORE)
+        writer.write(connection, 5_000_000_000, TYPESTORE.serialize_cdr(
+            cloud_msg(layout, bytes(24), 4.99, 'os_sensor'), 'sensor_msgs/msg/PointCloud2'))
+    assert cloud_records(tmp_path / 'jazzy') == [(OUSTER_TOPIC, 5.0, pytest.approx(4.99))]
+
+
+def test_make_slice_command(tmp_path):
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    command = [sys.executable, '-c', 'from windrow_centerline.slice_cli import make_slice; raise SystemExit(make_slice())',
+               str(tmp_path / 'gaps'), '--scenario', 'gaps', '--seconds', '0.3', '--format', 'db3',
+               '--ouster-columns', '512', '--speed-kmh', '12']
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'gaps, 0.3 s, 6 Ouster and 7 ZED clouds' in result.stdout
+    again = subprocess.run(command, capture_output=True, text=True, timeout=120)
+    assert again.returncode == 2 and 'exists already' in again.stderr

@@ -134,17 +134,24 @@ def test_bad_messages_are_counted_and_the_next_good_one_is_processed(node):
     for bad, payload, frame in ((no_z, data, 'os_sensor'), (short, bytes(600), 'os_sensor'),
                                 (layout, data, 'camera_nowhere')):
         probe.publish_cloud('ouster', bad, payload, frame, float(next(STAMPS)))
+    # and serialized bytes cut short, as a damaged driver or bag might send
+    from rclpy.serialization import serialize_message  # noqa: PLC0415
+    from std_msgs.msg import Header  # noqa: PLC0415
+    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+
+    whole = serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor')))
+    probe.publish_message('ouster', whole[:len(whole) // 2])
     seconds, path = send(probe, 'ouster', layout, data)
     np.testing.assert_allclose(path_xyz(path)[:, 0], 0.0, atol=1e-4)
 
     def counted():
         status = probe.latest_diagnostics('ouster')
-        return status is not None and status[2].get('rejected_format') == '2' and status[2].get('rejected_frame') == '1'
+        return status is not None and status[2].get('rejected_format') == '3' and status[2].get('rejected_frame') == '1'
     assert probe.spin_until(counted, 5), probe.latest_diagnostics('ouster')
     level, message, values = probe.latest_diagnostics('ouster')
-    assert level == 1 and '3 messages rejected' in message
-    assert "frame 'camera_nowhere' is not in the URDF" in values['last_rejection']
-    assert values['messages_rejected'] == '3'
+    assert level == 1 and '4 messages rejected' in message
+    assert 'serialized PointCloud2 is truncated in data' in values['last_rejection']
+    assert values['messages_rejected'] == '4'
 
 
 def test_diagnostics_by_value(node):

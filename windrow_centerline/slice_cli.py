@@ -28,6 +28,7 @@ def make_slice(argv: list[str] | None = None) -> int:
     parser.add_argument('--seconds', type=float, default=10.0)
     parser.add_argument('--seed', type=int, default=0)
     parser.add_argument('--format', choices=('db3', 'mcap'), default='mcap')
+    parser.add_argument('--speed-kmh', type=float, help='tractor speed (default: the scenario\'s, 8-10 km/h)')
     parser.add_argument('--urdf', type=Path, help='rig URDF (default: the packaged Vario 700 rig)')
     parser.add_argument('--ouster-columns', type=int, choices=(512, 1024, 2048), default=1024)
     parser.add_argument('--ouster-rate', type=float, default=18.3, help='Hz (the driver offers 10 or 20; the dataset 18.3)')
@@ -41,9 +42,10 @@ def make_slice(argv: list[str] | None = None) -> int:
                            sensor_clock_offset=args.ouster_sensor_clock, workers=args.workers)
     started = time.perf_counter()
     try:
-        summary = write_scenario_slice(args.output, build(args.scenario, args.seconds, args.seed), args.seed,
+        scenario = build(args.scenario, args.seconds, args.seed, args.speed_kmh)
+        summary = write_scenario_slice(args.output, scenario, args.seed,
                                        args.format, args.urdf, options, progress=_progress)
-    except (WindrowError, OSError) as err:
+    except (WindrowError, OSError, ValueError) as err:
         print(f'windrow_centerline_make_slice: {err}', file=sys.stderr)
         return 2
     print(f"wrote {summary['path']}: {args.scenario}, {args.seconds:g} s, {summary['frames']['ouster']} Ouster and "

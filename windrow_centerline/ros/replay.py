@@ -281,7 +281,8 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
             now = time.perf_counter()
             if options.progress and now - last_progress > 0.5:
                 last_progress = now
-                counts = '  '.join(f'{t.rsplit("/", 2)[-2] if t.count("/") > 1 else t} {n}' for t, n in published.items())
+                names = recorder.sensor_of_topic if recorder is not None else {}
+                counts = '  '.join(f'{names.get(t, t)} {n}' for t, n in published.items())
                 print(f'\rreplay {(recorded - start_ns) / 1e9 + offset:7.2f} s of {window:.2f} s  {counts}   ',
                       end='', file=sys.stderr, flush=True)
         if options.progress:

@@ -49,10 +49,13 @@ def irregular_windrow(rng: np.random.Generator, **fields) -> Windrow:
     return replace(base, **fields)
 
 
-def build(name: str, seconds: float = 10.0, seed: int = 0) -> Scenario:
-    """The scenario ``name`` (one of NAMES) lasting ``seconds``."""
+def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | None = None) -> Scenario:
+    """The scenario ``name`` (one of NAMES) lasting ``seconds``; ``speed_kmh`` overrides its speed."""
     if name not in DESCRIPTIONS:
         msg = f"unknown scenario '{name}' (choose from {', '.join(NAMES)})"
+        raise ValueError(msg)
+    if speed_kmh is not None and not 1.0 <= speed_kmh <= 30.0:
+        msg = f'speed {speed_kmh} km/h is outside 1-30 km/h'
         raise ValueError(msg)
     rng = np.random.default_rng(seed)
     speed = 10 / 3.6
@@ -83,4 +86,6 @@ def build(name: str, seconds: float = 10.0, seed: int = 0) -> Scenario:
         others = (irregular_windrow(rng, x0=-3.5),)
     elif name == 'slope':
         surface.update(slope_x=0.06, slope_y=0.03)
+    if speed_kmh is not None:
+        drive['speed'] = speed_kmh / 3.6
     return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)
