@@ -26,9 +26,10 @@ benchmark: $(STAMP)
 hil: $(STAMP)
 	scripts/hil_benchmark.sh
 
-# Regenerate the params file from the parameter table (a test checks it is current).
+# Regenerate the params file and the README table from the parameter table (a test checks both).
 params: $(STAMP)
 	$(VENV)/bin/windrow_centerline_params --format yaml > config/windrow_centerline.yaml
+	$(VENV)/bin/windrow_centerline_params --update-readme README.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -47,5 +47,11 @@ windrow_centerline:
     use_median: false
     # Moving-average window over centerline points (even values are made odd).
     smoothing_window: 5
+    # How row centroids become the line: moving_average (the paper), line or quadratic (robust least squares over the rows).
+    centerline_fit: moving_average
+    # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
+    fit_residual_sigma: 0.02
+    # Height reference per row: none (raw z, the paper) or row_line (a line fitted to the row's lower cells is subtracted, for sloped ground).
+    ground_model: none
     # Ridge points: the highest percent of points of the cell under each centerline point.
     ridge_keep_percent: 30.0

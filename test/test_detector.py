@@ -107,6 +107,59 @@ def test_extrinsics_are_applied():
     np.testing.assert_allclose(line.lateral, 0.2, atol=1e-4)
 
 
+def test_row_ground_line_removes_the_cross_slope_bias():
+    # On 6 % cross slope the uphill cells outweigh the downhill ones: the paper's centroid moves
+    # uphill. Subtracting a line fitted to each row's lower cells restores the symmetric case.
+    scene = RidgeScene(offset=0.2, cross_slope=0.06)
+    points = scene.lattice(0.05, 0.05)
+    paper = run(points).centerline
+    assert np.min(paper.lateral_raw - 0.2) > 0.03
+    grounded = run(points, DetectorSettings(ground_model='row_line')).centerline
+    np.testing.assert_allclose(grounded.lateral_raw, 0.2, atol=1e-4)
+    # the reported height stays that of the surface (not of the relief)
+    np.testing.assert_allclose(grounded.height, paper.height, atol=0.05)
+
+
+@pytest.mark.parametrize('fit', ['line', 'quadratic'])
+def test_robust_fit_has_no_end_row_bias_on_a_heading(fit):
+    heading = math.radians(5.0)
+    scene = RidgeScene(offset=-0.5, heading=heading, width=1.6)
+    settings = DetectorSettings(centerline_fit=fit)
+    line = run(scene.lattice(0.05, 0.05), settings).centerline
+    # the paper's moving average is off by tan(5 deg) = 8.7 cm at the end rows (test above)
+    assert np.max(np.abs(line.lateral - scene.centre(line.forward))) < 0.01
+
+
+def test_curve_is_followed_by_the_quadratic():
+    scene = RidgeScene(offset=0.1, curvature=0.02, width=1.6)
+    truth = scene.centre
+    paper = run(scene.lattice(0.05, 0.05)).centerline
+    fitted = run(scene.lattice(0.05, 0.05), DetectorSettings(centerline_fit='quadratic')).centerline
+    assert np.max(np.abs(fitted.lateral - truth(fitted.forward))) < 0.015
+    assert np.max(np.abs(paper.lateral - truth(paper.forward))) > 0.05
+
+
+def test_robust_fit_is_not_bent_by_one_bad_row():
+    scene = RidgeScene(offset=0.0, width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    # a bale-sized heap 1.2 m to the right in the 6-7 m row drags that row's centroid over
+    heap = RidgeScene(offset=1.4, width=0.8, height=0.9, ridge_start=6.1, ridge_end=6.9).lattice(0.05, 0.05)
+    points = np.vstack([points, heap[heap[:, 2] > 0]])
+    settings = DetectorSettings(centerline_fit='line', fit_residual_sigma=0.0)
+    line = run(points, settings).centerline
+    bad = line.forward == 6.5
+    assert abs(line.lateral_raw[bad][0]) > 0.08
+    np.testing.assert_allclose(line.lateral, 0.0, atol=0.02)
+
+
+def test_few_rows_fall_back_to_a_line_or_the_centroids():
+    short = RidgeScene(offset=0.2, forward_span=(2.0, 6.0)).lattice(0.05, 0.05)  # rows 4.5 and 5.5
+    line = run(short, DetectorSettings(centerline_fit='quadratic')).centerline
+    np.testing.assert_allclose(line.lateral, line.lateral_raw, atol=1e-9)
+    single = RidgeScene(offset=0.2, forward_span=(2.0, 5.0)).lattice(0.05, 0.05)
+    assert len(run(single, DetectorSettings(centerline_fit='line')).centerline) == 1
+
+
 @pytest.mark.parametrize(('values', 'window', 'expected'), [
     ([1.0, 2.0], 5, [1.0, 2.0]),  # fewer than three: unchanged
     ([0.0, 3.0, 6.0, 9.0], 3, [1.5, 3.0, 6.0, 7.5]),

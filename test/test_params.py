@@ -62,4 +62,4 @@ def test_params_file_loads_back_to_the_defaults(repo):
 
 def test_readme_parameter_table_is_current(repo):
     readme = (repo / 'README.md').read_text()
-    assert params.markdown_table() in readme, 'paste `windrow_centerline_params --format markdown` into README.md'
+    assert params.markdown_table() in readme, 'run `make params`'

@@ -170,3 +170,15 @@ def test_detector_on_a_simulated_frame_is_within_the_cell_bound():
     errors = lateral_errors(line.xyz(), truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre)
     summary = error_summary([errors], 1)
     assert len(line) == 6 and summary['max'] < 0.1  # a quarter of a 0.4 m cell
+
+
+def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
+    # The paper's per-row threshold on raw z leans uphill on a 6 % cross slope (15 cm measured on
+    # the scenario set); the row ground line and the robust quadratic take that out.
+    from windrow_centerline.accuracy_cli import IMPROVED, PAPER  # noqa: PLC0415
+    from windrow_centerline.evaluation import scenario_errors  # noqa: PLC0415
+
+    paper, improved = scenario_errors(build('slope', 3.0, seed=2), [PAPER, IMPROVED], [0.5, 1.5, 2.5], seed=2)
+    assert paper['ouster']['rmse'] > 0.08 and paper['zed']['rmse'] > 0.08
+    assert improved['ouster']['rmse'] < 0.02 and improved['zed']['rmse'] < 0.03
+    assert improved['ouster']['frames_with_line'] == 1.0

@@ -43,6 +43,7 @@ class HeightGrid:
     counts: np.ndarray
     heights: np.ndarray  # NaN where the cell is empty
     cell_of_point: np.ndarray  # flat cell index per RegionPoints point, -1 outside the grid
+    forward_mean: np.ndarray  # mean forward coordinate of each cell's points
 
     @property
     def points_in_grid(self) -> int:
@@ -59,6 +60,7 @@ class Centerline:
     height: np.ndarray  # weighted mean cell height [m]
     lateral_raw: np.ndarray  # per-row weighted centroid before smoothing
     forward_axis: str = 'y'
+    forward_raw: np.ndarray | None = None  # where in the row the centroid's points lie (mean forward)
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -157,10 +159,11 @@ def build_grid(region: RegionPoints, settings: DetectorSettings) -> HeightGrid:
             heights = _cell_medians(cell, region.points[inside, 2], counts)
         else:
             heights = np.bincount(cell, weights=heights_in, minlength=n_cells) / counts
+        forward_mean = np.bincount(cell, weights=forward[inside], minlength=n_cells) / counts
     cell_of_point = np.full(lateral.shape, -1, dtype=np.int64)
     cell_of_point[inside] = cell
     shape = (n_forward, n_lateral)
-    return HeightGrid(counts.reshape(shape), heights.reshape(shape), cell_of_point)
+    return HeightGrid(counts.reshape(shape), heights.reshape(shape), cell_of_point, forward_mean.reshape(shape))
 
 
 def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -178,10 +181,67 @@ def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) ->
     return medians
 
 
+def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray) -> np.ndarray:
+    """Least-squares line across each row through its ``chosen`` cells (a constant with one)."""
+    weight = chosen.astype(np.float64)
+    x = np.broadcast_to(cell_lateral, heights.shape)
+    y = np.where(chosen, heights, 0.0)
+    s0 = weight.sum(axis=1)
+    s1 = (weight * x).sum(axis=1)
+    s2 = (weight * x * x).sum(axis=1)
+    sy = y.sum(axis=1)
+    sxy = (y * x).sum(axis=1)
+    det = s0 * s2 - s1 * s1
+    with np.errstate(invalid='ignore', divide='ignore'):
+        slope = np.where(det > 1e-12, (s0 * sxy - s1 * sy) / det, 0.0)
+        offset = np.where(s0 > 0, (sy - slope * s1) / s0, 0.0)
+    return offset[:, None] + slope[:, None] * cell_lateral[None, :]
+
+
+def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray, refits: int = 2) -> np.ndarray:
+    """Per row, the ground as a straight line across it: first through the lower half of the
+    cells, then (``refits`` times) through the half lying lowest relative to that line, which
+    drops the windrow's flanks and takes the ground on both sides of it. (rows, cells)."""
+    masked = np.where(usable, heights, np.nan)
+    chosen = usable & (np.nan_to_num(masked, nan=np.inf) <= _row_median(masked)[:, None])
+    ground = _row_lines(heights, chosen, cell_lateral)
+    for _ in range(refits):
+        residual = np.where(usable, heights - ground, np.nan)
+        chosen = usable & (np.nan_to_num(residual, nan=np.inf) <= _row_median(residual)[:, None])
+        ground = _row_lines(heights, chosen, cell_lateral)
+    return ground
+
+
+def _row_median(values: np.ndarray) -> np.ndarray:
+    with np.errstate(invalid='ignore'), _quiet_nan_warnings():
+        return np.nanmedian(values, axis=1)
+
+
+class _quiet_nan_warnings:
+    """nanmedian of an all-NaN row (no usable cells) is NaN by design; no warning for it."""
+
+    def __enter__(self) -> None:
+        import warnings  # noqa: PLC0415
+
+        self._catch = warnings.catch_warnings()
+        self._catch.__enter__()
+        warnings.simplefilter('ignore', RuntimeWarning)
+
+    def __exit__(self, *exc: object) -> None:
+        self._catch.__exit__(*exc)
+
+
 def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:
     """Per forward row: height-weighted lateral centroid of the cells above the row threshold."""
     usable = grid.counts >= settings.min_points_per_cell
-    heights = np.where(usable, grid.heights, np.inf)
+    lateral_index = np.arange(settings.lateral_cells)
+    cell_lateral = (
+        settings.lateral_min + lateral_index * settings.lateral_resolution + settings.lateral_resolution / 2.0
+    )
+    relief = grid.heights
+    if settings.ground_model == 'row_line':
+        relief = grid.heights - row_ground(grid.heights, usable, cell_lateral)
+    heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
     rows_with_cells = n_usable > 0
     ranked = np.sort(heights, axis=1)
@@ -190,17 +250,29 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:
     above = usable & rows_with_cells[:, None] & (heights > threshold[:, None])
     with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
         weights = np.where(above, heights - threshold[:, None], 0.0)
-    lateral_index = np.arange(settings.lateral_cells)
-    cell_lateral = (
-        settings.lateral_min + lateral_index * settings.lateral_resolution + settings.lateral_resolution / 2.0
-    )
     weight_sum = weights.sum(axis=1)
     rows = np.flatnonzero(weight_sum > 0)
     w = weights[rows]
     lateral = (w * cell_lateral).sum(axis=1) / weight_sum[rows]
-    height = (w * np.where(above[rows], heights[rows], 0.0)).sum(axis=1) / weight_sum[rows]
+    cell_height = np.where(above, grid.heights, 0.0)  # reported height: the surface, not the relief
+    height = (w * cell_height[rows]).sum(axis=1) / weight_sum[rows]
     forward = settings.forward_min + rows * settings.forward_resolution + settings.forward_resolution / 2.0
-    return Centerline(rows, forward, lateral, height, lateral, settings.forward_axis)
+    forward_raw = (w * np.where(above[rows], grid.forward_mean[rows], 0.0)).sum(axis=1) / weight_sum[rows]
+    return Centerline(rows, forward, lateral, height, lateral, settings.forward_axis, forward_raw)
+
+
+def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4) -> np.ndarray:
+    """Least-squares polynomial coefficients (highest first) with Huber reweighting, so a row
+    pulled off by clutter does not bend the line."""
+    weights = np.ones_like(y)
+    coefficients = np.polyfit(x, y, degree)
+    for _ in range(iterations):
+        residual = y - np.polyval(coefficients, x)
+        scale = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+        limit = 1.345 * max(scale, 0.01)  # 1 cm floor: no reweighting below sensor noise
+        weights = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
+        coefficients = np.polyfit(x, y, degree, w=np.sqrt(weights))
+    return coefficients
 
 
 def moving_average(values: np.ndarray, window: int) -> np.ndarray:
@@ -222,15 +294,32 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     return (cumulative[stop] - cumulative[start]) / (stop - start)
 
 
-def smooth(centerline: Centerline, settings: DetectorSettings) -> Centerline:
-    return Centerline(
-        centerline.rows,
-        centerline.forward,
-        moving_average(centerline.lateral_raw, settings.smoothing_window),
-        centerline.height,
-        centerline.lateral_raw,
-        centerline.forward_axis,
-    )
+def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
+    """The row centroids made into the line, as ``centerline_fit`` says.
+
+    moving_average: the reference's shrinking moving average over the rows found. line /
+    quadratic: a robust fit of the centroids against where their points lie along the row,
+    read off at the row centres (a quadratic needs four rows, a line two; fewer: as found);
+    of each row's residual r the part r^2 / (r^2 + fit_residual_sigma^2) is kept.
+    """
+    raw = centerline.lateral_raw
+    if settings.centerline_fit == 'moving_average':
+        lateral = moving_average(raw, settings.smoothing_window)
+    else:
+        degree = 2 if settings.centerline_fit == 'quadratic' and raw.size >= 4 else 1
+        if raw.size >= degree + 1:
+            along = centerline.forward_raw if centerline.forward_raw is not None else centerline.forward
+            coefficients = robust_polyfit(along, raw, degree)
+            lateral = np.polyval(coefficients, centerline.forward)
+            sigma = settings.fit_residual_sigma
+            if sigma > 0:
+                # keep what a row says beyond noise: a real bend of the windrow is not smoothed away
+                residual = raw - np.polyval(coefficients, along)
+                lateral = lateral + residual**2 / (residual**2 + sigma**2) * residual
+        else:
+            lateral = raw.copy()
+    return Centerline(centerline.rows, centerline.forward, lateral, centerline.height, raw,
+                      centerline.forward_axis, centerline.forward_raw)
 
 
 def ridge_points(
@@ -301,7 +390,7 @@ def detect(
     clock.lap('transform')
     grid = build_grid(region, settings)
     clock.lap('grid')
-    centerline = smooth(row_centroids(grid, settings), settings)
+    centerline = fit_line(row_centroids(grid, settings), settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')

@@ -32,3 +32,34 @@ def error_summary(per_frame: list[np.ndarray], frames: int) -> dict[str, float]:
         'points': int(values.size),
         'frames_with_line': with_line / frames if frames else float('nan'),
     }
+
+
+def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None) -> list[dict[str, dict]]:
+    """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
+    one {sensor: error_summary} per settings. Frames are rendered once and shared."""
+    from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
+    from windrow_centerline.detector import detect  # noqa: PLC0415
+    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
+    from windrow_centerline.sim.field import HeightRaster  # noqa: PLC0415
+    from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
+    from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
+    from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
+
+    tree = load_urdf(urdf_path or config_file(DEFAULT_URDF))
+    travel = scenario.distance()
+    xs = scenario.followed.course(np.array([scenario.drive.start_y, scenario.drive.start_y + travel]))
+    raster = HeightRaster.build(scenario.surface, (float(xs.min()) - 25, float(xs.max()) + 25),
+                                (scenario.drive.start_y - 10, scenario.drive.start_y + travel + 40))
+    rng = np.random.default_rng(seed)
+    errors = [{'ouster': [], 'zed': []} for _ in settings_list]
+    for t in times:
+        vehicle = scenario.drive.vehicle_to_world(float(t), scenario.surface)
+        truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
+        for sensor, model, frame in (('ouster', OusterModel(), 'os_sensor'), ('zed', ZedModel(), 'zed_left_camera_frame')):
+            mount = tree.transform('base_link', frame)
+            layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
+            points = xyz_view(layout, data)
+            for index, settings in enumerate(settings_list):
+                line = detect(points, mount, settings, with_ridge=False).centerline
+                errors[index][sensor].append(lateral_errors(line.xyz(), truth))
+    return [{sensor: error_summary(per_frame, len(times)) for sensor, per_frame in e.items()} for e in errors]

@@ -90,6 +90,18 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('smoothing_window', 'integer', 5,
               'Moving-average window over centerline points (even values are made odd).',
               minimum=1, maximum=99, detector=True),
+    ParamSpec('centerline_fit', 'string', 'moving_average',
+              'How row centroids become the line: moving_average (the paper), line or quadratic '
+              '(robust least squares over the rows).',
+              choices=('moving_average', 'line', 'quadratic'), detector=True),
+    ParamSpec('fit_residual_sigma', 'double', 0.02,
+              'line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are '
+              'smoothed away, real bends of the windrow kept; 0 is the pure fit.',
+              minimum=0.0, maximum=1.0, detector=True),
+    ParamSpec('ground_model', 'string', 'none',
+              'Height reference per row: none (raw z, the paper) or row_line (a line fitted to the '
+              "row's lower cells is subtracted, for sloped ground).",
+              choices=('none', 'row_line'), detector=True),
     ParamSpec('ridge_keep_percent', 'double', 30.0,
               'Ridge points: the highest percent of points of the cell under each centerline point.',
               minimum=0.0, maximum=100.0, detector=True),
@@ -122,6 +134,9 @@ class DetectorSettings:
     min_points_per_cell: int = SPECS['min_points_per_cell'].default
     use_median: bool = SPECS['use_median'].default
     smoothing_window: int = SPECS['smoothing_window'].default
+    centerline_fit: str = SPECS['centerline_fit'].default
+    fit_residual_sigma: float = SPECS['fit_residual_sigma'].default
+    ground_model: str = SPECS['ground_model'].default
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:

@@ -41,6 +41,7 @@ class RidgeScene:
     forward_span: tuple[float, float] = (2.0, 14.0)
     ridge_start: float = -np.inf  # windrow only where forward is in [ridge_start, ridge_end]
     ridge_end: float = np.inf
+    cross_slope: float = 0.0  # ground height gained per metre to the right (+lateral)
 
     def centre(self, forward: np.ndarray) -> np.ndarray:
         forward = np.asarray(forward, dtype=np.float64)
@@ -53,7 +54,7 @@ class RidgeScene:
         ridge = np.where((forward >= self.ridge_start) & (forward <= self.ridge_end), ridge, 0.0)
         if rng is not None and self.ground_noise > 0:
             ridge = ridge + rng.normal(0.0, self.ground_noise, np.shape(lateral))
-        return ridge
+        return ridge + self.cross_slope * lateral
 
     def lattice(self, lateral_step: float, forward_step: float, rng: np.random.Generator | None = None) -> np.ndarray:
         """(N, 3) (lateral, forward, up) points on a lattice offset by half a step from 0, so that

@@ -18,6 +18,8 @@ DESCRIPTIONS = {
     'gaps': 'the windrow has gaps of 2-3 m',
     'two-windrows': 'a neighbouring windrow 3.5 m to the left',
     'slope': 'ground sloping 6 % across and 3 % along the drive',
+    'yawed': 'the tractor turned 10 degrees to the windrow (crossing it over the slice)',
+    'irregular': 'a lumpy windrow: centre meander 6 cm, width and height +-25 %',
 }
 NAMES = tuple(DESCRIPTIONS)
 
@@ -86,6 +88,13 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
         others = (irregular_windrow(rng, x0=-3.5),)
     elif name == 'slope':
         surface.update(slope_x=0.06, slope_y=0.03)
+    elif name == 'yawed':
+        drive['yaw'] = Oscillation(math.radians(10.0), math.radians(0.5), 7.0)
+        drive['offset'] = Oscillation(1.2, 0.05, 8.0)  # it crosses the row about 7 m ahead
+    elif name == 'irregular':
+        windrow = replace(windrow, meander=Wobble.random(rng, 0.06, (2.0, 8.0)),
+                          width_wobble=Wobble.random(rng, 0.25, (1.5, 6.0)),
+                          height_wobble=Wobble.random(rng, 0.25, (1.0, 5.0)))
     if speed_kmh is not None:
         drive['speed'] = speed_kmh / 3.6
     return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)
