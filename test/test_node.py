@@ -35,7 +35,10 @@ def scene_cloud(sensor: str, scene: RidgeScene):
     return ouster_cloud(points, 128, 512) if sensor == 'ouster' else zed_cloud(points)
 
 
-def expected(sensor: str, layout, data, settings: DetectorSettings = DetectorSettings()):
+DEFAULTS = DetectorSettings()
+
+
+def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS):
     return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings)
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 import signal
 import subprocess
@@ -104,7 +103,7 @@ def test_real_frames_slice_through_the_node(node, slices):
     report, recorder = hil(bag)
     assert all(report[s]['dropped'] == 0 and report[s]['frames_in'] == slices['real']['frames'][s]
                for s in ('ouster', 'zed'))
-    for sensor, times in recorder.times.items():
+    for times in recorder.times.values():
         for line in times.lines.values():
             # inside the windrow: x from about +0.1 at 4.5 m to +0.5 at 9.5 m (data README)
             np.testing.assert_allclose(line[:, 1], np.arange(4.5, 10.0, 1.0))

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from windrow_centerline.cloud import CloudLayout, decode_xyz, field_view, as_byte_buffer, xyz_view
+from windrow_centerline.cloud import decode_xyz, field_view, as_byte_buffer, xyz_view
 from windrow_centerline.detector import detect
 from windrow_centerline.evaluation import error_summary, lateral_errors
 from windrow_centerline.geometry import RigidTransform

@@ -16,6 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import time
 from typing import MutableMapping
+import warnings
 
 import numpy as np
 
@@ -213,22 +214,10 @@ def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray
 
 
 def _row_median(values: np.ndarray) -> np.ndarray:
-    with np.errstate(invalid='ignore'), _quiet_nan_warnings():
-        return np.nanmedian(values, axis=1)
-
-
-class _quiet_nan_warnings:
-    """nanmedian of an all-NaN row (no usable cells) is NaN by design; no warning for it."""
-
-    def __enter__(self) -> None:
-        import warnings  # noqa: PLC0415
-
-        self._catch = warnings.catch_warnings()
-        self._catch.__enter__()
+    """Median of each row's non-NaN values; NaN (without a warning) for rows that have none."""
+    with warnings.catch_warnings():
         warnings.simplefilter('ignore', RuntimeWarning)
-
-    def __exit__(self, *exc: object) -> None:
-        self._catch.__exit__(*exc)
+        return np.nanmedian(values, axis=1)
 
 
 def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:

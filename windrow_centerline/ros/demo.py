@@ -16,7 +16,6 @@ import time
 
 import numpy as np
 
-from windrow_centerline import params
 from windrow_centerline.bagread import PATH_TYPE, open_reader, read_paths
 from windrow_centerline.bagwrite import OUSTER_TOPIC, TRUTH_TOPIC
 from windrow_centerline.dds import apply_loopback_environment, loopback_environment

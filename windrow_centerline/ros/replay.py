@@ -18,6 +18,8 @@ import sys
 import threading
 import time
 
+import numpy as np
+
 from windrow_centerline import params
 from windrow_centerline.bagread import (
     CLOUD_TYPE,
@@ -111,8 +113,6 @@ class Recorder:
     def _on_path(self, sensor: str, message) -> None:
         received = time.perf_counter()
         stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
-        import numpy as np  # noqa: PLC0415
-
         line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
         with self.answer:
             times = self.times[sensor]
