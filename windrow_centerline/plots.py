@@ -54,3 +54,51 @@ def demo_figure(path: Path, cloud: np.ndarray, lines: Mapping[str, np.ndarray], 
     figure.savefig(partial, dpi=110)
     plt.close(figure)
     partial.replace(path)
+
+
+def evaluation_figures(folder: Path, result: dict) -> None:
+    """Score over time, the best and worst frame overlays, and the lateral position histogram."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    agreement, lines = result['agreement'], result['lines']
+    series = np.array(agreement['series']).reshape(-1, 2)
+    figure, axis = plt.subplots(figsize=(10, 4))
+    if len(series):
+        axis.plot(series[:, 0] - series[0, 0], series[:, 1], '.-')
+    axis.set(xlabel='recording time [s]', ylabel=f"{agreement['score']} score", title='agreement over time')
+    _save(figure, folder / 'score_over_time.png', plt)
+    by_stamp = {(f.sensor, round(f.stamp, 6)): f for f in lines}
+    for label in ('best', 'worst'):
+        for rank, frame in enumerate(agreement[label], 1):
+            figure, axis = plt.subplots(figsize=(5, 7))
+            for sensor, stamp in (('ouster', frame['ouster_stamp']), ('zed', frame['zed_stamp'])):
+                line = by_stamp[(sensor, round(stamp, 6))].line
+                axis.plot(line[:, 0], line[:, 1], 'o-', color=SENSOR_COLOURS[sensor], label=sensor)
+                truth = by_stamp[(sensor, round(stamp, 6))].truth
+                if truth is not None and sensor == 'ouster':
+                    axis.plot(truth[:, 0], truth[:, 1], '--', color='#e0218a', label='ground truth')
+            axis.set(xlim=(-2, 2), ylim=(3, 11), xlabel='lateral x [m]', ylabel='forward y [m]', aspect='equal',
+                     title=f"{label} {rank}: score {frame['score']:.3f}")
+            axis.legend(fontsize=8)
+            _save(figure, folder / f'{label}_{rank}.png', plt)
+    figure, axis = plt.subplots(figsize=(7, 4))
+    for sensor in ('ouster', 'zed'):
+        values = [f.line[:, 0] for f in lines if f.sensor == sensor and len(f.line)]
+        if values:
+            axis.hist(np.concatenate(values), bins=40, alpha=0.6, color=SENSOR_COLOURS[sensor], label=sensor)
+    axis.set(xlabel='centerline lateral position [m]', ylabel='points', title='lateral position')
+    axis.legend()
+    _save(figure, folder / 'lateral_histogram.png', plt)
+
+
+def _save(figure, path: Path, plt) -> None:
+    partial = path.with_name(f'.{path.name}.partial.png')
+    figure.tight_layout()
+    figure.savefig(partial, dpi=100)
+    plt.close(figure)
+    partial.replace(path)

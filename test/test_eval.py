@@ -1,0 +1,135 @@
+"""Offline evaluation: scores by hand, summary statistics, truth error, the sweep."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from windrow_centerline.eval_cli import params_file_values, parse_value
+from windrow_centerline.errors import SettingsError
+from windrow_centerline.evalbag import FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of, truth_summary
+from windrow_centerline.params import DetectorSettings
+
+
+def line(lateral, forward=(4.5, 5.5, 6.5, 7.5, 8.5, 9.5)):
+    lateral = np.broadcast_to(np.asarray(lateral, dtype=np.float64), (len(forward),))
+    return np.column_stack([lateral, forward, np.full(len(forward), 0.3)])
+
+
+def test_paper_score_by_hand():
+    # 5 cm apart on every row: 0.95; the sign does not matter
+    assert paper_score_of(line(0.10), line(0.05)) == pytest.approx(0.95)
+    assert paper_score_of(line(0.05), line(0.10)) == pytest.approx(0.95)
+    # only the rows both have count: rows 4.5 and 5.5 with offsets +0.1 and -0.3 -> mean -0.1
+    a = line([0.1, -0.3], forward=(4.5, 5.5))
+    b = line(0.0, forward=(4.5, 5.5, 6.5))
+    b[2, 0] = 5.0  # a row only b has: ignored
+    assert paper_score_of(a, b) == pytest.approx(0.9)
+    assert paper_score_of(line(0.0, forward=(4.5,)), line(0.0, forward=(9.5,))) is None
+
+
+def test_analyzer_score_by_hand():
+    ouster = np.array([[0.0, 5.0, 0], [0.0, 6.0, 0]])
+    zed = np.array([[0.3, 5.0, 0], [0.0, 6.4, 0], [0.0, 9.0, 0]])  # nearest: 0.3, 0.4, 3.0
+    assert analyzer_score(zed, ouster) == pytest.approx(0.0)  # 1 - 3.7 / 3 floors at 0
+    assert analyzer_score(zed[:2], ouster) == pytest.approx(1 - 0.35)
+    assert analyzer_score(np.empty((0, 3)), ouster) is None
+
+
+def frames_with_offsets(offsets, ouster_lateral=0.2):
+    lines = []
+    for k, offset in enumerate(offsets):
+        recorded = 100.0 + k * 0.1
+        lines.append(FrameLine('ouster', 1.0 + k * 0.1, recorded + 0.012, line(ouster_lateral), None))
+        lines.append(FrameLine('zed', 50.0 + k * 0.1, recorded + 0.040, line(ouster_lateral - offset), None))
+    return lines
+
+
+def test_summary_statistics_on_known_frames():
+    offsets = [0.01, -0.02, 0.03, 0.05, -0.10, 0.0]
+    summary = agreement_summary(frames_with_offsets(offsets))
+    scores = 1 - np.abs(offsets)
+    assert summary['frames'] == 6
+    assert summary['mean'] == pytest.approx(scores.mean())
+    assert summary['std'] == pytest.approx(scores.std())
+    assert summary['median'] == pytest.approx(np.median(scores))
+    assert (summary['min'], summary['max']) == (pytest.approx(0.90), pytest.approx(1.0))
+    assert [f['score'] for f in summary['worst']] == pytest.approx([0.90, 0.95, 0.97])
+    assert [f['score'] for f in summary['best']] == pytest.approx([1.0, 0.99, 0.98])
+    assert summary['worst'][0]['time'] == pytest.approx(0.4 + 0.012 - 0.012)
+    assert summary['lateral_position']['ouster'] == {'mean': pytest.approx(0.2), 'std': pytest.approx(0.0)}
+    assert summary['lateral_position']['zed']['mean'] == pytest.approx(0.2 - np.mean(offsets))
+    for band in ('4-6 m', '6-8 m', '8-10 m'):
+        assert summary['bands'][band]['mean'] == pytest.approx(scores.mean())
+
+
+def test_pairing_is_by_recording_time_not_stamps():
+    # the ZED stamps above are 49 s off the Ouster's (another clock); recording times pair them
+    lines = frames_with_offsets([0.0] * 4)
+    lines.append(FrameLine('zed', 60.0, 200.0, line(0.0), None))  # recorded far from any Ouster frame
+    assert agreement_summary(lines)['frames'] == 4
+
+
+def test_truth_summary_by_hand():
+    truth = np.column_stack([np.zeros(60), np.linspace(3, 11, 60), np.zeros(60)])
+    lines = [FrameLine('ouster', 0.0, 0.0, line([0.01, -0.01, 0.02, -0.02, 0.03, -0.03]), truth)]
+    row = truth_summary(lines)['ouster']
+    assert row['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.02, 0.03, 0.03]))))
+    assert row['bias'] == pytest.approx(0.0, abs=1e-12) and row['max'] == pytest.approx(0.03)
+    assert row['bands']['8-10 m']['rmse'] == pytest.approx(0.03)
+
+
+def test_simulated_slice_truth_error(slices):
+    # The straight slice: the paper's settings, and the ground model with the robust fit.
+    bag = Path(slices['db3']['path'])
+    paper = truth_summary(bag_lines(bag, DetectorSettings()))
+    better = truth_summary(bag_lines(bag, DetectorSettings(centerline_fit='quadratic', ground_model='row_line')))
+    assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
+    assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03  # the issue's targets
+    assert better['ouster']['rmse'] < paper['ouster']['rmse'] and better['zed']['rmse'] < paper['zed']['rmse']
+
+
+def test_real_frames_reach_the_papers_score(slices):
+    summary = agreement_summary(bag_lines(Path(slices['real']['path']), DetectorSettings()))
+    assert summary['frames'] == 19 and summary['mean'] >= 0.97  # the paper: 0.965 +- 0.021
+
+
+def eval_command(*args):
+    return subprocess.run([sys.executable, '-m', 'windrow_centerline.eval_cli', *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
+
+    bag = tmp_path / 'slope'
+    write_scenario_slice(bag, build('slope', 0.8, 2), 2, 'db3', options=SliceOptions(ouster_columns=512))
+    best = tmp_path / 'best.yaml'
+    result = eval_command(bag, '--sweep', 'ground_model=none,row_line', '--set', 'centerline_fit=quadratic',
+                          '--best-params', best, '--json', tmp_path / 'sweep.json', '--csv', tmp_path / 'sweep.csv')
+    assert result.returncode == 0, result.stderr
+    chosen = params_file_values(best)
+    assert chosen['ground_model'] == 'row_line' and chosen['centerline_fit'] == 'quadratic'
+    rows = (tmp_path / 'sweep.csv').read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith('bag,settings,pairs')
+
+
+def test_eval_command_errors(tmp_path, slices):
+    result = eval_command(slices['real']['path'], '--set', 'x_res=0.2')
+    assert result.returncode == 2 and "'x_res' is not a detector parameter" in result.stderr
+    result = eval_command(slices['real']['path'], '--set', 'x_min=3', '--set', 'x_max=2')
+    assert result.returncode == 2 and 'x_min (3.0) must be less than x_max (2.0)' in result.stderr
+    result = eval_command(tmp_path / 'nothing')
+    assert result.returncode == 2 and 'does not exist' in result.stderr
+
+
+def test_parse_value_types():
+    assert parse_value('use_median', 'true') is True
+    assert parse_value('min_points_per_cell', '7') == 7
+    with pytest.raises(SettingsError, match='takes a double'):
+        parse_value('x_min', 'left')

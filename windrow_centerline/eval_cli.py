@@ -1,0 +1,211 @@
+"""windrow_centerline_eval: reproduce the paper's Section 4.2 on bags, measure accuracy, tune.
+
+  windrow_centerline_eval BAG... [--params YAML] [--set NAME=VALUE ...] [--score paper|analyzer]
+                          [--json F] [--csv F] [--plots DIR] [--sweep NAME=V1,V2 ...] [--best-params YAML]
+
+Reads the bags directly (no DDS), runs the node's core with the node's parameters, pairs
+Ouster and ZED frames by recording time (nearest, at most 50 ms apart) and reports the
+agreement score; where a bag carries ground truth, the lateral error against it. A sweep
+evaluates every combination in parallel, ranks by ground-truth RMSE (else by agreement),
+and writes the best as a params file for the node.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import csv
+import io
+import itertools
+import json
+import math
+from pathlib import Path
+import sys
+from typing import Any
+
+import numpy as np
+
+from windrow_centerline import params
+from windrow_centerline.errors import SettingsError, WindrowError
+from windrow_centerline.evalbag import SCORES, agreement_summary, bag_lines, truth_summary
+from windrow_centerline.hil import write_atomically
+
+
+def parse_value(name: str, text: str) -> Any:
+    """A parameter value from text, typed by the parameter table."""
+    spec = params.SPECS.get(name)
+    if spec is None or not spec.detector:
+        known = ', '.join(s.name for s in params.PARAMETERS if s.detector)
+        msg = f"'{name}' is not a detector parameter (one of: {known})"
+        raise SettingsError(msg)
+    try:
+        if spec.type == 'double':
+            return float(text)
+        if spec.type == 'integer':
+            return int(text)
+        if spec.type == 'bool':
+            if text.lower() not in ('true', 'false', '1', '0'):
+                raise ValueError(text)
+            return text.lower() in ('true', '1')
+    except ValueError as err:
+        msg = f'{name} takes a {spec.type}, got {text!r}'
+        raise SettingsError(msg) from err
+    return text
+
+
+def params_file_values(path: Path) -> dict[str, Any]:
+    """Detector values from a ROS params file (windrow_centerline: or /**: ros__parameters)."""
+    import yaml  # noqa: PLC0415
+
+    try:
+        document = yaml.safe_load(path.read_text()) or {}
+    except (OSError, yaml.YAMLError) as err:
+        msg = f'cannot read params file {path}: {err}'
+        raise SettingsError(msg) from err
+    for key in (params.NODE_NAME, f'/{params.NODE_NAME}', '/**'):
+        section = document.get(key, {}).get('ros__parameters') if isinstance(document.get(key), dict) else None
+        if section is not None:
+            return {k: v for k, v in section.items() if k in params.SPECS and params.SPECS[k].detector}
+    msg = f'{path} has no {params.NODE_NAME}: ros__parameters section'
+    raise SettingsError(msg)
+
+
+def _evaluate(job: tuple[str, dict, str | None, str]) -> dict:
+    bag, values, urdf, score = job
+    lines = bag_lines(Path(bag), params.DetectorSettings.from_values(values), Path(urdf) if urdf else None)
+    return {'bag': bag, 'values': values, 'agreement': agreement_summary(lines, score), 'truth': truth_summary(lines),
+            'lines': lines}
+
+
+def combined_rmse(result: dict) -> float:
+    """Ground-truth RMSE over the sensors, or NaN without truth."""
+    rows = [row for row in result['truth'].values() if math.isfinite(row['rmse'])]
+    return float(np.sqrt(np.mean([row['rmse'] ** 2 for row in rows]))) if rows else float('nan')
+
+
+def print_summary(result: dict) -> None:
+    agreement = result['agreement']
+    print(f"\n{result['bag']}")
+    print(f"  agreement ({agreement['score']} score) over {agreement['frames']} frame pairs: "
+          f"{agreement['mean']:.3f} +- {agreement['std']:.3f}, median {agreement['median']:.3f}, "
+          f"min {agreement['min']:.3f}, max {agreement['max']:.3f}")
+    for band, stats in agreement['bands'].items():
+        print(f'    {band}: {stats["mean"]:.3f} +- {stats["std"]:.3f}')
+    for sensor, row in agreement['lateral_position'].items():
+        print(f"  {sensor} lateral position {row['mean'] * 100:+.1f} +- {row['std'] * 100:.1f} cm")
+    for label in ('worst', 'best'):
+        frames = ', '.join(f"{f['score']:.3f} at {f['time']:.2f} s" for f in agreement[label])
+        print(f'  {label} 3: {frames}')
+    for sensor, row in result['truth'].items():
+        bands = '  '.join(f"{b} {r['rmse'] * 100:.1f}" for b, r in row['bands'].items())
+        print(f"  {sensor} vs ground truth: RMSE {row['rmse'] * 100:.2f} cm, p95 {row['p95'] * 100:.2f} cm, "
+              f"bias {row['bias'] * 100:+.2f} cm, frames with a line {row['frames_with_line'] * 100:.0f}%  ({bands})")
+
+
+def csv_rows(results: list[dict]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(['bag', 'settings', 'pairs', 'score_mean', 'score_std', 'score_median', 'score_min', 'score_max',
+                     'ouster_rmse_m', 'zed_rmse_m'])
+    for result in results:
+        a, truth = result['agreement'], result['truth']
+        writer.writerow([result['bag'], json.dumps(result['values'], sort_keys=True), a['frames'],
+                         *(f"{a[k]:.4f}" for k in ('mean', 'std', 'median', 'min', 'max')),
+                         *(f"{truth[s]['rmse']:.4f}" if s in truth else '' for s in ('ouster', 'zed'))])
+    return out.getvalue()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_eval', description=__doc__.split('\n')[0],
+                                     formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
+    parser.add_argument('bags', nargs='+', type=Path)
+    parser.add_argument('--params', type=Path, help='node params file (YAML) to take the detector settings from')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE', help='override one parameter')
+    parser.add_argument('--sweep', nargs='+', default=[], metavar='NAME=V1,V2', help='values to try (all combinations)')
+    parser.add_argument('--score', choices=SCORES, default='paper',
+                        help="paper: 1 - |mean lateral offset|; analyzer: 1 - mean ZED-to-nearest-Ouster distance")
+    parser.add_argument('--urdf', type=Path, help="rig URDF (default: the bag's /robot_description, else packaged)")
+    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--json', type=Path)
+    parser.add_argument('--csv', type=Path)
+    parser.add_argument('--plots', type=Path, metavar='DIR', help='PNGs: score over time, best/worst overlays, histogram')
+    parser.add_argument('--best-params', type=Path, metavar='YAML', help='with --sweep: write the best as a params file')
+    args = parser.parse_args(argv)
+    try:
+        base = params_file_values(args.params) if args.params else {}
+        for item in args.set:
+            name, sep, text = item.partition('=')
+            if not sep:
+                raise SettingsError(f'--set takes NAME=VALUE, got {item!r}')
+            base[name] = parse_value(name, text)
+        grid = []
+        for item in args.sweep:
+            name, sep, texts = item.partition('=')
+            if not sep:
+                raise SettingsError(f'--sweep takes NAME=V1,V2,..., got {item!r}')
+            grid.append([(name, parse_value(name, text)) for text in texts.split(',')])
+        combos = [dict(base, **dict(choice)) for choice in itertools.product(*grid)] if grid else [base]
+        for values in combos:
+            params.DetectorSettings.from_values(values)  # refuse a bad combination before any work
+        missing = [str(b) for b in args.bags if not b.exists()]
+        if missing:
+            raise WindrowError(f"bag {', '.join(missing)} does not exist")
+    except WindrowError as err:
+        print(f'windrow_centerline_eval: {err}', file=sys.stderr)
+        return 2
+    jobs = [(str(bag), values, str(args.urdf) if args.urdf else None, args.score) for values in combos for bag in args.bags]
+    results = []
+    try:
+        with ProcessPoolExecutor(max(1, min(args.workers, len(jobs)))) as pool:
+            for done, result in enumerate(pool.map(_evaluate, jobs), 1):
+                results.append(result)
+                print(f'\r  evaluated {done} of {len(jobs)}', end='', file=sys.stderr, flush=True)
+        print(file=sys.stderr)
+    except WindrowError as err:
+        print(f'\nwindrow_centerline_eval: {err}', file=sys.stderr)
+        return 2
+    if len(combos) == 1:
+        for result in results:
+            print_summary(result)
+    else:
+        ranking = rank(results, combos)
+        print(f"\n{'rank':>4s}  {'ground-truth RMSE cm':>20s}  {'agreement':>9s}  settings")
+        for place, (key, rmse, score, values) in enumerate(ranking, 1):
+            print(f'{place:4d}  {rmse * 100:20.2f}  {score:9.3f}  {json.dumps({k: values[k] for k in sorted(values) if k in dict(grid_names(grid))})}')
+        best = ranking[0][3]
+        print(f'best: {json.dumps(best, sort_keys=True)}')
+        if args.best_params:
+            write_atomically(args.best_params, params.params_yaml(best))
+            print(f'wrote {args.best_params} (use it with --ros-args --params-file)')
+    if args.json:
+        write_atomically(args.json, json.dumps([{k: v for k, v in r.items() if k != 'lines'} for r in results],
+                                               indent=2, default=float) + '\n')
+    if args.csv:
+        write_atomically(args.csv, csv_rows(results))
+    if args.plots:
+        from windrow_centerline.plots import evaluation_figures  # noqa: PLC0415
+
+        for result in results[:len(args.bags)]:
+            evaluation_figures(args.plots / Path(result['bag']).name, result)
+        print(f'plots in {args.plots}')
+    return 0
+
+
+def grid_names(grid: list[list[tuple[str, Any]]]) -> list[tuple[str, None]]:
+    return [(choices[0][0], None) for choices in grid]
+
+
+def rank(results: list[dict], combos: list[dict]) -> list[tuple[int, float, float, dict]]:
+    """Per settings: mean over the bags of ground-truth RMSE and agreement; by RMSE where known."""
+    rows = []
+    for index, values in enumerate(combos):
+        mine = [r for r in results if r['values'] == values]
+        rmse = float(np.nanmean([combined_rmse(r) for r in mine])) if any(r['truth'] for r in mine) else float('nan')
+        score = float(np.nanmean([r['agreement']['mean'] for r in mine]))
+        rows.append((index, rmse, score, values))
+    has_truth = any(math.isfinite(row[1]) for row in rows)
+    return sorted(rows, key=lambda row: (row[1] if has_truth else -row[2]))
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,155 @@
+"""Offline evaluation of bags: the detector on every cloud, sensors paired by recording time,
+the paper's agreement score (and the reference analyzer's), and error against ground truth.
+
+No DDS: bags are read with rosbags and the clouds parsed from their CDR bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
+from windrow_centerline.bagwrite import TRUTH_TOPIC
+from windrow_centerline.cdr import parse_pointcloud2
+from windrow_centerline.cloud import xyz_view
+from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.params import DEFAULT_SENSOR_TOPICS, DetectorSettings
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
+
+PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
+BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
+SCORES = ('paper', 'analyzer')
+
+
+@dataclass(frozen=True)
+class FrameLine:
+    sensor: str
+    stamp: float
+    recorded: float
+    line: np.ndarray  # (K, 3) in the target frame: x lateral, y forward
+    truth: np.ndarray | None
+
+
+def rig_for(bag_reader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
+    """The extrinsics: the given URDF, else the bag's /robot_description, else the packaged rig."""
+    if urdf_path is not None:
+        return load_urdf(urdf_path), str(urdf_path)
+    described = [c for c in bag_reader.connections if c.topic == '/robot_description']
+    for _, _, raw in raw_messages(bag_reader, described):
+        text = bag_reader.deserialize(raw, 'std_msgs/msg/String').data
+        return parse_urdf(text, 'the bag\'s /robot_description'), '/robot_description'
+    return load_urdf(config_file(DEFAULT_URDF)), str(config_file(DEFAULT_URDF))
+
+
+def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = None,
+              target_frame: str = 'base_link') -> list[FrameLine]:
+    """Every cloud of the bag through the detector; sensors named as the node names them."""
+    sensor_of = {topic: sensor for sensor, topic in DEFAULT_SENSOR_TOPICS.items()}
+    out = []
+    with open_reader(bag) as reader:
+        tree, _ = rig_for(reader, urdf_path)
+        truths = read_paths(reader, TRUTH_TOPIC) if any(c.topic == TRUTH_TOPIC for c in reader.connections) else {}
+        transforms = {}
+        for topic, recorded, raw in raw_messages(reader, connections_of(reader, None, CLOUD_TYPE)):
+            cloud = parse_pointcloud2(raw)
+            if cloud.frame_id not in transforms:
+                transforms[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
+            line = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings,
+                          with_ridge=False).centerline
+            sensor = sensor_of.get(topic, topic.strip('/').split('/')[0])
+            out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), truths.get(round(cloud.stamp, 6))))
+    return out
+
+
+def analyzer_score(zed: np.ndarray, ouster: np.ndarray) -> float | None:
+    """The reference analyzer's score: 1 - mean distance (ground plane) from each ZED centerline
+    point to the nearest Ouster point, floored at 0; None without points."""
+    if len(zed) == 0 or len(ouster) == 0:
+        return None
+    distance = np.linalg.norm(zed[:, None, :2] - ouster[None, :, :2], axis=2).min(axis=1)
+    return max(0.0, 1.0 - float(distance.mean()))
+
+
+def paper_score_of(a: np.ndarray, b: np.ndarray) -> float | None:
+    """The paper's score 1 - |mean lateral offset| over the rows (forward positions) both have."""
+    from windrow_centerline.agreement import paper_score  # noqa: PLC0415
+
+    return paper_score(_as_centerline(a), _as_centerline(b))
+
+
+def _as_centerline(points: np.ndarray) -> Centerline:
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    rows = np.arange(points.shape[0])
+    return Centerline(rows, points[:, 1], points[:, 0], points[:, 2], points[:, 0])
+
+
+def pairs(lines: list[FrameLine], first: str = 'ouster', second: str = 'zed') -> list[tuple[FrameLine, FrameLine]]:
+    """Each ``first`` frame with the nearest ``second`` frame in recording time, within 50 ms."""
+    from windrow_centerline.bagread import pair_by_time  # noqa: PLC0415
+
+    a = [f for f in lines if f.sensor == first]
+    b = [f for f in lines if f.sensor == second]
+    return [(a[i], b[j]) for i, j in pair_by_time([f.recorded for f in a], [f.recorded for f in b], PAIR_MAX_DIFF)]
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    array = np.asarray(values, dtype=np.float64)
+    if array.size == 0:
+        return {k: float('nan') for k in ('mean', 'std', 'median', 'min', 'max')}
+    return {'mean': float(array.mean()), 'std': float(array.std()), 'median': float(np.median(array)),
+            'min': float(array.min()), 'max': float(array.max())}
+
+
+def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: int = 3) -> dict:
+    """The paper's Section 4.2 summary over the paired frames."""
+    scored = []
+    for ouster, zed in pairs(lines):
+        value = paper_score_of(ouster.line, zed.line) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+        if value is not None:
+            scored.append((value, ouster, zed))
+    ranked = sorted(scored, key=lambda item: item[0])
+    start = min((f.recorded for f in lines), default=0.0)
+    describe = lambda item: {'score': item[0], 'time': item[1].recorded - start, 'recorded': item[1].recorded,  # noqa: E731
+                             'ouster_stamp': item[1].stamp, 'zed_stamp': item[2].stamp}
+    summary = {'score': score, 'frames': len(scored), **_stats([s for s, _, _ in scored]),
+               'worst': [describe(item) for item in ranked[:extremes]],
+               'best': [describe(item) for item in ranked[::-1][:extremes]],
+               'lateral_position': {}, 'bands': {}}
+    for sensor in ('ouster', 'zed'):
+        points = [f.line for f in lines if f.sensor == sensor and len(f.line)]
+        lateral = np.concatenate([p[:, 0] for p in points]) if points else np.empty(0)
+        summary['lateral_position'][sensor] = {'mean': float(lateral.mean()) if lateral.size else float('nan'),
+                                               'std': float(lateral.std()) if lateral.size else float('nan')}
+    for low, high in BANDS:
+        band_scores = []
+        for _, ouster, zed in scored:
+            clip = lambda line: line[(line[:, 1] >= low) & (line[:, 1] < high)]  # noqa: E731
+            value = paper_score_of(clip(ouster.line), clip(zed.line))
+            if value is not None:
+                band_scores.append(value)
+        summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
+    summary['series'] = [(item[1].recorded, item[0]) for item in scored]
+    return summary
+
+
+def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    """Per sensor, error against the bag's ground truth: overall and per distance band."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        frames = [f for f in lines if f.sensor == sensor and f.truth is not None]
+        if not frames:
+            continue
+        errors = [lateral_errors(f.line, f.truth) for f in frames]
+        row = error_summary(errors, len(frames))
+        row['bands'] = {}
+        for low, high in BANDS:
+            banded = [e[(f.line[:, 1] >= low) & (f.line[:, 1] < high)] if len(f.line) else e
+                      for e, f in zip(errors, frames)]
+            row['bands'][f'{low:g}-{high:g} m'] = error_summary(banded, len(frames))
+        out[sensor] = row
+    return out
