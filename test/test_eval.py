@@ -133,3 +133,19 @@ def test_parse_value_types():
     assert parse_value('min_points_per_cell', '7') == 7
     with pytest.raises(SettingsError, match='takes a double'):
         parse_value('x_min', 'left')
+
+
+def test_results_bag_has_clouds_lines_markers_and_scores(slices, tmp_path):
+    from windrow_centerline.bagread import open_reader  # noqa: PLC0415
+
+    result = eval_command(slices['real']['path'], '--out', tmp_path / 'results.mcap')
+    assert result.returncode == 0, result.stderr
+    with open_reader(tmp_path / 'results') as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        marker = next(c for c in reader.connections if c.topic == '/windrow_centerline/ouster/marker')
+        _, _, raw = next(iter(reader.messages(connections=[marker])))
+        assert len(reader.deserialize(raw, marker.msgtype).points) == 6
+    assert counts['/ouster/points'] == 19 and counts['/windrow_centerline/zed/centerline'] == 24
+    assert counts['/windrow_centerline/agreement'] == 19
+    again = eval_command(slices['real']['path'], '--out', tmp_path / 'results.mcap')
+    assert again.returncode == 2 and 'exists already' in again.stderr

@@ -108,6 +108,35 @@ def _quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
             float(cr * cp * sy - sr * sp * cy), float(cr * cp * cy + sr * sp * sy))
 
 
+def float64_msg(value: float):
+    return TYPESTORE.types['std_msgs/msg/Float64'](data=float(value))
+
+
+def line_marker_msg(points: np.ndarray, seconds: float, frame_id: str, ns: str, rgb: tuple[float, float, float],
+                    lifetime: float = 0.5):
+    """A visualization_msgs/Marker line strip (Humble's definition, every field set)."""
+    types = TYPESTORE.types
+    marker = types['visualization_msgs/msg/Marker']
+    vector = types['geometry_msgs/msg/Vector3']
+    whole = int(lifetime)
+    return marker(
+        header=header(seconds, frame_id), ns=ns, id=0,
+        type=marker.LINE_STRIP if len(points) >= 2 else marker.SPHERE_LIST,
+        action=marker.ADD if len(points) else marker.DELETE,
+        pose=types['geometry_msgs/msg/Pose'](position=types['geometry_msgs/msg/Point'](x=0.0, y=0.0, z=0.0),
+                                             orientation=types['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)),
+        scale=vector(x=0.1, y=0.1, z=0.1), color=types['std_msgs/msg/ColorRGBA'](r=rgb[0], g=rgb[1], b=rgb[2], a=0.9),
+        lifetime=types['builtin_interfaces/msg/Duration'](sec=whole, nanosec=int((lifetime - whole) * 1e9)),
+        frame_locked=False,
+        points=[types['geometry_msgs/msg/Point'](x=x, y=y, z=z) for x, y, z in np.asarray(points, float).tolist()],
+        colors=[], texture_resource='',
+        texture=types['sensor_msgs/msg/CompressedImage'](header=header(seconds, frame_id), format='',
+                                                         data=np.empty(0, dtype=np.uint8)),
+        uv_coordinates=[], text='', mesh_resource='',
+        mesh_file=types['visualization_msgs/msg/MeshFile'](filename='', data=np.empty(0, dtype=np.uint8)),
+        mesh_use_embedded_materials=False)
+
+
 def string_msg(text: str):
     return TYPESTORE.types['std_msgs/msg/String'](data=text)
 
@@ -126,6 +155,10 @@ class BagOutput:
     def write(self, topic: str, recorded_ns: int, message) -> None:
         connection = self.connections[topic]
         self.writer.write(connection, recorded_ns, TYPESTORE.serialize_cdr(message, connection.msgtype))
+
+    def write_raw(self, topic: str, recorded_ns: int, raw: bytes) -> None:
+        """An already serialized message, as it came from another bag."""
+        self.writer.write(self.connections[topic], recorded_ns, raw)
 
 
 @contextmanager

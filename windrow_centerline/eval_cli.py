@@ -130,6 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--csv', type=Path)
     parser.add_argument('--plots', type=Path, metavar='DIR', help='PNGs: score over time, best/worst overlays, histogram')
     parser.add_argument('--best-params', type=Path, metavar='YAML', help='with --sweep: write the best as a params file')
+    parser.add_argument('--out', type=Path, metavar='BAG',
+                        help='write the clouds, centerlines, markers and scores as a bag (one input bag, no sweep)')
     args = parser.parse_args(argv)
     try:
         base = params_file_values(args.params) if args.params else {}
@@ -147,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         combos = [dict(base, **dict(choice)) for choice in itertools.product(*grid)] if grid else [base]
         for values in combos:
             params.DetectorSettings.from_values(values)  # refuse a bad combination before any work
+        if args.out is not None and (len(args.bags) > 1 or grid):
+            raise SettingsError('--out takes one bag and no --sweep')
         missing = [str(b) for b in args.bags if not b.exists()]
         if missing:
             raise WindrowError(f"bag {', '.join(missing)} does not exist")
@@ -182,6 +186,18 @@ def main(argv: list[str] | None = None) -> int:
                                                indent=2, default=float) + '\n')
     if args.csv:
         write_atomically(args.csv, csv_rows(results))
+    if args.out is not None:
+        from windrow_centerline.evalbag import write_results_bag  # noqa: PLC0415
+
+        # results.mcap / results.db3 name the storage; the bag is the folder of that stem
+        fmt = 'db3' if args.out.suffix == '.db3' else 'mcap'
+        folder = args.out.with_suffix('') if args.out.suffix in ('.mcap', '.db3') else args.out
+        try:
+            count = write_results_bag(folder, args.bags[0], results[0]['lines'], args.score, fmt)
+        except WindrowError as err:
+            print(f'windrow_centerline_eval: {err}', file=sys.stderr)
+            return 2
+        print(f'wrote the bag {folder} ({folder.name}.{fmt}: the clouds and {count} result messages)')
     if args.plots:
         from windrow_centerline.plots import evaluation_figures  # noqa: PLC0415
 

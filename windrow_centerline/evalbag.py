@@ -153,3 +153,42 @@ def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
             row['bands'][f'{low:g}-{high:g} m'] = error_summary(banded, len(frames))
         out[sensor] = row
     return out
+
+
+RESULT_COLOURS = {'ouster': (0.0, 1.0, 1.0), 'zed': (1.0, 0.55, 0.0)}
+
+
+def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], score: str = 'paper',
+                      fmt: str = 'mcap', node_name: str = 'windrow_centerline') -> int:
+    """The input clouds with each frame's centerline (Path and marker) and the pair scores, as a
+    bag to open in Foxglove or RViz. Returns the number of messages written."""
+    from windrow_centerline import bagwrite  # noqa: PLC0415
+
+    by_stamp = {(f.sensor, round(f.stamp, 6)): f for f in lines}
+    sensor_of = {topic: sensor for sensor, topic in DEFAULT_SENSOR_TOPICS.items()}
+    written = 0
+    with open_reader(bag) as reader, bagwrite.open_bag(Path(destination), fmt) as out:
+        clouds = connections_of(reader, None, CLOUD_TYPE)
+        for connection in clouds:
+            out.add(connection.topic, CLOUD_TYPE, bagwrite.qos(False, 10))
+        for sensor in sorted({f.sensor for f in lines}):
+            out.add(f'/{node_name}/{sensor}/centerline', 'nav_msgs/msg/Path', bagwrite.qos(True, 10))
+            out.add(f'/{node_name}/{sensor}/marker', 'visualization_msgs/msg/Marker', bagwrite.qos(True, 10))
+        out.add(f'/{node_name}/agreement', 'std_msgs/msg/Float64', bagwrite.qos(True, 10))
+        for topic, recorded, raw in raw_messages(reader, clouds):
+            out.write_raw(topic, recorded, raw)
+            cloud = parse_pointcloud2(raw)
+            sensor = sensor_of.get(topic, topic.strip('/').split('/')[0])
+            frame = by_stamp.get((sensor, round(cloud.stamp, 6)))
+            if frame is None:
+                continue
+            out.write(f'/{node_name}/{sensor}/centerline', recorded, bagwrite.path_msg(frame.line, cloud.stamp, 'base_link'))
+            out.write(f'/{node_name}/{sensor}/marker', recorded, bagwrite.line_marker_msg(
+                frame.line, cloud.stamp, 'base_link', f'{sensor}/centerline', RESULT_COLOURS.get(sensor, (1, 1, 1))))
+            written += 3
+        for ouster, zed in pairs(lines):
+            value = paper_score_of(ouster.line, zed.line) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+            if value is not None:
+                out.write(f'/{node_name}/agreement', int(max(ouster.recorded, zed.recorded) * 1e9), bagwrite.float64_msg(value))
+                written += 1
+    return written
