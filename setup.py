@@ -30,6 +30,7 @@ setup(
             'windrow_centerline_pack_real = windrow_centerline.slice_cli:pack_real',
             'windrow_centerline_accuracy = windrow_centerline.accuracy_cli:main',
             'windrow_centerline_eval = windrow_centerline.eval_cli:main',
+            'windrow_centerline_soak = windrow_centerline.ros.soak:main',
         ],
     },
 )

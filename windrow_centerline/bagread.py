@@ -68,7 +68,10 @@ def connections_of(reader: AnyReader, topics: Iterable[str] | None, msgtype: str
 
 def raw_messages(reader: AnyReader, connections: list, start_ns: int | None = None,
                  stop_ns: int | None = None) -> Iterator[tuple[str, int, bytes]]:
-    """(topic, recording time ns, serialized bytes) in recording order."""
+    """(topic, recording time ns, serialized bytes) in recording order; none for no connections
+    (rosbags reads every connection when given none)."""
+    if not connections:
+        return
     try:
         for connection, recorded, raw in reader.messages(connections=connections, start=start_ns, stop=stop_ns):
             yield connection.topic, recorded, bytes(raw)

@@ -24,6 +24,15 @@ class SensorMonitor:
     points_in_grid: int = 0
     rows_found: int = 0
     stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
+    lost: int = 0  # clouds the publisher sent that never reached the callback (sequence gaps)
+    lost_reported: int = 0
+    last_sequence: int | None = None
+    publisher_restarts: int = 0
+    last_stamp: float | None = None
+    stamps_repeated: int = 0
+    stamps_backwards: int = 0
+    largest_jump_back: float = 0.0
+    transport_ms: deque = field(default_factory=deque)
 
     def _push(self, queue: deque, value: float) -> None:
         queue.append(value)
@@ -33,6 +42,30 @@ class SensorMonitor:
     def on_input(self, now: float) -> None:
         self.received += 1
         self._push(self.arrivals, now)
+
+    def on_sequence(self, sequence: int | None) -> None:
+        """The publisher's sequence number of a received cloud: a gap is clouds lost on the way
+        (transport, or the queue overflowing while the node was busy)."""
+        if sequence is None or sequence <= 0:
+            return
+        if self.last_sequence is not None:
+            if sequence > self.last_sequence + 1:
+                self.lost += sequence - self.last_sequence - 1
+            elif sequence <= self.last_sequence:
+                self.publisher_restarts += 1  # a restarted driver (or a second publisher) counts from 1
+        self.last_sequence = sequence
+
+    def on_stamp(self, stamp: float) -> None:
+        if self.last_stamp is not None:
+            if stamp == self.last_stamp:
+                self.stamps_repeated += 1
+            elif stamp < self.last_stamp:
+                self.stamps_backwards += 1
+                self.largest_jump_back = max(self.largest_jump_back, self.last_stamp - stamp)
+        self.last_stamp = stamp
+
+    def on_transport(self, milliseconds: float) -> None:
+        self._push(self.transport_ms, milliseconds)
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
                      stages: dict[str, float] | None = None) -> None:
@@ -69,6 +102,15 @@ class SensorMonitor:
             'messages_processed': str(self.processed),
             'messages_rejected': str(sum(self.rejected.values())),
         }
+        values.update({
+            'messages_lost': str(self.lost),
+            'publisher_restarts': str(self.publisher_restarts),
+            'stamps_repeated': str(self.stamps_repeated),
+            'stamps_backwards': str(self.stamps_backwards),
+            'largest_stamp_jump_back_s': f'{self.largest_jump_back:.3f}',
+        })
+        if self.transport_ms:
+            values['transport_ms_mean'] = f'{sum(self.transport_ms) / len(self.transport_ms):.3f}'
         for stage, recent in self.stage_ms.items():
             values[f'stage_ms_{stage}'] = f'{sum(recent) / len(recent):.3f}'
         for reason, count in sorted(self.rejected.items()):
@@ -81,6 +123,10 @@ class SensorMonitor:
             return STALE, f'no input for {now - self.arrivals[-1]:.1f} s', values
         if self.processed == 0 and self.rejected:
             return ERROR, f'every message rejected: {self.last_rejection}', values
+        newly_lost, self.lost_reported = self.lost - self.lost_reported, self.lost
+        if newly_lost:
+            return WARN, (f'{newly_lost} clouds lost before processing since the last report '
+                          f'({self.lost} in all): the input comes faster than the node takes it'), values
         if self.rejected:
             return WARN, f'{sum(self.rejected.values())} messages rejected, last: {self.last_rejection}', values
         if self.rows_found == 0:

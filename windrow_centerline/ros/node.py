@@ -9,6 +9,7 @@ next cloud uses.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import os
 import sys
 import time
 import traceback
@@ -132,6 +133,11 @@ class WindrowCenterlineNode(Node):
                 f"target_frame '{self.target_frame}' is not in {self.urdf.source}; "
                 f"frames there: {', '.join(self.urdf.frames())}")
         self._extrinsics: dict[str, RigidTransform | UrdfError] = {}
+        # urdf_file is watched: a changed file is reloaded, a missing or broken one keeps the last good
+        self.urdf_file: str = values['urdf_file']
+        self.urdf_stamp = self._file_stamp(self.urdf_file)
+        self.urdf_problem = ''
+        self.urdf_reloads = 0
         self.agreement_max_stamp_diff: float = values['agreement_max_stamp_diff']
         self.marker_lifetime: float = values['marker_lifetime']
         self.publish_ridge: bool = values['publish_ridge_points']
@@ -154,7 +160,7 @@ class WindrowCenterlineNode(Node):
             topic = values[params.sensor_topic_param(sensor)]
             # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
             self.create_subscription(
-                PointCloud2, topic, lambda raw, s=state: self.on_cloud(s, raw), qos, raw=True)
+                PointCloud2, topic, lambda raw, info, s=state: self.on_cloud(s, raw, info), qos, raw=True)
             self.get_logger().info(f'{sensor}: listening on {topic}')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.agreement_pub = self.create_publisher(Float64, '~/agreement', 10)
@@ -229,14 +235,19 @@ class WindrowCenterlineNode(Node):
             raise cached
         return cached
 
-    def on_cloud(self, sensor: SensorState, raw: bytes) -> None:
-        """One serialized PointCloud2 of ``sensor``."""
+    def on_cloud(self, sensor: SensorState, raw: bytes, info: dict | None = None) -> None:
+        """One serialized PointCloud2 of ``sensor`` (``info``: rclpy's message info)."""
         started = time.perf_counter()
         sensor.monitor.on_input(time.monotonic())
+        if info:
+            sensor.monitor.on_sequence(info.get('publication_sequence_number'))
+            if info.get('source_timestamp') and info.get('received_timestamp'):
+                sensor.monitor.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
         settings = self.settings  # one frozen snapshot for the whole cloud
         stages: dict[str, float] = {}
         try:
             cloud = parse_pointcloud2(raw)
+            sensor.monitor.on_stamp(cloud.stamp)
             transform = self.extrinsics(cloud.frame_id)
             points = xyz_view(cloud.layout, cloud.data)
             stages['decode'] = (time.perf_counter() - started) * 1e3
@@ -284,10 +295,52 @@ class WindrowCenterlineNode(Node):
         if score is not None:
             self.agreement_pub.publish(Float64(data=score))
 
+    @staticmethod
+    def _file_stamp(path: str) -> tuple[int, int] | None:
+        try:
+            status = os.stat(path)
+        except OSError:
+            return None
+        return status.st_mtime_ns, status.st_size
+
+    def check_urdf(self) -> None:
+        """Reload urdf_file when it changed on disk; keep the last good extrinsics otherwise."""
+        if not self.urdf_file:
+            return
+        stamp = self._file_stamp(self.urdf_file)
+        if stamp is None:
+            self.urdf_problem = (f'urdf_file {self.urdf_file} is missing; still using the extrinsics '
+                                 f'loaded before (restore the file to change them)')
+            return
+        if stamp == self.urdf_stamp:
+            if self.urdf_problem.startswith(f'urdf_file {self.urdf_file} is missing'):
+                self.urdf_problem = ''
+            return
+        self.urdf_stamp = stamp
+        try:
+            tree = load_urdf(self.urdf_file)
+            if not tree.has_frame(self.target_frame):
+                raise UrdfError(f"target_frame '{self.target_frame}' is not in {self.urdf_file}")
+        except UrdfError as err:
+            self.urdf_problem = f'{err}; still using the extrinsics loaded before'
+            self.get_logger().error(self.urdf_problem)
+            return
+        self.urdf, self._extrinsics = tree, {}
+        self.urdf_problem = ''
+        self.urdf_reloads += 1
+        self.get_logger().info(f'urdf_file {self.urdf_file} changed: extrinsics reloaded')
+
     def publish_diagnostics(self) -> None:
+        self.check_urdf()
         now = time.monotonic()
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
+        array.status.append(messages.diagnostic_status(
+            f'{self.get_name()}: extrinsics', self.urdf.source, 1 if self.urdf_problem else 0,
+            self.urdf_problem or f'{len(self._extrinsics)} sensor frames resolved',
+            {'source': self.urdf.source, 'target_frame': self.target_frame, 'reloads': str(self.urdf_reloads),
+             **{f'frame_{frame}': ('ok' if isinstance(t, RigidTransform) else str(t))
+                for frame, t in self._extrinsics.items()}}))
         for sensor in self.sensors.values():
             level, text, values = sensor.monitor.status(now)
             array.status.append(messages.diagnostic_status(
