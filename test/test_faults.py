@@ -156,17 +156,25 @@ def test_parameters_changed_while_clouds_stream(node):
         import rclpy  # noqa: PLC0415
         from rclpy.parameter import Parameter  # noqa: PLC0415
 
+        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+
         helper = rclpy.create_node('faults_param_changer')
-        client = helper.create_client(SetParameters, '/windrow_centerline/set_parameters')
-        client.wait_for_service(timeout_sec=10)
-        for value in (0.2, 0.4, 0.3, 0.4) * 3:
-            request = SetParameters.Request(parameters=[Parameter('x_grid_resolution', value=value).to_parameter_msg()])
-            future = client.call_async(request)
-            rclpy.spin_until_future_complete(helper, future, timeout_sec=5)
-            results.append(future.result().results[0].successful)
-            time.sleep(0.05)
-        helper.destroy_node()
-        done.set()
+        executor = SingleThreadedExecutor()  # its own: the probe spins the global one meanwhile
+        executor.add_node(helper)
+        try:
+            client = helper.create_client(SetParameters, '/windrow_centerline/set_parameters')
+            client.wait_for_service(timeout_sec=10)
+            for value in (0.2, 0.4, 0.3, 0.4) * 3:
+                request = SetParameters.Request(
+                    parameters=[Parameter('x_grid_resolution', value=value).to_parameter_msg()])
+                future = client.call_async(request)
+                executor.spin_until_future_complete(future, timeout_sec=5)
+                results.append(future.done() and future.result().results[0].successful)
+                time.sleep(0.05)
+        finally:
+            executor.shutdown()
+            helper.destroy_node()
+            done.set()
 
     thread = threading.Thread(target=change)
     thread.start()
