@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test benchmark hil params clean
+.PHONY: demo test benchmark hil soak params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,11 @@ benchmark: $(STAMP)
 
 hil: $(STAMP)
 	scripts/hil_benchmark.sh
+
+# 30 minutes of the demo's sample slice looped through the node (memory, latency, drops).
+soak: $(STAMP)
+	test -d out/sample_curve_4s_seed7 || $(VENV)/bin/windrow_centerline_make_slice out/sample_curve_4s_seed7 --scenario curve --seconds 4 --seed 7
+	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-92} $(VENV)/bin/windrow_centerline_soak out/sample_curve_4s_seed7 --minutes 30
 
 # Regenerate the params file and the README table from the parameter table (a test checks both).
 params: $(STAMP)
