@@ -174,8 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     else:
         ranking = rank(results, combos)
         print(f"\n{'rank':>4s}  {'ground-truth RMSE cm':>20s}  {'agreement':>9s}  settings")
-        for place, (key, rmse, score, values) in enumerate(ranking, 1):
-            print(f'{place:4d}  {rmse * 100:20.2f}  {score:9.3f}  {json.dumps({k: values[k] for k in sorted(values) if k in dict(grid_names(grid))})}')
+        swept = [choices[0][0] for choices in grid]
+        for place, (_, rmse, score, values) in enumerate(ranking, 1):
+            print(f'{place:4d}  {rmse * 100:20.2f}  {score:9.3f}  {json.dumps({k: values[k] for k in swept})}')
         best = ranking[0][3]
         print(f'best: {json.dumps(best, sort_keys=True)}')
         if args.best_params:
@@ -205,10 +206,6 @@ def main(argv: list[str] | None = None) -> int:
             evaluation_figures(args.plots / Path(result['bag']).name, result)
         print(f'plots in {args.plots}')
     return 0
-
-
-def grid_names(grid: list[list[tuple[str, Any]]]) -> list[tuple[str, None]]:
-    return [(choices[0][0], None) for choices in grid]
 
 
 def rank(results: list[dict], combos: list[dict]) -> list[tuple[int, float, float, dict]]:

@@ -17,7 +17,7 @@ from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.evaluation import error_summary, lateral_errors
-from windrow_centerline.params import DEFAULT_SENSOR_TOPICS, DetectorSettings
+from windrow_centerline.params import DetectorSettings, sensor_for_topic
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
@@ -49,7 +49,6 @@ def rig_for(bag_reader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
 def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = None,
               target_frame: str = 'base_link') -> list[FrameLine]:
     """Every cloud of the bag through the detector; sensors named as the node names them."""
-    sensor_of = {topic: sensor for sensor, topic in DEFAULT_SENSOR_TOPICS.items()}
     out = []
     with open_reader(bag) as reader:
         tree, _ = rig_for(reader, urdf_path)
@@ -61,7 +60,7 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
                 transforms[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
             line = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings,
                           with_ridge=False).centerline
-            sensor = sensor_of.get(topic, topic.strip('/').split('/')[0])
+            sensor = sensor_for_topic(topic)
             out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), truths.get(round(cloud.stamp, 6))))
     return out
 
@@ -128,13 +127,16 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
     for low, high in BANDS:
         band_scores = []
         for _, ouster, zed in scored:
-            clip = lambda line: line[(line[:, 1] >= low) & (line[:, 1] < high)]  # noqa: E731
-            value = paper_score_of(clip(ouster.line), clip(zed.line))
+            value = paper_score_of(_in_band(ouster.line, low, high), _in_band(zed.line, low, high))
             if value is not None:
                 band_scores.append(value)
         summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
     summary['series'] = [(item[1].recorded, item[0]) for item in scored]
     return summary
+
+
+def _in_band(line: np.ndarray, low: float, high: float) -> np.ndarray:
+    return line[(line[:, 1] >= low) & (line[:, 1] < high)]
 
 
 def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
@@ -165,7 +167,6 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
     from windrow_centerline import bagwrite  # noqa: PLC0415
 
     by_stamp = {(f.sensor, round(f.stamp, 6)): f for f in lines}
-    sensor_of = {topic: sensor for sensor, topic in DEFAULT_SENSOR_TOPICS.items()}
     written = 0
     with open_reader(bag) as reader, bagwrite.open_bag(Path(destination), fmt) as out:
         clouds = connections_of(reader, None, CLOUD_TYPE)
@@ -178,7 +179,7 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
         for topic, recorded, raw in raw_messages(reader, clouds):
             out.write_raw(topic, recorded, raw)
             cloud = parse_pointcloud2(raw)
-            sensor = sensor_of.get(topic, topic.strip('/').split('/')[0])
+            sensor = sensor_for_topic(topic)
             frame = by_stamp.get((sensor, round(cloud.stamp, 6)))
             if frame is None:
                 continue

@@ -40,23 +40,21 @@ def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=Non
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.detector import detect  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
-    from windrow_centerline.sim.field import HeightRaster  # noqa: PLC0415
     from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
     from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
     from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
 
     tree = load_urdf(urdf_path or config_file(DEFAULT_URDF))
-    travel = scenario.distance()
-    xs = scenario.followed.course(np.array([scenario.drive.start_y, scenario.drive.start_y + travel]))
-    raster = HeightRaster.build(scenario.surface, (float(xs.min()) - 25, float(xs.max()) + 25),
-                                (scenario.drive.start_y - 10, scenario.drive.start_y + travel + 40))
+    from windrow_centerline.params import DEFAULT_SENSOR_FRAMES  # noqa: PLC0415
+
+    raster = scenario.raster()
     rng = np.random.default_rng(seed)
     errors = [{'ouster': [], 'zed': []} for _ in settings_list]
     for t in times:
         vehicle = scenario.drive.vehicle_to_world(float(t), scenario.surface)
         truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
-        for sensor, model, frame in (('ouster', OusterModel(), 'os_sensor'), ('zed', ZedModel(), 'zed_left_camera_frame')):
-            mount = tree.transform('base_link', frame)
+        for sensor, model in (('ouster', OusterModel()), ('zed', ZedModel())):
+            mount = tree.transform('base_link', DEFAULT_SENSOR_FRAMES[sensor])
             layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
             points = xyz_view(layout, data)
             for index, settings in enumerate(settings_list):

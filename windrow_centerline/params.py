@@ -7,7 +7,7 @@ and a test checks that the committed copies still match.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 import math
 from typing import Any, Iterable, Mapping
 
@@ -111,6 +111,18 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 MAX_GRID_CELLS = 1_000_000
 
 
+# The frames the rig's drivers stamp their clouds with (the node itself takes header.frame_id).
+DEFAULT_SENSOR_FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
+
+
+def sensor_for_topic(topic: str) -> str:
+    """The sensor name the node gives a default input topic; else the topic's first part."""
+    for sensor, default in DEFAULT_SENSOR_TOPICS.items():
+        if default == topic:
+            return sensor
+    return topic.strip('/').split('/')[0]
+
+
 def sensor_topic_default(sensor: str) -> str:
     return DEFAULT_SENSOR_TOPICS.get(sensor, f'/{sensor}/points')
 
@@ -161,10 +173,6 @@ class DetectorSettings:
         """Settings from parameter values; names that are not detector parameters are ignored."""
         names = {item.name for item in fields(cls)}
         return cls(**{k: v for k, v in values.items() if k in names})
-
-    def with_values(self, values: Mapping[str, Any]) -> DetectorSettings:
-        names = {item.name for item in fields(self)}
-        return replace(self, **{k: v for k, v in values.items() if k in names})
 
     # The grid in (lateral, forward) terms, whichever target axis is forward.
     @property

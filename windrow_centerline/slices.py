@@ -17,8 +17,8 @@ import numpy as np
 
 from windrow_centerline import bagwrite
 from windrow_centerline.bagwrite import OUSTER_TOPIC, TRUTH_EDGE_TOPICS, TRUTH_TOPIC, ZED_TOPIC
+from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.sim.field import HeightRaster
 from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 from windrow_centerline.sim.truth import truth_in_vehicle
@@ -26,7 +26,7 @@ from windrow_centerline.urdf import parse_urdf
 
 # 2025-08-01 10:00 UTC, a summer morning: the clock of the simulated drives.
 EPOCH = 1_754_042_400.0
-FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
+FRAMES = DEFAULT_SENSOR_FRAMES
 TOPICS = {'ouster': OUSTER_TOPIC, 'zed': ZED_TOPIC}
 # Driver to recorder delay [s] (mean, spread): recording time = stamp + this.
 LATENCY = {'ouster': (0.012, 0.002), 'zed': (0.040, 0.005)}
@@ -53,14 +53,10 @@ _WORKER: dict = {}
 
 def _init_worker(scenario: Scenario, urdf_text: str, options: SliceOptions) -> None:
     """Per process: the rasterized field and the sensor models (the field is static)."""
-    travel = scenario.distance()
-    xs = scenario.followed.course(np.array([scenario.drive.start_y, scenario.drive.start_y + travel]))
-    x_range = (float(xs.min()) - 30.0, float(xs.max()) + 30.0)
-    y_range = (scenario.drive.start_y - 15.0, scenario.drive.start_y + travel + 35.0)
     tree = parse_urdf(urdf_text, 'slice URDF')
     _WORKER.update(
         scenario=scenario,
-        raster=HeightRaster.build(scenario.surface, x_range, y_range),
+        raster=scenario.raster(),
         models={'ouster': OusterModel(columns=options.ouster_columns, rate_hz=options.ouster_rate),
                 'zed': ZedModel(rate_hz=options.zed_rate)},
         mounts={s: tree.transform('base_link', f) for s, f in FRAMES.items()},

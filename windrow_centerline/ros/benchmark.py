@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from windrow_centerline.dds import apply_loopback_environment
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.params import DEFAULT_SENSOR_FRAMES, DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.frames import sensor_frame, zed_model_for
 from windrow_centerline.sim.scenarios import build
@@ -82,8 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f'{args.repeats} repeats; milliseconds, median / p90\n')
     print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in (*STAGES, 'core', 'callback')))
     for name, sensor, layout, data, urdf in frames(args.real):
-        transform = load_urdf(urdf).transform('base_link', 'os_sensor' if sensor == 'ouster' else 'zed_left_camera_frame')
-        frame_id = 'os_sensor' if sensor == 'ouster' else 'zed_left_camera_frame'
+        frame_id = DEFAULT_SENSOR_FRAMES[sensor]
+        transform = load_urdf(urdf).transform('base_link', frame_id)
         msg = messages.cloud_message(layout, data, Header(stamp=stamp(1.0), frame_id=frame_id))
         raw = serialize_message(msg)  # what the node's raw subscription hands it
         header = Header(stamp=msg.header.stamp, frame_id='base_link')

@@ -32,7 +32,7 @@ def resident_kib(pid: int) -> int:
 def per_minute(recorder, start: float) -> list[dict]:
     """Latency p99 and drops of the clouds sent in each minute since ``start``."""
     minutes: dict[int, dict] = {}
-    for sensor, times in recorder.times.items():
+    for times in recorder.times.values():
         for stamp, sent in list(times.sent.items()):
             bucket = minutes.setdefault(int((sent - start) // 60), {'latency': [], 'sent': 0, 'dropped': 0})
             bucket['sent'] += 1

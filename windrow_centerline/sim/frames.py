@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 
 from windrow_centerline.cloud import CloudLayout
+from windrow_centerline.params import DEFAULT_SENSOR_FRAMES as SENSOR_FRAMES
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.field import HeightRaster
 from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 from windrow_centerline.urdf import UrdfTree, load_urdf
 
-SENSOR_FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
 
 
 def zed_model_for(points: int) -> ZedModel:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from windrow_centerline.sim.field import Field, Windrow, Wobble
+from windrow_centerline.sim.field import Field, HeightRaster, Windrow, Wobble
 from windrow_centerline.sim.motion import Drive, Oscillation
 
 DESCRIPTIONS = {
@@ -37,6 +37,13 @@ class Scenario:
 
     def distance(self) -> float:
         return self.drive.speed * self.seconds
+
+    def raster(self, margin: float = 30.0) -> HeightRaster:
+        """The field rasterized over the whole drive, ``margin`` to the sides and behind, and
+        ``margin`` plus 10 m ahead of the end (what the sensors can see of it)."""
+        ends = self.followed.course(np.array([self.drive.start_y, self.drive.start_y + self.distance()]))
+        return HeightRaster.build(self.surface, (float(ends.min()) - margin, float(ends.max()) + margin),
+                                  (self.drive.start_y - margin / 2, self.drive.start_y + self.distance() + margin + 10.0))
 
 
 def irregular_windrow(rng: np.random.Generator, **fields) -> Windrow:
