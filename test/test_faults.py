@@ -112,12 +112,23 @@ def test_burst_faster_than_processing_drops_the_oldest_and_says_how_many(node):
     burst = [float(next(STAMPS)) for _ in range(40)]
     for seconds in burst:
         probe.publish_cloud('ouster', layout, data, 'os_sensor', seconds)
-    assert send(probe, layout, data).poses  # once this is answered the burst is over
+    # Once a cloud sent after the burst is answered, the burst is over. It is best effort: when
+    # the burst still fills the shared-memory segment, that cloud can be lost too, so send again.
+    followers = 0
+    for _ in range(5):
+        seconds = float(next(STAMPS))
+        probe.publish_cloud('ouster', layout, data, 'os_sensor', seconds)
+        followers += 1
+        if probe.spin_until(lambda: len(probe.answers('ouster', seconds)) > 0, 4):  # noqa: B023
+            break
+    else:
+        pytest.fail('no cloud after the burst was answered')
+    assert probe.answers('ouster', seconds)[-1].poses
     after = settled(probe)
     lost = int(after['messages_lost']) - int(before['messages_lost'])
     processed = int(after['messages_processed']) - int(before['messages_processed'])
-    # every cloud of the burst is accounted for: processed, or counted as lost on the way
-    assert processed + lost == len(burst) + 1
+    # every cloud sent is accounted for: processed, or counted as lost on the way
+    assert processed + lost == len(burst) + followers
     assert processed >= 5  # the keep-last queue kept the newest
 
 
