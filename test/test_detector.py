@@ -17,7 +17,7 @@ from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, 
 from windrow_centerline.cloud import xyz_view
 
 IDENTITY = RigidTransform.identity()
-DEFAULT = DetectorSettings()
+DEFAULT = DetectorSettings.paper()
 ROW_CENTRES = np.arange(4.5, 10.0, 1.0)  # rows 4-5 ... 9-10 m; the 7th (10-11) only gets y == 10
 
 
@@ -72,7 +72,7 @@ def test_rows_with_too_few_points_give_no_centerline_point():
     np.testing.assert_allclose(line.forward, [4.5, 5.5, 6.5])
     sparse = RidgeScene(offset=0.2).lattice(0.4, 0.5)  # 2 points per cell
     assert len(run(sparse).centerline) == 0
-    assert len(run(sparse, DetectorSettings(min_points_per_cell=2)).centerline) == 6
+    assert len(run(sparse, DetectorSettings.paper(min_points_per_cell=2)).centerline) == 6
 
 
 def test_flat_field_gives_no_centerline():
@@ -91,7 +91,7 @@ def test_no_points_at_all():
 def test_forward_axis_x_is_the_same_detector_turned():
     points = RidgeScene(offset=0.4, heading=0.05).lattice(0.05, 0.05)
     along_y = run(points).centerline
-    rep103 = DetectorSettings(forward_axis='x', x_min=4.0, x_max=10.0, y_min=-2.0, y_max=2.0,
+    rep103 = DetectorSettings.paper(forward_axis='x', x_min=4.0, x_max=10.0, y_min=-2.0, y_max=2.0,
                               x_grid_resolution=1.0, y_grid_resolution=0.4)
     along_x = run(to_vehicle_axes(points, 'x'), rep103).centerline
     np.testing.assert_allclose(along_x.lateral, along_y.lateral, atol=1e-6)
@@ -114,7 +114,7 @@ def test_row_ground_line_removes_the_cross_slope_bias():
     points = scene.lattice(0.05, 0.05)
     paper = run(points).centerline
     assert np.min(paper.lateral_raw - 0.2) > 0.03
-    grounded = run(points, DetectorSettings(ground_model='row_line')).centerline
+    grounded = run(points, DetectorSettings.paper(ground_model='row_line')).centerline
     np.testing.assert_allclose(grounded.lateral_raw, 0.2, atol=1e-4)
     # the reported height stays that of the surface (not of the relief)
     np.testing.assert_allclose(grounded.height, paper.height, atol=0.05)
@@ -124,7 +124,7 @@ def test_row_ground_line_removes_the_cross_slope_bias():
 def test_robust_fit_has_no_end_row_bias_on_a_heading(fit):
     heading = math.radians(5.0)
     scene = RidgeScene(offset=-0.5, heading=heading, width=1.6)
-    settings = DetectorSettings(centerline_fit=fit)
+    settings = DetectorSettings.paper(centerline_fit=fit)
     line = run(scene.lattice(0.05, 0.05), settings).centerline
     # the paper's moving average is off by tan(5 deg) = 8.7 cm at the end rows (test above)
     assert np.max(np.abs(line.lateral - scene.centre(line.forward))) < 0.01
@@ -134,7 +134,7 @@ def test_curve_is_followed_by_the_quadratic():
     scene = RidgeScene(offset=0.1, curvature=0.02, width=1.6)
     truth = scene.centre
     paper = run(scene.lattice(0.05, 0.05)).centerline
-    fitted = run(scene.lattice(0.05, 0.05), DetectorSettings(centerline_fit='quadratic')).centerline
+    fitted = run(scene.lattice(0.05, 0.05), DetectorSettings.paper(centerline_fit='quadratic')).centerline
     assert np.max(np.abs(fitted.lateral - truth(fitted.forward))) < 0.015
     assert np.max(np.abs(paper.lateral - truth(paper.forward))) > 0.05
 
@@ -145,7 +145,7 @@ def test_robust_fit_is_not_bent_by_one_bad_row():
     # a bale-sized heap 1.2 m to the right in the 6-7 m row drags that row's centroid over
     heap = RidgeScene(offset=1.4, width=0.8, height=0.9, ridge_start=6.1, ridge_end=6.9).lattice(0.05, 0.05)
     points = np.vstack([points, heap[heap[:, 2] > 0]])
-    settings = DetectorSettings(centerline_fit='line', fit_residual_sigma=0.0)
+    settings = DetectorSettings.paper(centerline_fit='line', fit_residual_sigma=0.0)
     line = run(points, settings).centerline
     bad = line.forward == 6.5
     assert abs(line.lateral_raw[bad][0]) > 0.08
@@ -154,10 +154,10 @@ def test_robust_fit_is_not_bent_by_one_bad_row():
 
 def test_few_rows_fall_back_to_a_line_or_the_centroids():
     short = RidgeScene(offset=0.2, forward_span=(2.0, 6.0)).lattice(0.05, 0.05)  # rows 4.5 and 5.5
-    line = run(short, DetectorSettings(centerline_fit='quadratic')).centerline
+    line = run(short, DetectorSettings.paper(centerline_fit='quadratic')).centerline
     np.testing.assert_allclose(line.lateral, line.lateral_raw, atol=1e-9)
     single = RidgeScene(offset=0.2, forward_span=(2.0, 5.0)).lattice(0.05, 0.05)
-    assert len(run(single, DetectorSettings(centerline_fit='line')).centerline) == 1
+    assert len(run(single, DetectorSettings.paper(centerline_fit='line')).centerline) == 1
 
 
 @pytest.mark.parametrize(('values', 'window', 'expected'), [
@@ -193,11 +193,11 @@ def assert_matches_reference(points: np.ndarray, settings: DetectorSettings) -> 
 
 SWEEP = [
     DEFAULT,
-    DetectorSettings(use_median=True),
-    DetectorSettings(x_grid_resolution=0.2, y_grid_resolution=0.5, smoothing_window=4),
-    DetectorSettings(height_threshold_percentile=0.8, min_points_per_cell=10, ridge_keep_percent=10.0),
-    DetectorSettings(height_threshold_percentile=0.0, smoothing_window=1, ridge_keep_percent=100.0),
-    DetectorSettings(x_grid_resolution=1.0, y_grid_resolution=1.0, x_min=-3.3, x_max=2.9, y_min=3.7, y_max=11.2),
+    DetectorSettings.paper(use_median=True),
+    DetectorSettings.paper(x_grid_resolution=0.2, y_grid_resolution=0.5, smoothing_window=4),
+    DetectorSettings.paper(height_threshold_percentile=0.8, min_points_per_cell=10, ridge_keep_percent=10.0),
+    DetectorSettings.paper(height_threshold_percentile=0.0, smoothing_window=1, ridge_keep_percent=100.0),
+    DetectorSettings.paper(x_grid_resolution=1.0, y_grid_resolution=1.0, x_min=-3.3, x_max=2.9, y_min=3.7, y_max=11.2),
 ]
 
 

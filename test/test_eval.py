@@ -86,7 +86,7 @@ def test_truth_summary_by_hand():
 def test_simulated_slice_truth_error(slices):
     # The straight slice: the paper's settings, and the ground model with the robust fit.
     bag = Path(slices['db3']['path'])
-    paper = truth_summary(bag_lines(bag, DetectorSettings()))
+    paper = truth_summary(bag_lines(bag, DetectorSettings.paper()))
     better = truth_summary(bag_lines(bag, DetectorSettings(centerline_fit='quadratic', ground_model='row_line')))
     assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
     assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03  # the targets

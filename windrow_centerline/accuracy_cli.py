@@ -17,7 +17,7 @@ from windrow_centerline.evaluation import scenario_errors
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
-PAPER = DetectorSettings(centerline_fit='moving_average', ground_model='none')
+PAPER = DetectorSettings.paper()
 IMPROVED = DetectorSettings(centerline_fit='quadratic', ground_model='row_line')
 CANDIDATES = {'paper': PAPER, 'improved': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')

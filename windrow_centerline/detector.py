@@ -13,7 +13,7 @@ bounds), so cell membership matches it point for point.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import time
 from typing import MutableMapping
 import warnings
@@ -62,6 +62,10 @@ class Centerline:
     lateral_raw: np.ndarray  # per-row weighted centroid before smoothing
     forward_axis: str = 'y'
     forward_raw: np.ndarray | None = None  # where in the row the centroid's points lie (mean forward)
+    points: np.ndarray | None = None  # points in the ridge's cells above the threshold
+    crest: np.ndarray | None = None  # highest cell of the ridge above the row's ground line [m]
+    ridges: np.ndarray | None = None  # ridges found in the row (more than one: a neighbour)
+    neighbour: np.ndarray | None = None  # lateral centroid of the nearest other ridge; NaN: none
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -220,16 +224,37 @@ def _row_median(values: np.ndarray) -> np.ndarray:
         return np.nanmedian(values, axis=1)
 
 
-def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:
-    """Per forward row: height-weighted lateral centroid of the cells above the row threshold."""
+def _ridge_runs(above: np.ndarray) -> np.ndarray:
+    """Label each row's runs of adjacent cells above the threshold (a single cell below it
+    between two above is bridged: a hole in the cloud, not a second ridge). -1 elsewhere;
+    labels count up row by row, near to far, left to right."""
+    bridged = above.copy()
+    bridged[:, 1:-1] |= above[:, :-2] & above[:, 2:]
+    starts = bridged.copy()
+    starts[:, 1:] &= ~bridged[:, :-1]
+    labels = np.cumsum(starts.ravel()).reshape(above.shape) - 1
+    return np.where(bridged, labels, -1)
+
+
+def row_centroids(grid: HeightGrid, settings: DetectorSettings,
+                  prior: np.ndarray | None = None) -> Centerline:
+    """Per forward row: height-weighted lateral centroid of the cells above the row threshold.
+
+    ridge_selection all (the paper): one centroid of all those cells. nearest: each run of
+    adjacent cells is a ridge of its own, and the row keeps the one nearest ``prior`` (the
+    lateral position per row of the line being followed; NaN or None: the vehicle's centre).
+    Ridges whose crest is less than min_ridge_height above the row's ground line are dropped.
+    """
     usable = grid.counts >= settings.min_points_per_cell
+    n_rows, n_cells = usable.shape
     lateral_index = np.arange(settings.lateral_cells)
     cell_lateral = (
         settings.lateral_min + lateral_index * settings.lateral_resolution + settings.lateral_resolution / 2.0
     )
-    relief = grid.heights
-    if settings.ground_model == 'row_line':
-        relief = grid.heights - row_ground(grid.heights, usable, cell_lateral)
+    # The ground line across each row: the reference for the crest height whatever ground_model
+    # says, so a cross slope is not taken for a ridge.
+    above_ground = grid.heights - row_ground(grid.heights, usable, cell_lateral)
+    relief = above_ground if settings.ground_model == 'row_line' else grid.heights
     heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
     rows_with_cells = n_usable > 0
@@ -239,15 +264,58 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings) -> Centerline:
     above = usable & rows_with_cells[:, None] & (heights > threshold[:, None])
     with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
         weights = np.where(above, heights - threshold[:, None], 0.0)
-    weight_sum = weights.sum(axis=1)
-    rows = np.flatnonzero(weight_sum > 0)
-    w = weights[rows]
-    lateral = (w * cell_lateral).sum(axis=1) / weight_sum[rows]
-    cell_height = np.where(above, grid.heights, 0.0)  # reported height: the surface, not the relief
-    height = (w * cell_height[rows]).sum(axis=1) / weight_sum[rows]
-    forward = settings.forward_min + rows * settings.forward_resolution + settings.forward_resolution / 2.0
-    forward_raw = (w * np.where(above[rows], grid.forward_mean[rows], 0.0)).sum(axis=1) / weight_sum[rows]
-    return Centerline(rows, forward, lateral, height, lateral, settings.forward_axis, forward_raw)
+
+    if settings.ridge_selection == 'all':
+        labels = np.where(above, np.arange(n_rows)[:, None], -1)
+    else:
+        # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
+        # of it and one flank cell either side, not the stubble above the row's median next to it.
+        core = above & (np.nan_to_num(above_ground, nan=-np.inf) >= settings.min_ridge_height / 2)
+        flank = np.zeros_like(core)
+        flank[:, 1:] |= core[:, :-1]
+        flank[:, :-1] |= core[:, 1:]
+        above &= core | flank
+        weights = np.where(above, weights, 0.0)
+        labels = _ridge_runs(above)
+    inside = labels >= 0
+    label = labels[inside]
+    n_labels = int(label.max()) + 1 if label.size else 0
+    row_index = np.broadcast_to(np.arange(n_rows)[:, None], labels.shape)[inside]
+    cell_weight = weights[inside]
+
+    def per_ridge(values: np.ndarray) -> np.ndarray:
+        return np.bincount(label, weights=values, minlength=n_labels)
+
+    weight_sum = per_ridge(cell_weight)
+    ridge_row = np.full(n_labels, -1, dtype=np.int64)
+    ridge_row[label] = row_index
+    crest = np.full(n_labels, -np.inf)
+    np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
+    keep = weight_sum > 0
+    if settings.min_ridge_height > 0:
+        keep &= crest >= settings.min_ridge_height
+    with np.errstate(invalid='ignore', divide='ignore'):
+        ridge_lateral = per_ridge(cell_weight * np.broadcast_to(cell_lateral, labels.shape)[inside]) / weight_sum
+        ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
+        ridge_forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
+    ridge_points = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
+
+    kept = np.flatnonzero(keep)
+    rows_of_kept = ridge_row[kept]
+    row_forward = settings.forward_min + np.arange(n_rows) * settings.forward_resolution + settings.forward_resolution / 2.0
+    wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
+    distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
+    order = np.lexsort((distance, rows_of_kept))
+    rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    chosen = kept[order[first]]
+    # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
+    neighbour = np.full(rows.size, np.nan)
+    second = first + 1
+    has_second = ridges > 1
+    neighbour[has_second] = ridge_lateral[kept[order[second[has_second]]]]
+    lateral = ridge_lateral[chosen]
+    return Centerline(rows, row_forward[rows], lateral, ridge_height[chosen], lateral, settings.forward_axis,
+                      ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour)
 
 
 def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4) -> np.ndarray:
@@ -307,8 +375,7 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
                 lateral = lateral + residual**2 / (residual**2 + sigma**2) * residual
         else:
             lateral = raw.copy()
-    return Centerline(centerline.rows, centerline.forward, lateral, centerline.height, raw,
-                      centerline.forward_axis, centerline.forward_raw)
+    return replace(centerline, lateral=lateral)
 
 
 def ridge_points(
@@ -368,18 +435,20 @@ def detect(
     timings: MutableMapping[str, float] | None = None,
     *,
     with_ridge: bool = True,
+    prior: np.ndarray | None = None,
 ) -> Detection:
     """The whole detector on one cloud's (..., 3) sensor-frame points.
 
     ``timings``, when given, gets the milliseconds of each stage added under
-    'transform', 'grid', 'centroid', 'ridge'.
+    'transform', 'grid', 'centroid', 'ridge'. ``prior``: the followed line's lateral position
+    per grid row (see row_centroids).
     """
     clock = _StageClock(timings)
     region = region_points(points, transform, settings)
     clock.lap('transform')
     grid = build_grid(region, settings)
     clock.lap('grid')
-    centerline = fit_line(row_centroids(grid, settings), settings)
+    centerline = fit_line(row_centroids(grid, settings, prior), settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')

@@ -35,6 +35,7 @@ class ParamSpec:
     choices: tuple[str, ...] = ()
     read_only: bool = False
     detector: bool = False  # part of DetectorSettings (changeable live)
+    guidance: bool = False  # part of GuidanceSettings (changeable live)
 
 
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -102,12 +103,71 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'Height reference per row: none (raw z, the paper) or row_line (a line fitted to the '
               "row's lower cells is subtracted, for sloped ground).",
               choices=('none', 'row_line'), detector=True),
+    ParamSpec('ridge_selection', 'string', 'nearest',
+              'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '
+              'adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).',
+              choices=('nearest', 'all'), detector=True),
+    ParamSpec('min_ridge_height', 'double', 0.1,
+              "A row's ridge counts only if its highest cell is this far above the row's ground line [m]; "
+              'flat or stubble fields then give no line. 0: every row counts (the paper).',
+              minimum=0.0, maximum=5.0, detector=True),
     ParamSpec('ridge_keep_percent', 'double', 30.0,
               'Ridge points: the highest percent of points of the cell under each centerline point.',
               minimum=0.0, maximum=100.0, detector=True),
+    # Guidance: fusion of the sensors, tracking over frames, look-ahead errors, windrow state.
+    ParamSpec('lookahead_distance', 'double', 6.0,
+              'Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead).',
+              minimum=0.5, maximum=50.0, guidance=True),
+    ParamSpec('stereo_sensors', 'string_array', ['zed'],
+              'Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.',
+              guidance=True),
+    ParamSpec('row_sigma', 'double', 0.03,
+              'Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m), for the rows of a long, high '
+              'ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.',
+              minimum=0.001, maximum=1.0, guidance=True),
+    ParamSpec('stale_after', 'double', 0.3,
+              'A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) '
+              'is left out of the fused line.', minimum=0.01, maximum=10.0, guidance=True),
+    ParamSpec('odometry_topic', 'string', '',
+              'Optional nav_msgs/Odometry (twist: forward speed, yaw rate) to predict the tracked line; '
+              'empty: vehicle_speed and no turning.', read_only=True),
+    ParamSpec('vehicle_speed', 'double', 2.8,
+              'Forward speed [m/s] assumed without odometry (2.8 = 10 km/h), for prediction and lost_distance.',
+              minimum=0.0, maximum=20.0, guidance=True),
+    ParamSpec('track_offset_noise', 'double', 0.05,
+              'Tracking process noise of the lateral offset [m/sqrt(s)]: how fast it may wander unseen.',
+              minimum=0.0, maximum=10.0, guidance=True),
+    ParamSpec('track_heading_noise', 'double', 0.03,
+              'Tracking process noise of the heading [rad/sqrt(s)] (yaw not given by odometry).',
+              minimum=0.0, maximum=10.0, guidance=True),
+    ParamSpec('track_curvature_noise', 'double', 0.005,
+              'Tracking process noise of the curvature [1/m/sqrt(s)].', minimum=0.0, maximum=10.0, guidance=True),
+    ParamSpec('outlier_gate', 'double', 3.0,
+              'Rows further from the predicted line than this many standard deviations are outliers, not used.',
+              minimum=0.5, maximum=100.0, guidance=True),
+    ParamSpec('min_rows', 'integer', 3,
+              'Rows a frame must support the line with (after outliers) to count as seeing the windrow.',
+              minimum=1, maximum=1000, guidance=True),
+    ParamSpec('confirm_frames', 'integer', 3,
+              'Consecutive frames that must see the windrow before lost becomes detected.',
+              minimum=1, maximum=1000, guidance=True),
+    ParamSpec('lost_distance', 'double', 1.0,
+              'Travel [m] without seeing the windrow after which it is lost (end of windrow, headland).',
+              minimum=0.0, maximum=100.0, guidance=True),
+    ParamSpec('lost_timeout', 'double', 1.0,
+              'Time [s] without seeing the windrow after which it is lost, also when standing still.',
+              minimum=0.0, maximum=60.0, guidance=True),
+    ParamSpec('uncertain_sigma', 'double', 0.1,
+              'Look-ahead lateral standard deviation [m] above which the state is uncertain.',
+              minimum=0.0, maximum=10.0, guidance=True),
 )
 
 SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
+
+# The paper's method, where our defaults differ from it (README: "The paper's behaviour").
+PAPER_VALUES: Mapping[str, Any] = {
+    'centerline_fit': 'moving_average', 'ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
+}
 MAX_GRID_CELLS = 1_000_000
 
 
@@ -131,8 +191,22 @@ def sensor_topic_param(sensor: str) -> str:
     return f'{sensor}.input_topic'
 
 
+class _Settings:
+    """A frozen group of parameters from the table: each value checked against its spec."""
+
+    def _check_each(self) -> None:
+        for item in fields(self):  # type: ignore[arg-type]
+            _check_value(SPECS[item.name], getattr(self, item.name))
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]):  # noqa: ANN206 - the subclass
+        """Settings from parameter values; names not in this group are ignored."""
+        names = {item.name for item in fields(cls)}  # type: ignore[arg-type]
+        return cls(**{k: v for k, v in values.items() if k in names})
+
+
 @dataclass(frozen=True)
-class DetectorSettings:
+class DetectorSettings(_Settings):
     """Everything the detector needs, validated as a whole; build a new one to change it."""
 
     forward_axis: str = SPECS['forward_axis'].default
@@ -149,12 +223,12 @@ class DetectorSettings:
     centerline_fit: str = SPECS['centerline_fit'].default
     fit_residual_sigma: float = SPECS['fit_residual_sigma'].default
     ground_model: str = SPECS['ground_model'].default
+    ridge_selection: str = SPECS['ridge_selection'].default
+    min_ridge_height: float = SPECS['min_ridge_height'].default
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:
-        for item in fields(self):
-            value = getattr(self, item.name)
-            _check_value(SPECS[item.name], value)
+        self._check_each()
         if self.x_min >= self.x_max:
             msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
             raise SettingsError(msg)
@@ -169,10 +243,9 @@ class DetectorSettings:
             raise SettingsError(msg)
 
     @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> DetectorSettings:
-        """Settings from parameter values; names that are not detector parameters are ignored."""
-        names = {item.name for item in fields(cls)}
-        return cls(**{k: v for k, v in values.items() if k in names})
+    def paper(cls, **changes: Any) -> DetectorSettings:
+        """The paper's and reference node's method exactly, with ``changes``."""
+        return cls(**{**PAPER_VALUES, **changes})
 
     # The grid in (lateral, forward) terms, whichever target axis is forward.
     @property
@@ -222,9 +295,36 @@ class DetectorSettings:
         return min(self.x_grid_resolution, self.y_grid_resolution) * 0.7
 
 
+@dataclass(frozen=True)
+class GuidanceSettings(_Settings):
+    """Fusion, tracking, look-ahead and windrow-state parameters, validated as a whole."""
+
+    lookahead_distance: float = SPECS['lookahead_distance'].default
+    stereo_sensors: tuple[str, ...] = tuple(SPECS['stereo_sensors'].default)
+    row_sigma: float = SPECS['row_sigma'].default
+    stale_after: float = SPECS['stale_after'].default
+    vehicle_speed: float = SPECS['vehicle_speed'].default
+    track_offset_noise: float = SPECS['track_offset_noise'].default
+    track_heading_noise: float = SPECS['track_heading_noise'].default
+    track_curvature_noise: float = SPECS['track_curvature_noise'].default
+    outlier_gate: float = SPECS['outlier_gate'].default
+    min_rows: int = SPECS['min_rows'].default
+    confirm_frames: int = SPECS['confirm_frames'].default
+    lost_distance: float = SPECS['lost_distance'].default
+    lost_timeout: float = SPECS['lost_timeout'].default
+    uncertain_sigma: float = SPECS['uncertain_sigma'].default
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
+        self._check_each()
+
+
 def _check_value(spec: ParamSpec, value: Any) -> None:
     """Type, range and choice check of one value, with a message naming the parameter."""
     kinds = {'double': (int, float), 'integer': (int,), 'bool': (bool,), 'string': (str,)}
+    if spec.type == 'string_array' and not (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
+        msg = f'{spec.name} must be a list of strings, got {value!r}'
+        raise SettingsError(msg)
     expected = kinds.get(spec.type)
     if expected is not None:
         wrong_bool = isinstance(value, bool) and spec.type != 'bool'

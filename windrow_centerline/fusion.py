@@ -1,0 +1,73 @@
+"""Row noise of a sensor's centerline, and the sensors' lines fused row by row.
+
+Each row's lateral centroid gets a standard deviation from what makes it trustworthy:
+the points in its ridge cells, how high the ridge stands above the ground, and for
+stereo the range (depth noise grows with its square). Fusion weighs rows by 1 / sigma^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from windrow_centerline.detector import Centerline
+
+# A row of this many ridge points and a crest this high has row_sigma; fewer or lower, more.
+_FULL_ROW_POINTS = 30.0
+_FULL_CREST = 0.2  # [m]
+_STEREO_REFERENCE_RANGE = 5.0  # [m] where a stereo row has row_sigma
+
+
+def row_sigmas(line: Centerline, row_sigma: float, stereo: bool) -> np.ndarray:
+    """Lateral standard deviation [m] of each row centroid of ``line``."""
+    sigma = np.full(len(line), row_sigma)
+    if line.points is not None:
+        sigma *= np.sqrt(np.maximum(1.0, _FULL_ROW_POINTS / np.maximum(line.points, 1.0)))
+    if line.crest is not None:
+        sigma *= np.maximum(1.0, _FULL_CREST / np.maximum(line.crest, 1e-3))
+    if stereo:
+        sigma *= np.maximum(1.0, (line.forward / _STEREO_REFERENCE_RANGE) ** 2)
+    return sigma
+
+
+@dataclass(frozen=True)
+class FusedLine:
+    """The sensors' centerlines combined per grid row, near to far."""
+
+    rows: np.ndarray
+    forward: np.ndarray  # row centre [m]
+    lateral: np.ndarray  # [m]
+    height: np.ndarray  # [m]
+    sigma: np.ndarray  # lateral standard deviation [m]
+    sensors: np.ndarray  # how many sensors gave the row
+
+    def __len__(self) -> int:
+        return int(self.rows.size)
+
+    def as_centerline(self, forward_axis: str) -> Centerline:
+        return Centerline(self.rows, self.forward, self.lateral, self.height, self.lateral, forward_axis)
+
+
+def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
+    """Inverse-variance mean per row of (centerline, row sigmas) pairs on one grid."""
+    present = [(line, sigma) for line, sigma in lines if len(line)]
+    if not present:
+        nothing = np.empty(0)
+        return FusedLine(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, np.empty(0, dtype=np.int64))
+    rows = np.concatenate([line.rows for line, _ in present])
+    weight = np.concatenate([1.0 / sigma**2 for _, sigma in present])
+    lateral = np.concatenate([line.lateral for line, _ in present])
+    height = np.concatenate([line.height for line, _ in present])
+    forward = np.concatenate([line.forward for line, _ in present])
+    unique, index = np.unique(rows, return_inverse=True)
+    weight_sum = np.bincount(index, weights=weight)
+    return FusedLine(
+        unique,
+        np.bincount(index, weights=forward) / np.bincount(index),
+        np.bincount(index, weights=weight * lateral) / weight_sum,
+        np.bincount(index, weights=weight * height) / weight_sum,
+        1.0 / np.sqrt(weight_sum),
+        np.bincount(index),
+    )

@@ -1,0 +1,164 @@
+"""Guidance against ground truth: frames from a bag or a simulated drive through the
+detector and the Follower, offline; look-ahead error, jitter, windrow state.
+
+Jitter is the standard deviation of the frame-to-frame change of the look-ahead error
+(estimate minus truth) over all frames in order: what a controller would see as noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator, Sequence
+
+import numpy as np
+
+from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
+from windrow_centerline.bagwrite import TRUTH_TOPIC
+from windrow_centerline.cdr import parse_pointcloud2
+from windrow_centerline.cloud import xyz_view
+from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance import LOST, Follower
+from windrow_centerline.params import DEFAULT_SENSOR_FRAMES, DetectorSettings, GuidanceSettings, sensor_for_topic
+from windrow_centerline.sim.truth import lateral_at
+
+
+@dataclass(frozen=True)
+class Frame:
+    sensor: str
+    stamp: float
+    points: np.ndarray  # (..., 3) float32, sensor frame
+    mount: RigidTransform  # target <- sensor
+    truth: np.ndarray | None  # (K, 3) truth centre in the target frame
+
+
+@dataclass(frozen=True)
+class GuidanceRecord:
+    sensor: str
+    stamp: float
+    state: str
+    lateral: float  # tracked look-ahead lateral; NaN while lost
+    raw: float  # this frame's own centerline at the look-ahead; NaN without one
+    fused: float  # the fused line at the look-ahead; NaN without one
+    truth: float  # truth at the look-ahead; NaN where there is no windrow
+    in_view: bool  # the truth has windrow inside the grid
+    fused_sensors: tuple[str, ...]
+
+
+def line_at(forward: np.ndarray, lateral: np.ndarray, at: float) -> float:
+    """A centerline's lateral position at ``at`` (linear between rows, NaN outside them)."""
+    if forward.size == 0 or not forward[0] - 1e-9 <= at <= forward[-1] + 1e-9:
+        return float('nan')
+    return float(np.interp(at, forward, lateral))
+
+
+def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: GuidanceSettings,
+           sensors: Sequence[str] = ('ouster', 'zed')) -> list[GuidanceRecord]:
+    """Every frame through detector and Follower as the node does (received = stamp)."""
+    follower = Follower(sensors, detector, settings)
+    distance = settings.lookahead_distance
+    out = []
+    for frame in frames:
+        prior = follower.prior(frame.stamp, frame.stamp)
+        line: Centerline = detect(frame.points, frame.mount, detector, with_ridge=False, prior=prior).centerline
+        result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)
+        truth = np.nan
+        in_view = False
+        if frame.truth is not None and frame.truth.shape[0] >= 2:
+            truth = float(lateral_at(frame.truth, np.array([distance]))[0])
+            grid = np.arange(detector.forward_min, detector.forward_max, 0.25)
+            in_view = bool(np.isfinite(lateral_at(frame.truth, grid)).any())
+        out.append(GuidanceRecord(
+            frame.sensor, frame.stamp, result.state,
+            result.guidance.lateral if result.guidance else np.nan,
+            line_at(line.forward, line.lateral, distance),
+            line_at(result.fused.forward, result.fused.lateral, distance),
+            truth, in_view, result.fused_sensors))
+    return out
+
+
+def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'base_link') -> Iterator[Frame]:
+    """The clouds of a bag in recording order, with their truth where the bag has it."""
+    from windrow_centerline.evalbag import rig_for  # noqa: PLC0415
+
+    with open_reader(bag) as reader:
+        tree, _ = rig_for(reader, urdf_path)
+        truths = read_paths(reader, TRUTH_TOPIC) if any(c.topic == TRUTH_TOPIC for c in reader.connections) else {}
+        mounts: dict[str, RigidTransform] = {}
+        for topic, _, raw in raw_messages(reader, connections_of(reader, None, CLOUD_TYPE)):
+            cloud = parse_pointcloud2(raw)
+            if cloud.frame_id not in mounts:
+                mounts[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
+            yield Frame(sensor_for_topic(topic), cloud.stamp, xyz_view(cloud.layout, cloud.data),
+                        mounts[cloud.frame_id], truths.get(round(cloud.stamp, 6)))
+
+
+def scenario_frames(scenario, rates: dict[str, float], seed: int = 0, ouster_columns: int = 512,
+                    off: dict[str, float] | None = None) -> Iterator[Frame]:
+    """A simulated drive rendered frame by frame (sensor rates in Hz; ``off``: sensor -> time it stops)."""
+    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
+    from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
+    from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
+    from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
+
+    tree = load_urdf(config_file(DEFAULT_URDF))
+    models = {'ouster': OusterModel(columns=ouster_columns), 'zed': ZedModel()}
+    mounts = {sensor: tree.transform('base_link', DEFAULT_SENSOR_FRAMES[sensor]) for sensor in rates}
+    raster = scenario.raster()
+    rng = np.random.default_rng(seed)
+    times = sorted((k / rate + (0.013 if sensor == 'zed' else 0.0), sensor)
+                   for sensor, rate in rates.items() for k in range(int(scenario.seconds * rate)))
+    for t, sensor in times:
+        if off and sensor in off and t >= off[sensor]:
+            continue
+        vehicle = scenario.drive.vehicle_to_world(t, scenario.surface)
+        layout, data = models[sensor].capture(scenario.surface, raster, vehicle @ mounts[sensor], rng)
+        truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
+        yield Frame(sensor, t, xyz_view(layout, data), mounts[sensor], truth)
+
+
+def _jitter(errors: np.ndarray) -> float:
+    steps = np.diff(errors)
+    steps = steps[np.isfinite(steps)]
+    return float(np.std(steps)) if steps.size >= 2 else float('nan')
+
+
+def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
+    """Look-ahead error of the tracked line (and of each frame's own line), jitter, and the
+    windrow state against the truth: detection where the windrow is in view, the travel
+    (at ``speed``) from the windrow leaving the grid to 'lost', frames falsely not lost."""
+    stamp = np.array([r.stamp for r in records])
+    tracked = np.array([r.lateral for r in records]) - np.array([r.truth for r in records])
+    raw = np.array([r.raw for r in records]) - np.array([r.truth for r in records])
+    fused = np.array([r.fused for r in records]) - np.array([r.truth for r in records])
+    in_view = np.array([r.in_view for r in records])
+    lost = np.array([r.state == LOST for r in records])
+
+    def rmse(values: np.ndarray) -> float:
+        finite = values[np.isfinite(values)]
+        return float(np.sqrt(np.mean(finite**2))) if finite.size else float('nan')
+
+    # what a controller would get every frame: the fused line as it stands, or the tracked one
+    jitter = {'fused': _jitter(fused), 'tracked': _jitter(tracked)}
+    for sensor in sorted({r.sensor for r in records}):  # a controller on one sensor's own line
+        jitter[f'{sensor}_line'] = _jitter(raw[np.array([r.sensor == sensor for r in records])])
+    # travel from the last frame with windrow in view (after which none is) to the first lost
+    lost_after = float('nan')
+    if in_view.any() and not in_view[-1]:
+        last_seen = int(np.flatnonzero(in_view)[-1])
+        later = np.flatnonzero(lost[last_seen + 1:])
+        lost_after = float((stamp[last_seen + 1 + later[0]] - stamp[last_seen]) * speed) if later.size else float('inf')
+    return {
+        'frames': len(records),
+        'lookahead_rmse': rmse(tracked),
+        'lookahead_bias': float(np.nanmean(tracked)) if np.isfinite(tracked).any() else float('nan'),
+        'lookahead_max': float(np.nanmax(np.abs(tracked))) if np.isfinite(tracked).any() else float('nan'),
+        'raw_rmse': rmse(raw),
+        'fused_rmse': rmse(fused),
+        'jitter': jitter,
+        'in_view_frames': int(in_view.sum()),
+        'detected_share_in_view': float(np.mean(~lost[in_view])) if in_view.any() else float('nan'),
+        'not_lost_without_windrow': int(np.sum(~lost & ~in_view)),
+        'lost_after_m': lost_after,
+    }
