@@ -53,5 +53,41 @@ windrow_centerline:
     fit_residual_sigma: 0.02
     # Height reference per row: none (raw z, the paper) or row_line (a line fitted to the row's lower cells is subtracted, for sloped ground).
     ground_model: none
+    # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
+    ridge_selection: nearest
+    # A row's ridge counts only if its highest cell is this far above the row's ground line [m]; flat or stubble fields then give no line. 0: every row counts (the paper).
+    min_ridge_height: 0.15
+    # Fewer rows with a ridge than this are no windrow (a bump in the ground is not a long ridge); 1: any row (the paper).
+    min_line_rows: 2
     # Ridge points: the highest percent of points of the cell under each centerline point.
     ridge_keep_percent: 30.0
+    # Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead).
+    lookahead_distance: 6.0
+    # Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.
+    stereo_sensors: [zed]
+    # Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m), for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.
+    row_sigma: 0.03
+    # A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) is left out of the fused line.
+    stale_after: 0.3
+    # Optional nav_msgs/Odometry (twist: forward speed, yaw rate) to predict the tracked line; empty: vehicle_speed and no turning.
+    odometry_topic: ''
+    # Forward speed [m/s] assumed without odometry (2.8 = 10 km/h), for prediction and lost_distance.
+    vehicle_speed: 2.8
+    # Tracking process noise of the lateral offset [m/sqrt(s)]: how fast it may wander unseen.
+    track_offset_noise: 0.05
+    # Tracking process noise of the heading [rad/sqrt(s)] (yaw not given by odometry).
+    track_heading_noise: 0.03
+    # Tracking process noise of the curvature [1/m/sqrt(s)].
+    track_curvature_noise: 0.005
+    # Rows further from the predicted line than this many standard deviations are outliers, not used.
+    outlier_gate: 3.0
+    # Rows a frame must support the line with (after outliers) to count as seeing the windrow.
+    min_rows: 3
+    # Consecutive frames that must see the windrow before lost becomes detected.
+    confirm_frames: 3
+    # Travel [m] without seeing the windrow after which it is lost (end of windrow, headland).
+    lost_distance: 1.0
+    # Time [s] without seeing the windrow after which it is lost, also when standing still.
+    lost_timeout: 1.0
+    # Look-ahead lateral standard deviation [m] above which the state is uncertain.
+    uncertain_sigma: 0.1

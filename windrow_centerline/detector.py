@@ -82,7 +82,8 @@ class Centerline:
     @classmethod
     def empty(cls, forward_axis: str = 'y') -> Centerline:
         nothing = np.empty(0)
-        return cls(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, forward_axis)
+        no_rows = np.empty(0, dtype=np.int64)
+        return cls(no_rows, nothing, nothing, nothing, nothing, forward_axis, nothing, nothing, nothing, no_rows, nothing)
 
 
 @dataclass(frozen=True)
@@ -307,6 +308,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
     order = np.lexsort((distance, rows_of_kept))
     rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    if rows.size < settings.min_line_rows:
+        return Centerline.empty(settings.forward_axis)
     chosen = kept[order[first]]
     # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
     neighbour = np.full(rows.size, np.nan)

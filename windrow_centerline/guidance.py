@@ -176,10 +176,13 @@ class Follower:
         detector to keep the right ridge; None while no track."""
         if not self.tracker.started or self.windrow.state == LOST:
             return None
-        d = self.detector
-        row_forward = d.forward_min + (np.arange(d.forward_cells) + 0.5) * d.forward_resolution
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
-        return self.tracker.lateral_at(row_forward, state)
+        return self.tracker.lateral_at(self.row_forward(), state)
+
+    def row_forward(self) -> np.ndarray:
+        """Forward position of each grid row's centre."""
+        d = self.detector
+        return d.forward_min + (np.arange(d.forward_cells) + 0.5) * d.forward_resolution
 
     def fresh_sensors(self, received: float) -> list[str]:
         """Sensors whose latest line is recent (received) and not lagging (stamped) behind."""
@@ -247,8 +250,11 @@ class Follower:
             self.tracker.reset()
         return self.windrow.state
 
-    def tracked_line(self, forward: np.ndarray) -> np.ndarray | None:
-        """The tracked line's lateral positions at ``forward``; None while lost."""
+    def tracked_centerline(self) -> Centerline:
+        """The tracked line at the grid's row centres (height 0: it is a line on the ground); empty while lost."""
+        d = self.detector
         if self.windrow.state == LOST or not self.tracker.started:
-            return None
-        return self.tracker.lateral_at(forward)
+            return Centerline.empty(d.forward_axis)
+        forward = self.row_forward()
+        lateral = self.tracker.lateral_at(forward)
+        return Centerline(np.arange(forward.size), forward, lateral, np.zeros_like(forward), lateral, d.forward_axis)

@@ -107,10 +107,13 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '
               'adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).',
               choices=('nearest', 'all'), detector=True),
-    ParamSpec('min_ridge_height', 'double', 0.1,
+    ParamSpec('min_ridge_height', 'double', 0.15,
               "A row's ridge counts only if its highest cell is this far above the row's ground line [m]; "
               'flat or stubble fields then give no line. 0: every row counts (the paper).',
               minimum=0.0, maximum=5.0, detector=True),
+    ParamSpec('min_line_rows', 'integer', 2,
+              'Fewer rows with a ridge than this are no windrow (a bump in the ground is not a long ridge); '
+              '1: any row (the paper).', minimum=1, maximum=1000, detector=True),
     ParamSpec('ridge_keep_percent', 'double', 30.0,
               'Ridge points: the highest percent of points of the cell under each centerline point.',
               minimum=0.0, maximum=100.0, detector=True),
@@ -167,6 +170,7 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
     'centerline_fit': 'moving_average', 'ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
+    'min_line_rows': 1,
 }
 MAX_GRID_CELLS = 1_000_000
 
@@ -225,6 +229,7 @@ class DetectorSettings(_Settings):
     ground_model: str = SPECS['ground_model'].default
     ridge_selection: str = SPECS['ridge_selection'].default
     min_ridge_height: float = SPECS['min_ridge_height'].default
+    min_line_rows: int = SPECS['min_line_rows'].default
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:

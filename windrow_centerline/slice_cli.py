@@ -34,12 +34,24 @@ def make_slice(argv: list[str] | None = None) -> int:
     parser.add_argument('--ouster-rate', type=float, default=18.3, help='Hz (the driver offers 10 or 20; the dataset 18.3)')
     parser.add_argument('--ouster-sensor-clock', type=float, metavar='OFFSET',
                         help='stamp Ouster clouds from the sensor clock: ROS time minus OFFSET seconds')
+    parser.add_argument('--sensor-off', action='append', default=[], metavar='SENSOR=SECONDS',
+                        help='the sensor (ouster or zed) stops sending this far into the slice (a dropout)')
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args(argv)
     if args.seconds <= 0:
         parser.error('--seconds must be positive')
+    sensor_off = []
+    for item in args.sensor_off:
+        sensor, _, seconds = item.partition('=')
+        try:
+            sensor_off.append((sensor, float(seconds)))
+        except ValueError:
+            parser.error(f'--sensor-off {item}: give SENSOR=SECONDS, e.g. zed=2.5')
+        if sensor not in ('ouster', 'zed'):
+            parser.error(f'--sensor-off {item}: the sensor is ouster or zed')
     options = SliceOptions(ouster_columns=args.ouster_columns, ouster_rate=args.ouster_rate,
-                           sensor_clock_offset=args.ouster_sensor_clock, workers=args.workers)
+                           sensor_clock_offset=args.ouster_sensor_clock, workers=args.workers,
+                           sensor_off=tuple(sensor_off))
     started = time.perf_counter()
     try:
         scenario = build(args.scenario, args.seconds, args.seed, args.speed_kmh)

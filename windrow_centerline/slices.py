@@ -39,6 +39,7 @@ class SliceOptions:
     zed_rate: float = 23.5
     sensor_clock_offset: float | None = None  # Ouster stamps from its own clock: EPOCH - this
     workers: int = 2
+    sensor_off: tuple[tuple[str, float], ...] = ()  # (sensor, seconds into the slice it stops sending)
 
 
 @dataclass(frozen=True)
@@ -75,9 +76,11 @@ def _render(job: FrameJob, seed: int) -> tuple[FrameJob, object, bytes, object]:
 
 def frame_jobs(seconds: float, options: SliceOptions) -> list[FrameJob]:
     jobs = []
+    off = dict(options.sensor_off)
     for sensor, rate, phase in (('ouster', options.ouster_rate, 0.0), ('zed', options.zed_rate, 0.013)):
         count = int(np.floor((seconds - phase) * rate)) + 1
-        jobs += [FrameJob(sensor, k, phase + k / rate) for k in range(count) if phase + k / rate < seconds]
+        until = min(seconds, off.get(sensor, seconds))
+        jobs += [FrameJob(sensor, k, phase + k / rate) for k in range(count) if phase + k / rate < until]
     return sorted(jobs, key=lambda job: job.time)
 
 

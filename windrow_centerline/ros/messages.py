@@ -15,6 +15,7 @@ from visualization_msgs.msg import Marker
 
 from windrow_centerline.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout, encode_xyz
 from windrow_centerline.detector import Centerline
+from windrow_centerline.guidance import Guidance
 from windrow_centerline.geometry import yaw_quaternion
 
 # One colour per sensor, in the order of the `sensors` parameter.
@@ -48,6 +49,20 @@ def centerline_path(centerline: Centerline, header: Header) -> Path:
         poses.append(PoseStamped(header=header, pose=pose))
     path.poses = poses
     return path
+
+
+def guidance_pose(guidance: Guidance, header: Header, forward_axis: str) -> PoseStamped:
+    """The look-ahead target, oriented along the windrow there."""
+    pose = Pose()
+    if forward_axis == 'y':
+        pose.position.x, pose.position.y = guidance.lateral, guidance.forward
+        yaw = np.pi / 2 + guidance.heading
+    else:
+        pose.position.x, pose.position.y = guidance.forward, guidance.lateral
+        yaw = guidance.heading
+    qx, qy, qz, qw = yaw_quaternion(np.array([yaw]))[0].tolist()
+    pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w = qx, qy, qz, qw
+    return PoseStamped(header=header, pose=pose)
 
 
 XYZ_POINT_FIELDS = [

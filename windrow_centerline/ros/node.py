@@ -17,7 +17,9 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-from nav_msgs.msg import Path
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Odometry, Path
+import numpy as np
 import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -32,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy, QoSHistoryPolicy, QoSDurabilityPolicy
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, String
 from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import params
@@ -42,6 +44,7 @@ from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance import DETECTED, LOST, Follower, FollowResult
 from windrow_centerline.monitor import SensorMonitor
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
@@ -149,6 +152,9 @@ class WindrowCenterlineNode(Node):
                          else QoSReliabilityPolicy.RELIABLE),
             durability=QoSDurabilityPolicy.VOLATILE,
         )
+        self.guidance_settings = params.GuidanceSettings.from_values(values)
+        self.follower = Follower(self.sensor_names, self.settings, self.guidance_settings)
+        self.last_result: FollowResult | None = None
         self.sensors: dict[str, SensorState] = {}
         for index, sensor in enumerate(self.sensor_names):
             state = SensorState(
@@ -163,6 +169,22 @@ class WindrowCenterlineNode(Node):
                 PointCloud2, topic, lambda raw, info, s=state: self.on_cloud(s, raw, info), qos, raw=True)
             self.get_logger().info(f'{sensor}: listening on {topic}')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
+        self.fused_pub = self.create_publisher(Path, '~/fused/centerline', 10)
+        self.tracked_pub = self.create_publisher(Path, '~/tracked/centerline', 10)
+        self.guidance_pub = self.create_publisher(PoseStamped, '~/guidance', 10)
+        self.lateral_error_pub = self.create_publisher(Float64, '~/lateral_error', 10)
+        self.heading_error_pub = self.create_publisher(Float64, '~/heading_error', 10)
+        self.curvature_pub = self.create_publisher(Float64, '~/curvature', 10)
+        # latched: a controller that starts later still learns the state at once
+        latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=QoSReliabilityPolicy.RELIABLE)
+        self.state_pub = self.create_publisher(String, '~/state', latched)
+        self.published_state = ''
+        self.publish_state(self.follower.windrow.state)
+        self.odometry_topic: str = values['odometry_topic']
+        if self.odometry_topic:
+            self.create_subscription(Odometry, self.odometry_topic, self.on_odometry, 10)
+            self.get_logger().info(f'odometry from {self.odometry_topic}')
         self.agreement_pub = self.create_publisher(Float64, '~/agreement', 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
@@ -206,7 +228,9 @@ class WindrowCenterlineNode(Node):
         try:
             for change in changes:
                 params.check_parameter(change.name, change.value)
-            params.DetectorSettings.from_values(self._values_with(changes))
+            candidate = self._values_with(changes)
+            params.DetectorSettings.from_values(candidate)
+            params.GuidanceSettings.from_values(candidate)
         except SettingsError as err:
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
@@ -214,6 +238,8 @@ class WindrowCenterlineNode(Node):
     def apply_parameters(self, changes: list[Parameter]) -> None:
         values = self._values_with([])
         self.settings = params.DetectorSettings.from_values(values)
+        self.guidance_settings = params.GuidanceSettings.from_values(values)
+        self.follower.configure(self.settings, self.guidance_settings)
         self.agreement_max_stamp_diff = values['agreement_max_stamp_diff']
         self.marker_lifetime = values['marker_lifetime']
         self.publish_ridge = values['publish_ridge_points']
@@ -253,7 +279,9 @@ class WindrowCenterlineNode(Node):
             stages['decode'] = (time.perf_counter() - started) * 1e3
             # Ridge points and markers cost a few ms a cloud: only made when someone listens.
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
-            detection = detect(points, transform, settings, stages, with_ridge=want_ridge)
+            # the followed line tells the detector which ridge is ours when there are several
+            prior = self.follower.prior(cloud.stamp, time.monotonic())
+            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior)
         except WindrowError as err:
             reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
             self._reject(sensor, reason, str(err))
@@ -274,6 +302,7 @@ class WindrowCenterlineNode(Node):
         sensor.latest = centerline
         sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
+        self.publish_guidance(self.follower.on_line(sensor.name, centerline, cloud.stamp, time.monotonic()), header)
         finished = time.perf_counter()
         stages['publish'] = (finished - core_done) * 1e3
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages)
@@ -281,6 +310,29 @@ class WindrowCenterlineNode(Node):
     def _reject(self, sensor: SensorState, reason: str, text: str) -> None:
         sensor.monitor.on_rejected(reason, text)
         self.get_logger().warning(f'{sensor.name}: message skipped: {text}', throttle_duration_sec=_LOG_THROTTLE_S)
+
+    def on_odometry(self, message: Odometry) -> None:
+        self.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, time.monotonic())
+
+    def publish_state(self, state: str) -> None:
+        if state != self.published_state:
+            self.state_pub.publish(String(data=state))
+            self.published_state = state
+
+    def publish_guidance(self, result: FollowResult, header) -> None:
+        """Fused and tracked lines, the look-ahead target and errors (not while lost), the state."""
+        self.last_result = result
+        axis = self.settings.forward_axis
+        self.fused_pub.publish(messages.centerline_path(result.fused.as_centerline(axis), header))
+        tracked = self.follower.tracked_centerline()
+        if result.guidance is not None:
+            g = result.guidance
+            self.guidance_pub.publish(messages.guidance_pose(g, header, axis))
+            self.lateral_error_pub.publish(Float64(data=g.lateral))
+            self.heading_error_pub.publish(Float64(data=g.heading))
+            self.curvature_pub.publish(Float64(data=g.curvature))
+        self.tracked_pub.publish(messages.centerline_path(tracked, header))
+        self.publish_state(result.state)
 
     def publish_agreement(self) -> None:
         """The paper's score between the first two sensors, when their latest lines are close in time."""
@@ -330,6 +382,28 @@ class WindrowCenterlineNode(Node):
         self.urdf_reloads += 1
         self.get_logger().info(f'urdf_file {self.urdf_file} changed: extrinsics reloaded')
 
+    def guidance_status(self, now: float):
+        state = self.follower.check_inputs(now)
+        self.publish_state(state)
+        windrow, stats, result = self.follower.windrow, self.follower.stats, self.last_result
+        level = 0 if state == DETECTED else 1
+        values = {
+            'state': state, 'reason': windrow.reason, 'state_changes': str(windrow.changes),
+            'fused_sensors': ', '.join(result.fused_sensors) if result else '',
+            **{f'stale_{name}': why for name, why in stats.stale.items()},
+            'frames': str(stats.frames), 'rows_used': str(stats.rows_used), 'rows_rejected_outliers': str(stats.rows_rejected),
+            'neighbour_rows': str(stats.neighbour_rows),
+            'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
+            'motion': ('odometry ' + self.odometry_topic) if self.follower.odometry and
+                      now - self.follower.odometry[2] <= 1.0 else f'assumed {self.guidance_settings.vehicle_speed} m/s',
+        }
+        if result is not None and result.guidance is not None and state != LOST:
+            g = result.guidance
+            values.update(lateral_error_m=f'{g.lateral:.4f}', heading_error_rad=f'{g.heading:.4f}',
+                          curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
+        return messages.diagnostic_status(f'{self.get_name()}: guidance', 'guidance', level,
+                                          f'{state}: {windrow.reason}', values)
+
     def publish_diagnostics(self) -> None:
         self.check_urdf()
         now = time.monotonic()
@@ -341,6 +415,7 @@ class WindrowCenterlineNode(Node):
             {'source': self.urdf.source, 'target_frame': self.target_frame, 'reloads': str(self.urdf_reloads),
              **{f'frame_{frame}': ('ok' if isinstance(t, RigidTransform) else str(t))
                 for frame, t in self._extrinsics.items()}}))
+        array.status.append(self.guidance_status(now))
         for sensor in self.sensors.values():
             level, text, values = sensor.monitor.status(now)
             array.status.append(messages.diagnostic_status(

@@ -80,14 +80,21 @@ def qos_from_bag(connection, fallback):
     )
 
 
+def _stamp_of(message) -> float:
+    return round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
+
+
 class Recorder:
     """Listens to the node's centerlines and diagnostics (in its own executor thread)."""
 
     def __init__(self, sensors: dict[str, str], node_name: str = params.NODE_NAME) -> None:
         import rclpy  # noqa: PLC0415
         from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+        from geometry_msgs.msg import PoseStamped  # noqa: PLC0415
         from nav_msgs.msg import Path as PathMsg  # noqa: PLC0415
         from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
+        from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
+        from std_msgs.msg import String  # noqa: PLC0415
 
         self.node = rclpy.create_node('windrow_replay_recorder')
         self.node_name = node_name
@@ -98,6 +105,16 @@ class Recorder:
         for sensor in sensors.values():
             self.node.create_subscription(PathMsg, f'/{node_name}/{sensor}/centerline',
                                           lambda m, s=sensor: self._on_path(s, m), 50)
+        # the guidance outputs, by the stamp of the cloud that made them
+        self.guidance: dict[float, tuple[float, float, float]] = {}  # stamp -> (x, y, yaw)
+        self.fused: dict[float, np.ndarray] = {}
+        self.states: list[str] = []
+        self.node.create_subscription(PoseStamped, f'/{node_name}/guidance', self._on_guidance, 50)
+        self.node.create_subscription(PathMsg, f'/{node_name}/fused/centerline', self._on_fused, 50)
+        latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=QoSReliabilityPolicy.RELIABLE)
+        self.node.create_subscription(String, f'/{node_name}/state', lambda m: self.states.append(m.data), latched)
+        self.guidance_diagnostics: dict[str, str] = {}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -112,7 +129,7 @@ class Recorder:
 
     def _on_path(self, sensor: str, message) -> None:
         received = time.perf_counter()
-        stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
+        stamp = _stamp_of(message)
         line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
         with self.answer:
             times = self.times[sensor]
@@ -121,10 +138,24 @@ class Recorder:
                 times.lines[stamp] = line.reshape(-1, 3)
             self.answer.notify_all()
 
+    def _on_guidance(self, message) -> None:
+        p, q = message.pose.position, message.pose.orientation
+        with self.lock:
+            self.guidance[_stamp_of(message)] = (p.x, p.y, 2.0 * float(np.arctan2(q.z, q.w)))
+
+    def _on_fused(self, message) -> None:
+        line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
+        with self.lock:
+            self.fused[_stamp_of(message)] = line.reshape(-1, 3)
+
     def _on_diagnostics(self, message) -> None:
         for status in message.status:
             prefix = f'{self.node_name}: '
             sensor = status.name[len(prefix):] if status.name.startswith(prefix) else None
+            if sensor == 'guidance':
+                with self.lock:
+                    self.guidance_diagnostics = {'level': str(status.level[0]), 'message': status.message,
+                                                 **{kv.key: kv.value for kv in status.values}}
             if sensor in self.times:
                 values = {kv.key: kv.value for kv in status.values}
                 with self.lock:

@@ -1,0 +1,160 @@
+"""Guidance core: fusion weights, the tracker's prediction and gate, look-ahead errors, the
+windrow state's hysteresis, several ridges, and no windrow on an empty field."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.fusion import fuse, row_sigmas
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance import DETECTED, LOST, UNCERTAIN, Follower, WindrowState, lookahead
+from windrow_centerline.guidance_eval import follow, guidance_summary, scenario_frames
+from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.synthetic import RidgeScene
+from windrow_centerline.tracking import LineTracker
+
+ROWS = np.arange(6)
+FORWARD = np.arange(4.5, 10.0, 1.0)
+
+
+def line(lateral, points=100.0, crest=0.4, forward=FORWARD) -> Centerline:
+    lateral = np.broadcast_to(np.asarray(lateral, dtype=np.float64), forward.shape).copy()
+    n = forward.size
+    return Centerline((forward - 4.0).astype(np.int64), forward, lateral, np.full(n, 0.4), lateral, 'y', forward,
+                      np.full(n, points), np.full(n, crest), np.ones(n, dtype=np.int64), np.full(n, np.nan))
+
+
+def test_row_sigmas_grow_with_stereo_range_few_points_and_a_low_ridge():
+    np.testing.assert_allclose(row_sigmas(line(0.0), 0.03, stereo=False), 0.03)
+    np.testing.assert_allclose(row_sigmas(line(0.0), 0.03, stereo=True), 0.03 * np.maximum(1, (FORWARD / 5) ** 2))
+    np.testing.assert_allclose(row_sigmas(line(0.0, points=7.5), 0.03, False), 0.06)  # 30 / 7.5 = 4: twice
+    np.testing.assert_allclose(row_sigmas(line(0.0, crest=0.1), 0.03, False), 0.06)  # half the full crest
+
+
+def test_fusion_is_the_inverse_variance_mean_per_row():
+    lidar, stereo = line(0.10), line(0.20, forward=FORWARD[2:])
+    fused = fuse([(lidar, np.full(6, 0.03)), (stereo, np.full(4, 0.06))])
+    np.testing.assert_array_equal(fused.rows, ROWS)
+    expected = np.r_[0.10, 0.10, np.full(4, (0.10 / 0.03**2 + 0.20 / 0.06**2) / (1 / 0.03**2 + 1 / 0.06**2))]
+    np.testing.assert_allclose(fused.lateral, expected)
+    np.testing.assert_allclose(fused.sigma[2:], 1 / math.sqrt(1 / 0.03**2 + 1 / 0.06**2))
+    np.testing.assert_array_equal(fused.sensors, [1, 1, 2, 2, 2, 2])
+    assert len(fuse([])) == 0 and len(fuse([(line(0.0, forward=np.empty(0)), np.empty(0))])) == 0
+
+
+def tracker(**noise) -> LineTracker:
+    return LineTracker(noise.get('offset', 0.0), noise.get('heading', 0.0), noise.get('curvature', 0.0))
+
+
+def test_tracker_carries_the_line_with_the_vehicle_motion():
+    track = tracker()
+    lateral = 0.2 + 0.05 * FORWARD  # a straight line, 0.05 rad to the right
+    track.update(0.0, FORWARD, lateral, np.full(6, 0.001), gate=3.0)
+    np.testing.assert_allclose(track.state, [0.2, 0.05, 0.0], atol=2e-3)
+    # 2 m further on, the same line is 0.05 * 2 = 0.1 m further right under the vehicle
+    state, _ = track.predicted(1.0, speed=2.0, yaw_rate=0.0)
+    np.testing.assert_allclose(state[:2], [track.state[0] + 0.1, track.state[1]], atol=1e-5)
+    # turning left by 0.1 rad turns the line (x right, y forward) 0.1 rad further right
+    state, _ = track.predicted(1.0, speed=0.0, yaw_rate=0.1)
+    assert state[1] == pytest.approx(track.state[1] + 0.1)
+    rep103 = LineTracker(0, 0, 0, lateral_sign=-1.0)  # y left: the line turns towards -y
+    assert rep103.predicted(1.0, 0.0, 0.1)[0][1] == 0.0  # not started: nothing to carry
+    rep103.update(0.0, FORWARD, lateral, np.full(6, 0.001), 3.0)
+    assert rep103.predicted(1.0, 0.0, 0.1)[0][1] == pytest.approx(rep103.state[1] - 0.1)
+
+
+def test_tracker_rejects_an_outlier_row_and_trusts_many_frames_over_one():
+    track = tracker(offset=0.01)
+    for k in range(10):
+        track.update(0.1 * k, FORWARD, np.full(6, 0.3), np.full(6, 0.03), gate=3.0)
+    pulled = np.full(6, 0.3)
+    pulled[3] = 0.9  # a clump of straw 0.6 m off
+    update = track.update(1.0, FORWARD, pulled, np.full(6, 0.03), gate=3.0)
+    assert update.used.tolist() == [True, True, True, False, True, True]
+    np.testing.assert_allclose(track.lateral_at(FORWARD), 0.3, atol=0.005)
+
+
+def test_lookahead_errors_and_pure_pursuit_curvature():
+    track = tracker()
+    track.update(0.0, FORWARD, 0.3 + 0.1 * (FORWARD - 6.0), np.full(6, 1e-4), 3.0)
+    g = lookahead(track, 6.0, 0.0)
+    assert g.lateral == pytest.approx(0.3, abs=1e-4) and g.forward == 6.0
+    assert g.heading == pytest.approx(-math.atan(0.1), abs=1e-4)  # bearing right: clockwise
+    assert g.curvature == pytest.approx(2 * -0.3 / (0.3**2 + 36.0), abs=1e-5)  # steer right
+
+
+def test_windrow_state_hysteresis_by_frames_and_distance():
+    settings = GuidanceSettings(confirm_frames=3, lost_distance=1.0, lost_timeout=10.0)
+    state = WindrowState(settings)
+    odometer = lambda k: 0.28 * k  # noqa: E731 - 10 km/h, 10 frames a second
+    assert [state.on_frame(0.1 * k, odometer(k), True, 0.01) for k in range(3)] == [LOST, LOST, DETECTED]
+    assert state.on_frame(0.3, odometer(3), True, 0.5) == UNCERTAIN  # look-ahead too uncertain
+    seen = [state.on_frame(0.1 * k, odometer(k), False, 0.01) for k in range(4, 9)]
+    # last seen at 0.84 m; 1.12 m travel later (frame 7) it is lost
+    assert seen == [UNCERTAIN, UNCERTAIN, UNCERTAIN, LOST, LOST]
+    assert state.on_frame(1.0, odometer(10), True, 0.01) == LOST  # one frame does not bring it back
+
+
+def ridges(*centres: float, lateral_span=(-6.0, 6.0)) -> np.ndarray:
+    """Two or more straight ridges on flat ground as one lattice."""
+    scenes = [RidgeScene(offset=c, lateral_span=lateral_span) for c in centres]
+    points = scenes[0].lattice(0.05, 0.05)
+    for scene in scenes[1:]:
+        points[:, 2] = np.maximum(points[:, 2], scene.surface(points[:, 0], points[:, 1]))
+    return points.astype(np.float32)
+
+
+WIDE = DetectorSettings(x_min=-6.0, x_max=6.0)
+
+
+def test_neighbouring_ridges_the_nearest_to_the_followed_line_is_kept():
+    points = ridges(0.2, -3.4)
+    found = detect(points, RigidTransform.identity(), WIDE).centerline
+    np.testing.assert_allclose(found.lateral_raw, 0.2, atol=0.1)  # the one nearest the vehicle
+    np.testing.assert_allclose(found.neighbour, -3.4, atol=0.1)
+    np.testing.assert_array_equal(found.ridges, 2)
+    followed = detect(points, RigidTransform.identity(), WIDE, prior=np.full(13, -3.0)).centerline
+    np.testing.assert_allclose(followed.lateral_raw, -3.4, atol=0.1)  # following the other one
+    # the paper's single centroid falls between the two: on neither windrow
+    paper = detect(points, RigidTransform.identity(), DetectorSettings.paper(x_min=-6.0, x_max=6.0)).centerline
+    assert np.all(np.abs(paper.lateral_raw - 0.2) > 1.0) and np.all(np.abs(paper.lateral_raw + 3.4) > 1.0)
+
+
+def test_stubble_field_gives_no_line_where_the_paper_makes_one_up():
+    rng = np.random.default_rng(3)
+    stubble = RidgeScene(height=0.0, ground_noise=0.03, cross_slope=0.06).scatter(40_000, rng).astype(np.float32)
+    assert len(detect(stubble, RigidTransform.identity(), DetectorSettings()).centerline) == 0
+    assert len(detect(stubble, RigidTransform.identity(), DetectorSettings.paper()).centerline) == 6
+
+
+def test_follower_with_one_sensor_going_quiet():
+    settings = GuidanceSettings(stale_after=0.3)
+    follower = Follower(['ouster', 'zed'], DetectorSettings(), settings)
+    for k in range(5):
+        follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
+        result = follower.on_line('zed', line(0.2), 0.1 * k + 0.05, 0.1 * k + 0.05)
+    assert result.fused_sensors == ('ouster', 'zed') and result.state == DETECTED
+    for k in range(5, 10):  # the ZED stops
+        result = follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
+    assert result.fused_sensors == ('ouster',) and 'zed' in follower.stats.stale
+    np.testing.assert_allclose(result.fused.lateral, 0.1)
+    assert result.state == DETECTED and abs(result.guidance.lateral - 0.1) < 0.03
+    assert follower.check_inputs(0.95) == DETECTED
+    assert follower.check_inputs(5.0) == LOST  # nothing from anyone: lost, said so
+    assert 'no sensor is sending' in follower.windrow.reason
+
+
+def test_hundred_metres_of_empty_field_never_detected():
+    # 100 m at 10 km/h; both sensors at 3 Hz: 216 frames of stubble, 1 % cross slope, roughness
+    scenario = build('empty', 100.0 / (10 / 3.6), seed=8)
+    records = follow(scenario_frames(scenario, {'ouster': 3.0, 'zed': 3.0}, seed=8),
+                     DetectorSettings(), GuidanceSettings())
+    assert len(records) >= 210
+    assert all(r.state == LOST for r in records)
+    assert all(np.isnan(r.raw) for r in records), 'a frame had a centerline on the empty field'
+    assert guidance_summary(records, scenario.drive.speed)['not_lost_without_windrow'] == 0
