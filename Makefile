@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test benchmark hil soak params clean
+.PHONY: demo test benchmark hil soak guidance params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -31,9 +31,14 @@ soak: $(STAMP)
 	test -d out/sample_curve_4s_seed7 || $(VENV)/bin/windrow_centerline_make_slice out/sample_curve_4s_seed7 --scenario curve --seconds 4 --seed 7
 	ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-92} $(VENV)/bin/windrow_centerline_soak out/sample_curve_4s_seed7 --minutes 30
 
+# Guidance figures on the simulated scenarios and 100 m of empty field (about 10 minutes).
+guidance: $(STAMP)
+	$(VENV)/bin/windrow_centerline_guidance --json out/guidance.json
+
 # Regenerate the params file and the README table from the parameter table (a test checks both).
 params: $(STAMP)
 	$(VENV)/bin/windrow_centerline_params --format yaml > config/windrow_centerline.yaml
+	$(VENV)/bin/windrow_centerline_params --format yaml --paper > config/windrow_centerline_paper.yaml
 	$(VENV)/bin/windrow_centerline_params --update-readme README.md
 
 clean:

@@ -29,6 +29,7 @@ setup(
             'windrow_centerline_make_slice = windrow_centerline.slice_cli:make_slice',
             'windrow_centerline_pack_real = windrow_centerline.slice_cli:pack_real',
             'windrow_centerline_accuracy = windrow_centerline.accuracy_cli:main',
+            'windrow_centerline_guidance = windrow_centerline.guidance_cli:main',
             'windrow_centerline_eval = windrow_centerline.eval_cli:main',
             'windrow_centerline_soak = windrow_centerline.ros.soak:main',
         ],

@@ -48,6 +48,8 @@ def test_topic_parameters():
 def test_committed_params_file_is_generated_from_the_table(repo):
     committed = (repo / 'config' / 'windrow_centerline.yaml').read_text()
     assert committed == params.params_yaml(), 'run `make params` after changing windrow_centerline/params.py'
+    paper = (repo / 'config' / 'windrow_centerline_paper.yaml').read_text()
+    assert paper == params.params_yaml(params.PAPER_VALUES), 'run `make params`'
 
 
 def test_params_file_loads_back_to_the_defaults(repo):

@@ -79,6 +79,12 @@ class Centerline:
         out[:, 2] = self.height
         return out
 
+    def take(self, keep: np.ndarray) -> Centerline:
+        """The rows where ``keep`` (a bool per row) holds."""
+        arrays = ('rows', 'forward', 'lateral', 'height', 'lateral_raw', 'forward_raw', 'points', 'crest',
+                  'ridges', 'neighbour')
+        return replace(self, **{name: getattr(self, name)[keep] for name in arrays if getattr(self, name) is not None})
+
     @classmethod
     def empty(cls, forward_axis: str = 'y') -> Centerline:
         nothing = np.empty(0)

@@ -42,6 +42,8 @@ class FusedLine:
     height: np.ndarray  # [m]
     sigma: np.ndarray  # lateral standard deviation [m]
     sensors: np.ndarray  # how many sensors gave the row
+    lateral_raw: np.ndarray  # the row centroids fused (before each sensor's fit) [m]
+    forward_raw: np.ndarray  # where along the row the centroids' points lie [m]
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -55,19 +57,22 @@ def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
     present = [(line, sigma) for line, sigma in lines if len(line)]
     if not present:
         nothing = np.empty(0)
-        return FusedLine(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, np.empty(0, dtype=np.int64))
+        return FusedLine(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, np.empty(0, dtype=np.int64),
+                         nothing, nothing)
     rows = np.concatenate([line.rows for line, _ in present])
     weight = np.concatenate([1.0 / sigma**2 for _, sigma in present])
     lateral = np.concatenate([line.lateral for line, _ in present])
     height = np.concatenate([line.height for line, _ in present])
     forward = np.concatenate([line.forward for line, _ in present])
+    lateral_raw = np.concatenate([line.lateral_raw for line, _ in present])
+    forward_raw = np.concatenate([line.forward if line.forward_raw is None else line.forward_raw
+                                  for line, _ in present])
     unique, index = np.unique(rows, return_inverse=True)
     weight_sum = np.bincount(index, weights=weight)
-    return FusedLine(
-        unique,
-        np.bincount(index, weights=forward) / np.bincount(index),
-        np.bincount(index, weights=weight * lateral) / weight_sum,
-        np.bincount(index, weights=weight * height) / weight_sum,
-        1.0 / np.sqrt(weight_sum),
-        np.bincount(index),
-    )
+
+    def weighted_mean(values: np.ndarray) -> np.ndarray:
+        return np.bincount(index, weights=weight * values) / weight_sum
+
+    return FusedLine(unique, np.bincount(index, weights=forward) / np.bincount(index), weighted_mean(lateral),
+                     weighted_mean(height), 1.0 / np.sqrt(weight_sum), np.bincount(index),
+                     weighted_mean(lateral_raw), weighted_mean(forward_raw))

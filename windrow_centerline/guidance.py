@@ -205,30 +205,38 @@ class Follower:
 
     def on_line(self, sensor: str, line: Centerline, stamp: float, received: float) -> FollowResult:
         """One sensor's centerline of the cloud stamped ``stamp`` (received at ``received``, any
-        monotonic clock)."""
+        monotonic clock).
+
+        Its rows are gated against the predicted track; the inliers replace the sensor's latest
+        line; the fresh sensors' lines are fused row by row, and the fused rows update the track.
+        Updating with the fused rows rather than with each sensor in turn keeps the sensors'
+        small mutual offsets from zig-zagging the track; as each line takes part in about as many
+        updates as there are fresh sensors, its variance is counted that many times.
+        """
         s = self.settings
         sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
-        self.latest[sensor] = SensorLine(line, sigma, stamp, received)
         speed, yaw_rate = self.motion(received)
         if self.stamp is not None and stamp > self.stamp:
             self.odometer += speed * (stamp - self.stamp)
         self.stamp = stamp if self.stamp is None else max(self.stamp, stamp)
 
-        enough = len(line) >= s.min_rows
-        used = np.zeros(len(line), dtype=bool)
-        if self.tracker.started or enough:
-            forward = line.forward_raw if line.forward_raw is not None else line.forward
-            update = self.tracker.update(stamp, forward, line.lateral_raw, sigma, s.outlier_gate, speed, yaw_rate)
-            used = update.used
+        forward = line.forward_raw if line.forward_raw is not None else line.forward
+        predicted_state, predicted_covariance = self.tracker.predicted(stamp, speed, yaw_rate)
+        used = self.tracker.gate(forward, line.lateral_raw, sigma, s.outlier_gate,
+                                 predicted_state, predicted_covariance)
+        self.latest[sensor] = SensorLine(line.take(used), sigma[used], stamp, received)
+        fresh = self.fresh_sensors(received)
+        fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
+
         seen = int(used.sum()) >= s.min_rows
+        if seen or (self.tracker.started and len(fused)):
+            self.tracker.update(stamp, fused.forward_raw, fused.lateral_raw, fused.sigma * np.sqrt(len(fresh)),
+                                None, speed, yaw_rate)
         previous = self.windrow.state
         sigma_ahead = self.tracker.lateral_sigma_at(s.lookahead_distance) if self.tracker.started else math.inf
         state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead)
         if state == LOST and (previous != LOST or not seen):
             self.tracker.reset()  # a new windrow starts a new track
-
-        fresh = self.fresh_sensors(received)
-        fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
         self._count(line, used)
         guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state != LOST else None
         return FollowResult(fused, tuple(fresh), state, guidance, int(used.sum()), int(len(line) - used.sum()))

@@ -1,8 +1,8 @@
 """Guidance against ground truth: frames from a bag or a simulated drive through the
 detector and the Follower, offline; look-ahead error, jitter, windrow state.
 
-Jitter is the standard deviation of the frame-to-frame change of the look-ahead error
-(estimate minus truth) over all frames in order: what a controller would see as noise.
+Jitter is the frame-to-frame noise of the look-ahead error a controller would get: of the
+tracked line, of the fused line, of each sensor's own line (see _jitter).
 """
 
 from __future__ import annotations
@@ -118,10 +118,21 @@ def scenario_frames(scenario, rates: dict[str, float], seed: int = 0, ouster_col
         yield Frame(sensor, t, xyz_view(layout, data), mounts[sensor], truth)
 
 
-def _jitter(errors: np.ndarray) -> float:
-    steps = np.diff(errors)
-    steps = steps[np.isfinite(steps)]
-    return float(np.std(steps)) if steps.size >= 2 else float('nan')
+JITTER_WINDOW = 0.25  # [s] either side: slower change is the line moving, faster is noise
+
+
+def _jitter(stamps: np.ndarray, errors: np.ndarray) -> float:
+    """Frame-to-frame noise of a look-ahead error sequence: the RMS of its difference from its
+    own mean over +-JITTER_WINDOW (works with the sensors' uneven interleaving)."""
+    finite = np.isfinite(errors)
+    stamps, errors = stamps[finite], errors[finite]
+    if errors.size < 5:
+        return float('nan')
+    cumulative = np.concatenate(([0.0], np.cumsum(errors)))
+    low = np.searchsorted(stamps, stamps - JITTER_WINDOW, side='left')
+    high = np.searchsorted(stamps, stamps + JITTER_WINDOW, side='right')
+    local_mean = (cumulative[high] - cumulative[low]) / (high - low)
+    return float(np.sqrt(np.mean((errors - local_mean) ** 2)))
 
 
 def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
@@ -139,10 +150,12 @@ def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
         finite = values[np.isfinite(values)]
         return float(np.sqrt(np.mean(finite**2))) if finite.size else float('nan')
 
-    # what a controller would get every frame: the fused line as it stands, or the tracked one
-    jitter = {'fused': _jitter(fused), 'tracked': _jitter(tracked)}
-    for sensor in sorted({r.sensor for r in records}):  # a controller on one sensor's own line
-        jitter[f'{sensor}_line'] = _jitter(raw[np.array([r.sensor == sensor for r in records])])
+    # what a controller would get every frame: the fused line as it stands, or the tracked one;
+    # or, without fusion, one sensor's own line
+    jitter = {'fused': _jitter(stamp, fused), 'tracked': _jitter(stamp, tracked)}
+    for sensor in sorted({r.sensor for r in records}):
+        mine = np.array([r.sensor == sensor for r in records])
+        jitter[f'{sensor}_line'] = _jitter(stamp[mine], raw[mine])
     # travel from the last frame with windrow in view (after which none is) to the first lost
     lost_after = float('nan')
     if in_view.any() and not in_view[-1]:

@@ -14,6 +14,8 @@ def main(argv: list[str] | None = None) -> int:
         prog='windrow_centerline_params',
         description='Print the node parameters (defaults) as a ROS params file or a markdown table.')
     parser.add_argument('--format', choices=('yaml', 'markdown'), default='yaml')
+    parser.add_argument('--paper', action='store_true',
+                        help="the paper's method exactly (the values where our defaults differ from it)")
     parser.add_argument('--update-readme', type=Path, metavar='README',
                         help='replace the parameter table in this markdown file instead of printing')
     args = parser.parse_args(argv)
@@ -28,7 +30,8 @@ def main(argv: list[str] | None = None) -> int:
         end = len(text) if end < 0 else end
         args.update_readme.write_text(text[:start] + params.markdown_table().rstrip('\n') + text[end:])
         return 0
-    sys.stdout.write(params.params_yaml() if args.format == 'yaml' else params.markdown_table())
+    values = params.PAPER_VALUES if args.paper else None
+    sys.stdout.write(params.params_yaml(values) if args.format == 'yaml' else params.markdown_table())
     return 0
 
 

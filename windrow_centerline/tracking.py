@@ -77,21 +77,30 @@ class LineTracker:
         self.state, self.covariance = self.predicted(stamp, speed, yaw_rate)
         self.stamp = stamp
 
+    def gate(self, forward: np.ndarray, lateral: np.ndarray, sigma: np.ndarray, gate: float | None,
+             state: np.ndarray | None = None, covariance: np.ndarray | None = None) -> np.ndarray:
+        """Rows within ``gate`` standard deviations of the line (the track, or a prediction of it);
+        all rows before the track has started or with no gate."""
+        lateral = np.asarray(lateral, dtype=np.float64)
+        if not self.started or gate is None:
+            return np.ones(lateral.shape, dtype=bool)
+        state = self.state if state is None else state
+        covariance = self.covariance if covariance is None else covariance
+        design = _design(forward)
+        innovation = lateral - design @ state
+        spread = np.einsum('ij,jk,ik->i', design, covariance, design) + np.asarray(sigma, dtype=np.float64) ** 2
+        return np.abs(innovation) <= gate * np.sqrt(spread)
+
     def update(self, stamp: float, forward: np.ndarray, lateral: np.ndarray, sigma: np.ndarray,
-               gate: float, speed: float = 0.0, yaw_rate: float = 0.0) -> TrackUpdate:
+               gate: float | None, speed: float = 0.0, yaw_rate: float = 0.0) -> TrackUpdate:
         """Predict to ``stamp``, then take the rows (forward, lateral, sigma) within ``gate``
-        standard deviations of the prediction. The first frame starts the track, ungated."""
+        standard deviations of the prediction (None: all). The first frame starts the track, ungated."""
         initialised = not self.started
         self.predict(stamp, speed, yaw_rate)
         design = _design(forward)
         lateral = np.asarray(lateral, dtype=np.float64)
         variance = np.asarray(sigma, dtype=np.float64) ** 2
-        if initialised:
-            used = np.ones(lateral.shape, dtype=bool)
-        else:
-            innovation = lateral - design @ self.state
-            spread = np.einsum('ij,jk,ik->i', design, self.covariance, design) + variance
-            used = np.abs(innovation) <= gate * np.sqrt(spread)
+        used = self.gate(forward, lateral, sigma, None if initialised else gate)
         if used.any():
             # information form: a 3 x 3 solve whatever the number of rows
             weights = 1.0 / variance[used]
