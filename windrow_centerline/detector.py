@@ -16,7 +16,6 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 import time
 from typing import MutableMapping
-import warnings
 
 import numpy as np
 
@@ -225,10 +224,16 @@ def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray
 
 
 def _row_median(values: np.ndarray) -> np.ndarray:
-    """Median of each row's non-NaN values; NaN (without a warning) for rows that have none."""
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', RuntimeWarning)
-        return np.nanmedian(values, axis=1)
+    """Median of each row's non-NaN values; NaN for rows that have none (a sort: nanmedian goes
+    through masked arrays and costs ten times as much on a grid this small)."""
+    ordered = np.sort(values, axis=1)  # NaN sorts last
+    valid = np.count_nonzero(~np.isnan(values), axis=1)
+    low = np.maximum((valid - 1) // 2, 0)[:, None]
+    high = np.maximum(valid // 2, 0)[:, None]
+    if values.shape[1] == 0:
+        return np.full(values.shape[0], np.nan)
+    median = 0.5 * (np.take_along_axis(ordered, low, axis=1)[:, 0] + np.take_along_axis(ordered, high, axis=1)[:, 0])
+    return np.where(valid > 0, median, np.nan)
 
 
 def _ridge_runs(above: np.ndarray) -> np.ndarray:

@@ -156,12 +156,17 @@ def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
     for sensor in sorted({r.sensor for r in records}):
         mine = np.array([r.sensor == sensor for r in records])
         jitter[f'{sensor}_line'] = _jitter(stamp[mine], raw[mine])
-    # travel from the last frame with windrow in view (after which none is) to the first lost
+    # travel from the last frame with windrow in the grid to the final change to 'lost'
+    # (negative: lost before the last hay left the grid, when too few rows were left)
     lost_after = float('nan')
     if in_view.any() and not in_view[-1]:
-        last_seen = int(np.flatnonzero(in_view)[-1])
-        later = np.flatnonzero(lost[last_seen + 1:])
-        lost_after = float((stamp[last_seen + 1 + later[0]] - stamp[last_seen]) * speed) if later.size else float('inf')
+        last_in_view = int(np.flatnonzero(in_view)[-1])
+        not_lost = np.flatnonzero(~lost)
+        if lost[-1]:
+            final_lost = int(not_lost[-1]) + 1 if not_lost.size else 0
+            lost_after = float((stamp[final_lost] - stamp[last_in_view]) * speed)
+        else:
+            lost_after = float('inf')
     return {
         'frames': len(records),
         'lookahead_rmse': rmse(tracked),

@@ -70,6 +70,29 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
     return load_urdf(urdf).transform('base_link', message.header.frame_id).apply(points)
 
 
+def guidance_figures(recorder, truths: dict) -> dict:
+    """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
+    from windrow_centerline.params import SPECS  # noqa: PLC0415
+    from windrow_centerline.sim.truth import lateral_at  # noqa: PLC0415
+
+    lookahead = SPECS['lookahead_distance'].default
+    answered = {s for t in recorder.times.values() for s in t.answered}
+    errors = []
+    published = [s for s in recorder.guidance if s in answered]
+    for stamp in published:
+        lateral = recorder.guidance[stamp][0]
+        if stamp in truths:
+            truth = lateral_at(truths[stamp], np.array([lookahead]))[0]
+            if np.isfinite(truth):
+                errors.append(lateral - truth)
+    if not errors:
+        return {}
+    errors = np.array(errors)
+    return {'lookahead_m': lookahead, 'frames': int(errors.size), 'rmse': float(np.sqrt(np.mean(errors**2))),
+            'max': float(np.max(np.abs(errors))), 'share': len(published) / max(1, len(answered)),
+            'states': ' -> '.join(recorder.states)}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
     parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
@@ -125,8 +148,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} "
                   f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
             ok &= row['rmse'] < MAX_RMSE
+    guidance = guidance_figures(recorder, truths)
+    if guidance:
+        print(f"\nguidance (the node's ~/guidance, {guidance['lookahead_m']:g} m ahead, against the truth): "
+              f"lateral error RMSE {guidance['rmse'] * 100:.2f} cm, max {guidance['max'] * 100:.2f} cm over "
+              f"{guidance['frames']} clouds; published on "
+              f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (lost when the replay ends)")
+        ok &= guidance['rmse'] < MAX_RMSE
     write_report(report, args.out / 'demo_report.json', args.out / 'demo_report.csv',
-                 {'bag': str(bag), 'accuracy': accuracy})
+                 {'bag': str(bag), 'accuracy': accuracy, 'guidance': guidance})
     middle = sorted(recorder.times['ouster'].answered)[len(recorder.times['ouster'].answered) // 2] \
         if recorder.times.get('ouster') and recorder.times['ouster'].answered else start
     lines = {}
