@@ -158,3 +158,18 @@ def test_hundred_metres_of_empty_field_never_detected():
     assert all(r.state == LOST for r in records)
     assert all(np.isnan(r.raw) for r in records), 'a frame had a centerline on the empty field'
     assert guidance_summary(records, scenario.drive.speed)['not_lost_without_windrow'] == 0
+
+
+@pytest.mark.parametrize('odometry', [False, True])
+def test_headland_turn_is_lost_and_detected_guidance_stays_on_the_windrow(odometry):
+    # straight on for 2.5 s, then a left turn of 90 degrees in 4 s (radius 7 m at 10 km/h)
+    scenario = build('headland', 5.0, seed=9)
+    records = follow(scenario_frames(scenario, {'ouster': 6.0, 'zed': 6.0}, seed=9, odometry=odometry),
+                     DetectorSettings(), GuidanceSettings())
+    summary = guidance_summary(records, scenario.drive.speed)
+    assert records[-1].state == LOST and summary['lost_after_m'] <= 2.0, summary
+    # while it says 'detected' the look-ahead is on the windrow (a quarter of its 1.3-1.8 m width);
+    # in the turn it says 'uncertain' when rows stop agreeing with the track, and then 'lost'
+    detected = np.array([r.lateral - r.truth for r in records if r.state == DETECTED and np.isfinite(r.truth)])
+    assert detected.size > 10 and np.max(np.abs(detected)) < 0.3
+    assert summary['not_lost_without_windrow'] <= 2  # frames of lost_distance, not more

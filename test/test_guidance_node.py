@@ -77,7 +77,7 @@ def rmse(values: np.ndarray) -> float:
 
 def test_every_cloud_answered(runs):
     for name, run in runs.items():
-        for sensor, row in run['report'].items():
+        for row in run['report'].values():
             assert row['dropped'] == 0, (name, run['report'])
 
 

@@ -277,6 +277,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
         weights = np.where(above, heights - threshold[:, None], 0.0)
 
+    cut_off = None
     if settings.ridge_selection == 'all':
         labels = np.where(above, np.arange(n_rows)[:, None], -1)
     else:
@@ -289,6 +290,11 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         above &= core | flank
         weights = np.where(above, weights, 0.0)
         labels = _ridge_runs(above)
+        # a ridge whose crest reaches the grid's side is cut off there: its centroid lies inward
+        # of the windrow's centre (a windrow leaving the grid in a turn), so it is not used
+        edge = np.zeros_like(core)
+        edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
+        cut_off = core & edge
     inside = labels >= 0
     label = labels[inside]
     n_labels = int(label.max()) + 1 if label.size else 0
@@ -306,6 +312,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     keep = weight_sum > 0
     if settings.min_ridge_height > 0:
         keep &= crest >= settings.min_ridge_height
+    if cut_off is not None:
+        keep &= per_ridge(cut_off[inside].astype(np.float64)) == 0
     with np.errstate(invalid='ignore', divide='ignore'):
         ridge_lateral = per_ridge(cell_weight * np.broadcast_to(cell_lateral, labels.shape)[inside]) / weight_sum
         ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum

@@ -18,15 +18,15 @@ from windrow_centerline.guidance_eval import follow, guidance_summary, scenario_
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
-DEFAULT_SET = ('straight', 'curve', 'offset', 'yawed', 'irregular', 'slope', 'gaps', 'end', 'two-windrows')
+DEFAULT_SET = ('straight', 'curve', 'offset', 'yawed', 'irregular', 'slope', 'gaps', 'end', 'headland', 'two-windrows')
 # the neighbour is only in a wide grid
 WIDE = {'two-windrows': {'x_min': -6.0, 'x_max': 6.0}}
 
 
-def _one(job: tuple[str, float, int, float]) -> tuple[str, dict]:
-    name, seconds, seed, rate = job
+def _one(job: tuple[str, float, int, float, bool]) -> tuple[str, dict]:
+    name, seconds, seed, rate, odometry = job
     scenario = build(name, seconds, seed)
-    records = follow(scenario_frames(scenario, {'ouster': rate, 'zed': rate}, seed),
+    records = follow(scenario_frames(scenario, {'ouster': rate, 'zed': rate}, seed, odometry=odometry),
                      DetectorSettings(**WIDE.get(name, {})), GuidanceSettings())
     return name, guidance_summary(records, scenario.drive.speed)
 
@@ -43,12 +43,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="also drive this far over the 'empty' field (0: not)")
     parser.add_argument('--rate', type=float, default=10.0, help='frames per second of each sensor')
     parser.add_argument('--seed', type=int, default=3)
+    parser.add_argument('--odometry', action='store_true',
+                        help="feed the tractor's true speed and yaw rate as odometry (default: vehicle_speed only)")
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
-    jobs = [(name, args.seconds, args.seed, args.rate) for name in args.scenarios]
+    jobs = [(name, args.seconds, args.seed, args.rate, args.odometry) for name in args.scenarios]
     if args.empty_metres > 0:
-        jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate))
+        jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate, args.odometry))
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
     print(f"{'scenario':13s} {'look-ahead RMSE/max cm':>22s} {'fused cm':>8s} "

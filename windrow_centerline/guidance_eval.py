@@ -31,6 +31,7 @@ class Frame:
     points: np.ndarray  # (..., 3) float32, sensor frame
     mount: RigidTransform  # target <- sensor
     truth: np.ndarray | None  # (K, 3) truth centre in the target frame
+    motion: tuple[float, float] | None = None  # odometry: (forward speed m/s, yaw rate rad/s)
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,15 @@ def line_at(forward: np.ndarray, lateral: np.ndarray, at: float) -> float:
     return float(np.interp(at, forward, lateral))
 
 
+def windrow_in_grid(truth: np.ndarray, detector: DetectorSettings) -> bool:
+    """Whether the truth centre (x lateral, y forward) crosses the grid."""
+    centre = np.asarray(truth, dtype=np.float64).reshape(-1, 3)
+    lateral, forward = (centre[:, 0], centre[:, 1]) if detector.forward_axis == 'y' else (centre[:, 1], centre[:, 0])
+    inside = ((forward >= detector.forward_min) & (forward <= detector.forward_max)
+              & (lateral >= detector.lateral_min) & (lateral <= detector.lateral_max))
+    return bool(inside.any())
+
+
 def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: GuidanceSettings,
            sensors: Sequence[str] = ('ouster', 'zed')) -> list[GuidanceRecord]:
     """Every frame through detector and Follower as the node does (received = stamp)."""
@@ -60,6 +70,8 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
     distance = settings.lookahead_distance
     out = []
     for frame in frames:
+        if frame.motion is not None:
+            follower.on_odometry(*frame.motion, frame.stamp)
         prior = follower.prior(frame.stamp, frame.stamp)
         line: Centerline = detect(frame.points, frame.mount, detector, with_ridge=False, prior=prior).centerline
         result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)
@@ -67,8 +79,7 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
         in_view = False
         if frame.truth is not None and frame.truth.shape[0] >= 2:
             truth = float(lateral_at(frame.truth, np.array([distance]))[0])
-            grid = np.arange(detector.forward_min, detector.forward_max, 0.25)
-            in_view = bool(np.isfinite(lateral_at(frame.truth, grid)).any())
+            in_view = windrow_in_grid(frame.truth, detector)
         out.append(GuidanceRecord(
             frame.sensor, frame.stamp, result.state,
             result.guidance.lateral if result.guidance else np.nan,
@@ -94,9 +105,22 @@ def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'ba
                         mounts[cloud.frame_id], truths.get(round(cloud.stamp, 6)))
 
 
+def drive_motion(scenario, t: float, step: float = 0.01) -> tuple[float, float]:
+    """(forward speed, yaw rate) of the simulated tractor at ``t``, as odometry would give them."""
+    before = scenario.drive.vehicle_to_world(t - step, scenario.surface)
+    after = scenario.drive.vehicle_to_world(t + step, scenario.surface)
+    forward = before.rotation @ np.array([0.0, 1.0, 0.0])
+    turned = after.rotation @ np.array([0.0, 1.0, 0.0])
+    sine = forward[0] * turned[1] - forward[1] * turned[0]  # z of forward x turned, in the ground plane
+    yaw_rate = float(np.arctan2(sine, forward[:2] @ turned[:2])) / (2 * step)
+    speed = float(np.linalg.norm(after.translation[:2] - before.translation[:2])) / (2 * step)
+    return speed, yaw_rate
+
+
 def scenario_frames(scenario, rates: dict[str, float], seed: int = 0, ouster_columns: int = 512,
-                    off: dict[str, float] | None = None) -> Iterator[Frame]:
-    """A simulated drive rendered frame by frame (sensor rates in Hz; ``off``: sensor -> time it stops)."""
+                    off: dict[str, float] | None = None, odometry: bool = False) -> Iterator[Frame]:
+    """A simulated drive rendered frame by frame (sensor rates in Hz; ``off``: sensor -> time it
+    stops; ``odometry``: each frame carries the tractor's true speed and yaw rate)."""
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
     from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
     from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
@@ -115,7 +139,8 @@ def scenario_frames(scenario, rates: dict[str, float], seed: int = 0, ouster_col
         vehicle = scenario.drive.vehicle_to_world(t, scenario.surface)
         layout, data = models[sensor].capture(scenario.surface, raster, vehicle @ mounts[sensor], rng)
         truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
-        yield Frame(sensor, t, xyz_view(layout, data), mounts[sensor], truth)
+        yield Frame(sensor, t, xyz_view(layout, data), mounts[sensor], truth,
+                    drive_motion(scenario, t) if odometry else None)
 
 
 JITTER_WINDOW = 0.25  # [s] either side: slower change is the line moving, faster is noise

@@ -37,13 +37,23 @@ class Drive:
     yaw: Oscillation = Oscillation()  # rad, relative to the windrow direction
     roll: Oscillation = Oscillation()
     pitch: Oscillation = Oscillation()
+    turn_start: float = math.inf  # [s] when the tractor leaves the row in a turn (a headland)
+    turn_rate: float = 0.0  # [rad/s] of that turn, positive to the left
 
     def vehicle_to_world(self, t: float, surface: Field) -> RigidTransform:
         """T_world_vehicle at time t (base_link on the ground under the tractor)."""
-        y = self.start_y + self.speed * t
+        following = min(t, self.turn_start)
+        y = self.start_y + self.speed * following
         direction = float(self.windrow.course_direction(y))
-        heading = -math.atan(direction) + self.yaw(t)  # base_link y along the row, turned by yaw
-        x = float(self.windrow.course(y)) + self.offset(t)
+        heading = -math.atan(direction) + self.yaw(following)  # base_link y along the row, turned by yaw
+        x = float(self.windrow.course(y)) + self.offset(following)
+        if t > self.turn_start and self.turn_rate != 0.0:
+            # on an arc: forward (base_link y) is (-sin h, cos h) in the world
+            turned = heading + self.turn_rate * (t - self.turn_start)
+            radius = self.speed / self.turn_rate
+            x += radius * (math.cos(turned) - math.cos(heading))
+            y += radius * (math.sin(turned) - math.sin(heading))
+            heading = turned
         z = float(surface.ground(np.array(x), np.array(y)))
         # base_link: x right, y forward, z up; roll is about y (forward), pitch about x (lateral).
         rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.pitch(t), 0.0, 0.0)

@@ -20,6 +20,7 @@ DESCRIPTIONS = {
     'slope': 'ground sloping 6 % across and 3 % along the drive',
     'yawed': 'the tractor turned 10 degrees to the windrow (crossing it over the slice)',
     'irregular': 'a lumpy windrow: centre meander 6 cm, width and height +-25 %',
+    'headland': 'halfway through, the tractor turns left off the windrow (90 degrees in 4 s) as at a headland',
     'empty': 'a mown field with stubble and no windrow (the tractor drives straight across it)',
 }
 NAMES = tuple(DESCRIPTIONS)
@@ -99,6 +100,8 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
     elif name == 'yawed':
         drive['yaw'] = Oscillation(math.radians(10.0), math.radians(0.5), 7.0)
         drive['offset'] = Oscillation(1.2, 0.05, 8.0)  # it crosses the row about 7 m ahead
+    elif name == 'headland':
+        drive.update(turn_start=seconds / 2, turn_rate=math.radians(90.0) / 4.0)
     elif name == 'empty':
         windrow = replace(windrow, end=-1e9)  # the course the tractor drives, without hay on it
     elif name == 'irregular':
