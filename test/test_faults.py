@@ -21,6 +21,7 @@ from windrow_centerline.urdf import load_urdf
 
 TOPICS = {'ouster': params.sensor_topic_default('ouster'), 'zed': params.sensor_topic_default('zed')}
 STAMPS = itertools.count(5000)
+ODOMETRY = '/faults/odom'
 
 
 @pytest.fixture(scope='module')
@@ -35,7 +36,7 @@ def rig(tmp_path_factory):
 def node(ros, rig, tmp_path_factory):
     from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
 
-    args = ['-p', f'urdf_file:={rig}', '-p', 'diagnostics_period:=0.2']
+    args = ['-p', f'urdf_file:={rig}', '-p', 'diagnostics_period:=0.2', '-p', f'odometry_topic:={ODOMETRY}']
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path_factory.mktemp('faults')) as process:
         probe = Probe(TOPICS, probe_name='faults_probe')
         assert probe.wait_for_node(30.0, process), process.log()
@@ -197,3 +198,20 @@ def test_parameters_changed_while_clouds_stream(node):
     assert all(len(path.poses) >= 6 for path in sent)
     _, _, after = diagnostics(probe, 'ouster', lambda lvl, msg, v: True)
     assert after['messages_rejected'] == before['messages_rejected']
+
+
+def test_odometry_is_taken_while_it_comes_and_said_in_diagnostics(node):
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+
+    probe, _ = node
+    publisher = probe.create_publisher(Odometry, ODOMETRY, 10)
+    message = Odometry()
+    message.twist.twist.linear.x, message.twist.twist.angular.z = 1.5, 0.1
+    for _ in range(10):
+        publisher.publish(message)
+        probe.spin_for(0.05)
+    _, _, values = diagnostics(probe, 'guidance', lambda lvl, msg, v: v['motion'].startswith('odometry'))
+    assert values['motion'] == f'odometry {ODOMETRY}'
+    # a second without it: back to the assumed speed
+    diagnostics(probe, 'guidance', lambda lvl, msg, v: v['motion'] == 'assumed 2.8 m/s', timeout=4.0)
+    probe.destroy_publisher(publisher)

@@ -173,3 +173,11 @@ def test_headland_turn_is_lost_and_detected_guidance_stays_on_the_windrow(odomet
     detected = np.array([r.lateral - r.truth for r in records if r.state == DETECTED and np.isfinite(r.truth)])
     assert detected.size > 10 and np.max(np.abs(detected)) < 0.3
     assert summary['not_lost_without_windrow'] <= 2  # frames of lost_distance, not more
+
+
+def test_odometry_is_used_while_fresh_then_the_assumed_speed():
+    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings(vehicle_speed=2.8))
+    assert follower.motion(0.0) == (2.8, 0.0)
+    follower.on_odometry(1.5, 0.2, received=10.0)
+    assert follower.motion(10.5) == (1.5, 0.2)
+    assert follower.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted

@@ -12,9 +12,11 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 import json
+from pathlib import Path
 import sys
 
-from windrow_centerline.guidance_eval import follow, guidance_summary, scenario_frames
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.guidance_eval import bag_frames, follow, guidance_summary, scenario_frames
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
@@ -31,6 +33,17 @@ def _one(job: tuple[str, float, int, float, bool]) -> tuple[str, dict]:
     return name, guidance_summary(records, scenario.drive.speed)
 
 
+def _bag(job: tuple[str, None, None, None, None]) -> tuple[str, dict]:
+    bag = job[0]
+    settings = GuidanceSettings()
+    return Path(bag).name, guidance_summary(follow(bag_frames(Path(bag)), DetectorSettings(), settings),
+                                            settings.vehicle_speed)
+
+
+def _run(job: tuple) -> tuple[str, dict]:
+    return _bag(job) if job[1] is None else _one(job)
+
+
 def _cm(value: float) -> str:
     return f'{value * 100:5.1f}'
 
@@ -38,6 +51,8 @@ def _cm(value: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_guidance', description=__doc__.split('\n')[0])
     parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
+    parser.add_argument('--bags', nargs='+', default=[], metavar='BAG',
+                        help='bags to run instead of the scenarios (truth where they have it; travel at vehicle_speed)')
     parser.add_argument('--seconds', type=float, default=6.0)
     parser.add_argument('--empty-metres', type=float, default=100.0,
                         help="also drive this far over the 'empty' field (0: not)")
@@ -48,11 +63,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
-    jobs = [(name, args.seconds, args.seed, args.rate, args.odometry) for name in args.scenarios]
-    if args.empty_metres > 0:
-        jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate, args.odometry))
-    with ProcessPoolExecutor(max(1, args.workers)) as pool:
-        results = dict(pool.map(_one, jobs))
+    if args.bags:
+        jobs = [(bag, None, None, None, None) for bag in args.bags]
+    else:
+        jobs = [(name, args.seconds, args.seed, args.rate, args.odometry) for name in args.scenarios]
+        if args.empty_metres > 0:
+            jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate, args.odometry))
+    try:
+        with ProcessPoolExecutor(max(1, args.workers)) as pool:
+            results = dict(pool.map(_run, jobs))
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_guidance: {err}', file=sys.stderr)
+        return 2
     print(f"{'scenario':13s} {'look-ahead RMSE/max cm':>22s} {'fused cm':>8s} "
           f"{'jitter mm: tracked fused ouster zed':>36s} {'in view detected':>16s} {'lost after m':>12s} {'false':>5s}")
     for name, s in results.items():
