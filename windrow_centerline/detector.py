@@ -290,11 +290,11 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         above &= core | flank
         weights = np.where(above, weights, 0.0)
         labels = _ridge_runs(above)
-        # a ridge whose crest reaches the grid's side is cut off there: its centroid lies inward
-        # of the windrow's centre (a windrow leaving the grid in a turn), so it is not used
+        # a ridge still 60 % of its crest high at the grid's side is cut off there: its centroid
+        # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
         edge = np.zeros_like(core)
         edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
-        cut_off = core & edge
+        cut_off = above & edge
     inside = labels >= 0
     label = labels[inside]
     n_labels = int(label.max()) + 1 if label.size else 0
@@ -313,7 +313,9 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     if settings.min_ridge_height > 0:
         keep &= crest >= settings.min_ridge_height
     if cut_off is not None:
-        keep &= per_ridge(cut_off[inside].astype(np.float64)) == 0
+        at_side = np.full(n_labels, -np.inf)
+        np.maximum.at(at_side, label, np.where(cut_off[inside], above_ground[inside], -np.inf))
+        keep &= ~(at_side > 0.6 * crest)
     with np.errstate(invalid='ignore', divide='ignore'):
         ridge_lateral = per_ridge(cell_weight * np.broadcast_to(cell_lateral, labels.shape)[inside]) / weight_sum
         ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
