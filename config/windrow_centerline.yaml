@@ -48,11 +48,11 @@ windrow_centerline:
     # Moving-average window over centerline points (even values are made odd).
     smoothing_window: 5
     # How row centroids become the line: moving_average (the paper), line or quadratic (robust least squares over the rows).
-    centerline_fit: moving_average
+    centerline_fit: quadratic
     # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
     fit_residual_sigma: 0.02
-    # Height reference per row: none (raw z, the paper) or row_line (a line fitted to the row's lower cells is subtracted, for sloped ground).
-    ground_model: none
+    # Height reference per row: none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most), for sloped ground.
+    ground_model: grid_slope
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: nearest
     # A row's ridge counts only if its highest cell is this far above the row's ground line [m]; flat or stubble fields then give no line. 0: every row counts (the paper).

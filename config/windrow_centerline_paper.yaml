@@ -51,7 +51,7 @@ windrow_centerline:
     centerline_fit: moving_average
     # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
     fit_residual_sigma: 0.02
-    # Height reference per row: none (raw z, the paper) or row_line (a line fitted to the row's lower cells is subtracted, for sloped ground).
+    # Height reference per row: none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most), for sloped ground.
     ground_model: none
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: all

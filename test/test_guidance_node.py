@@ -136,7 +136,7 @@ def test_neighbouring_windrow_is_seen_and_not_followed(runs):
     run = runs['neighbour']
     errors = lookahead_errors(run, 0.3)
     assert len(errors) > 40
-    assert np.max(np.abs(errors)) < 0.1  # never on the neighbour 3.5 m away
+    assert np.max(np.abs(errors)) < 0.1, (np.round(errors, 3), run['recorder'].states)  # never on the neighbour
     assert rmse(errors) <= 0.03
     neighbour = float(run['recorder'].guidance_diagnostics['neighbour_lateral_m'])
     assert -3.5 - 0.3 < neighbour < -3.5 + 0.3  # reported where it lies (the tractor wanders +-0.1 m)

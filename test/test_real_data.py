@@ -30,7 +30,7 @@ def lines(real_dir):
 def test_centerline_lies_inside_the_windrow(lines, sensor):
     # The README of the data: centre from x = +0.1 m at 4.5 m ahead to +0.5 m at 9.5 m, windrow
     # about 0.4 m high. A 0.4 m cell allows +-0.1 m about that straight line (half a cell
-    # of quantization), plus the moving average's end-row pull on a line of slope 0.08.
+    # of quantization; the paper's moving average adds its end-row pull on a line of slope 0.08).
     line = lines[sensor]
     np.testing.assert_allclose(line.forward, np.arange(4.5, 10.0, 1.0))
     expected = 0.1 + (line.forward - 4.5) * 0.08

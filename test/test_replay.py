@@ -62,7 +62,8 @@ def hil(bag: Path, rate: float = 1.0):
     return report, recorder
 
 
-# Bounds of the paper's method from the scene's geometry: row centroids of 0.4 m cells are off by
+# Bounds of the paper's method from the scene's geometry (the defaults, quadratic fit and ground
+# slope, stay well inside them; test_sim and the accuracy command measure them): row centroids of 0.4 m cells are off by
 # up to a quarter cell (0.1 m) on a ridge two or more cells wide; the shrinking moving average
 # pulls the end rows by one row of relative slope (the tractor's +-1.5 degree yaw: 2.6 cm); the
 # 1 % cross slope tilts the per-row threshold (about 2.5 cm, from the 'slope' scenario's 15 cm at

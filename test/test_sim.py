@@ -178,7 +178,12 @@ def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
     from windrow_centerline.accuracy_cli import IMPROVED, PAPER  # noqa: PLC0415
     from windrow_centerline.evaluation import scenario_errors  # noqa: PLC0415
 
-    paper, improved = scenario_errors(build('slope', 3.0, seed=2), [PAPER, IMPROVED], [0.5, 1.5, 2.5], seed=2)
+    row_line = DetectorSettings(ground_model='row_line')
+    paper, improved, per_row = scenario_errors(build('slope', 3.0, seed=2), [PAPER, IMPROVED, row_line],
+                                               [0.5, 1.5, 2.5], seed=2)
     assert paper['ouster']['rmse'] > 0.08 and paper['zed']['rmse'] > 0.08
-    assert improved['ouster']['rmse'] < 0.02 and improved['zed']['rmse'] < 0.03
+    assert per_row['ouster']['rmse'] < 0.02 and per_row['zed']['rmse'] < 0.03
+    # the default shares one cross slope over the grid (the real ZED's far rows mislead a line per
+    # row); the 1.5 cm ground roughness tilts single rows by up to a few %: half a centimetre more
+    assert improved['ouster']['rmse'] < 0.025 and improved['zed']['rmse'] < 0.03
     assert improved['ouster']['frames_with_line'] == 1.0

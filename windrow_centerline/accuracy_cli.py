@@ -18,8 +18,8 @@ from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
-IMPROVED = DetectorSettings(centerline_fit='quadratic', ground_model='row_line')
-CANDIDATES = {'paper': PAPER, 'improved': IMPROVED}
+IMPROVED = DetectorSettings()  # the defaults: quadratic fit, grid_slope ground
+CANDIDATES = {'paper': PAPER, 'row_line': DetectorSettings(ground_model='row_line'), 'default': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 

@@ -209,17 +209,41 @@ def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray
     return offset[:, None] + slope[:, None] * cell_lateral[None, :]
 
 
-def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray, refits: int = 2) -> np.ndarray:
+def _grid_slope_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray,
+                      cell_weight: np.ndarray) -> np.ndarray:
+    """A height per row and one cross slope for the whole grid, weighted least squares through
+    the ``chosen`` cells (a row without any gets the slope through 0)."""
+    weight = np.where(chosen, cell_weight, 0.0)
+    x = np.broadcast_to(cell_lateral, heights.shape)
+    total = weight.sum(axis=1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        x_mean = np.nan_to_num((weight * x).sum(axis=1) / total)
+        z_mean = np.nan_to_num((weight * np.where(chosen, heights, 0.0)).sum(axis=1) / total)
+    dx = np.where(chosen, x - x_mean[:, None], 0.0)
+    dz = np.where(chosen, heights - z_mean[:, None], 0.0)
+    slope = (weight * dx * dz).sum() / max(float((weight * dx * dx).sum()), 1e-12)
+    return (z_mean - slope * x_mean)[:, None] + slope * cell_lateral[None, :]
+
+
+def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray, refits: int = 2,
+               cell_weight: np.ndarray | None = None) -> np.ndarray:
     """Per row, the ground as a straight line across it: first through the lower half of the
     cells, then (``refits`` times) through the half lying lowest relative to that line, which
-    drops the windrow's flanks and takes the ground on both sides of it. (rows, cells)."""
+    drops the windrow's flanks and takes the ground on both sides of it. (rows, cells).
+
+    With ``cell_weight`` the rows share one cross slope, fitted with those weights per cell."""
+    def fit(chosen: np.ndarray) -> np.ndarray:
+        if cell_weight is None:
+            return _row_lines(heights, chosen, cell_lateral)
+        return _grid_slope_lines(heights, chosen, cell_lateral, cell_weight)
+
     masked = np.where(usable, heights, np.nan)
     chosen = usable & (np.nan_to_num(masked, nan=np.inf) <= _row_median(masked)[:, None])
-    ground = _row_lines(heights, chosen, cell_lateral)
+    ground = fit(chosen)
     for _ in range(refits):
         residual = np.where(usable, heights - ground, np.nan)
         chosen = usable & (np.nan_to_num(residual, nan=np.inf) <= _row_median(residual)[:, None])
-        ground = _row_lines(heights, chosen, cell_lateral)
+        ground = fit(chosen)
     return ground
 
 
@@ -266,7 +290,14 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     # The ground line across each row: the reference for the crest height whatever ground_model
     # says, so a cross slope is not taken for a ridge.
     above_ground = grid.heights - row_ground(grid.heights, usable, cell_lateral)
-    relief = above_ground if settings.ground_model == 'row_line' else grid.heights
+    relief = grid.heights
+    if settings.ground_model == 'row_line':
+        relief = above_ground
+    elif settings.ground_model == 'grid_slope':
+        # the near rows weigh most: more points, and stereo height noise grows with range^2
+        row_forward = settings.forward_min + (np.arange(n_rows) + 0.5) * settings.forward_resolution
+        cell_weight = grid.counts / np.maximum(np.abs(row_forward), 1.0)[:, None] ** 4
+        relief = grid.heights - row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weight)
     heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
     rows_with_cells = n_usable > 0
@@ -342,17 +373,29 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                       ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour)
 
 
+def _weighted_polyfit(x: np.ndarray, y: np.ndarray, degree: int, weights: np.ndarray) -> np.ndarray:
+    """Weighted least-squares polynomial (highest power first) by its normal equations: a few
+    rows and three unknowns, where np.polyfit's SVD costs ten times as much."""
+    vandermonde = np.vander(x, degree + 1)
+    weighted = vandermonde * weights[:, None]
+    normal, target = weighted.T @ vandermonde, weighted.T @ y
+    try:
+        return np.linalg.solve(normal, target)
+    except np.linalg.LinAlgError:  # rows all at one forward position: the minimum-norm answer
+        return np.linalg.lstsq(normal, target, rcond=None)[0]
+
+
 def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4) -> np.ndarray:
     """Least-squares polynomial coefficients (highest first) with Huber reweighting, so a row
     pulled off by clutter does not bend the line."""
     weights = np.ones_like(y)
-    coefficients = np.polyfit(x, y, degree)
+    coefficients = _weighted_polyfit(x, y, degree, weights)
     for _ in range(iterations):
         residual = y - np.polyval(coefficients, x)
         scale = 1.4826 * np.median(np.abs(residual - np.median(residual)))
         limit = 1.345 * max(scale, 0.01)  # 1 cm floor: no reweighting below sensor noise
         weights = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
-        coefficients = np.polyfit(x, y, degree, w=np.sqrt(weights))
+        coefficients = _weighted_polyfit(x, y, degree, weights)
     return coefficients
 
 

@@ -91,7 +91,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('smoothing_window', 'integer', 5,
               'Moving-average window over centerline points (even values are made odd).',
               minimum=1, maximum=99, detector=True),
-    ParamSpec('centerline_fit', 'string', 'moving_average',
+    ParamSpec('centerline_fit', 'string', 'quadratic',
               'How row centroids become the line: moving_average (the paper), line or quadratic '
               '(robust least squares over the rows).',
               choices=('moving_average', 'line', 'quadratic'), detector=True),
@@ -99,10 +99,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are '
               'smoothed away, real bends of the windrow kept; 0 is the pure fit.',
               minimum=0.0, maximum=1.0, detector=True),
-    ParamSpec('ground_model', 'string', 'none',
-              'Height reference per row: none (raw z, the paper) or row_line (a line fitted to the '
-              "row's lower cells is subtracted, for sloped ground).",
-              choices=('none', 'row_line'), detector=True),
+    ParamSpec('ground_model', 'string', 'grid_slope',
+              'Height reference per row: none (raw z, the paper), row_line (a line fitted to the '
+              "row's lower cells is subtracted) or grid_slope (a height per row and one cross slope for "
+              'the grid, the near rows weighing most), for sloped ground.',
+              choices=('none', 'row_line', 'grid_slope'), detector=True),
     ParamSpec('ridge_selection', 'string', 'nearest',
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '
               'adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).',
