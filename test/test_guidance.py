@@ -74,8 +74,8 @@ def test_tracker_rejects_an_outlier_row_and_trusts_many_frames_over_one():
         track.update(0.1 * k, FORWARD, np.full(6, 0.3), np.full(6, 0.03), gate=3.0)
     pulled = np.full(6, 0.3)
     pulled[3] = 0.9  # a clump of straw 0.6 m off
-    update = track.update(1.0, FORWARD, pulled, np.full(6, 0.03), gate=3.0)
-    assert update.used.tolist() == [True, True, True, False, True, True]
+    used = track.update(1.0, FORWARD, pulled, np.full(6, 0.03), gate=3.0)
+    assert used.tolist() == [True, True, True, False, True, True]
     np.testing.assert_allclose(track.lateral_at(FORWARD), 0.3, atol=0.005)
 
 

@@ -12,7 +12,9 @@ import pytest
 
 from windrow_centerline.bagread import open_reader, read_paths
 from windrow_centerline.bagwrite import TRUTH_TOPIC
+from windrow_centerline import guidance_eval
 from windrow_centerline.dds import loopback_environment
+from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.truth import lateral_at
@@ -58,17 +60,13 @@ def runs(ros, tmp_path_factory):
 
 def lookahead_errors(run, since: float = -np.inf, until: float = np.inf) -> np.ndarray:
     """Guidance lateral minus the truth at the look-ahead, per answered cloud in the window."""
-    errors = []
-    for stamp in run['answered']:
-        if run['start'] + since <= stamp < run['start'] + until and stamp in run['recorder'].guidance:
-            truth = lateral_at(run['truth'][stamp], np.array([LOOKAHEAD]))[0]
-            if np.isfinite(truth):
-                errors.append(run['recorder'].guidance[stamp][0] - truth)
-    return np.array(errors)
+    window = [s for s in run['answered'] if run['start'] + since <= s < run['start'] + until]
+    lateral = {s: g[0] for s, g in run['recorder'].guidance.items()}
+    return guidance_eval.lookahead_errors(lateral, run['truth'], LOOKAHEAD, window)
 
 
 def in_grid(truth: np.ndarray) -> bool:
-    return bool(np.isfinite(lateral_at(truth, np.arange(4.0, 10.0, 0.25))).any())
+    return guidance_eval.windrow_in_grid(truth, DetectorSettings())
 
 
 def rmse(values: np.ndarray) -> float:

@@ -295,8 +295,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         relief = above_ground
     elif settings.ground_model == 'grid_slope':
         # the near rows weigh most: more points, and stereo height noise grows with range^2
-        row_forward = settings.forward_min + (np.arange(n_rows) + 0.5) * settings.forward_resolution
-        cell_weight = grid.counts / np.maximum(np.abs(row_forward), 1.0)[:, None] ** 4
+        cell_weight = grid.counts / np.maximum(np.abs(settings.row_centres), 1.0)[:, None] ** 4
         relief = grid.heights - row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weight)
     heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
@@ -355,7 +354,6 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
 
     kept = np.flatnonzero(keep)
     rows_of_kept = ridge_row[kept]
-    row_forward = settings.forward_min + np.arange(n_rows) * settings.forward_resolution + settings.forward_resolution / 2.0
     wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
     distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
     order = np.lexsort((distance, rows_of_kept))
@@ -369,7 +367,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     has_second = ridges > 1
     neighbour[has_second] = ridge_lateral[kept[order[second[has_second]]]]
     lateral = ridge_lateral[chosen]
-    return Centerline(rows, row_forward[rows], lateral, ridge_height[chosen], lateral, settings.forward_axis,
+    return Centerline(rows, settings.row_centres[rows], lateral, ridge_height[chosen], lateral, settings.forward_axis,
                       ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour)
 
 

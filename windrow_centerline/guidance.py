@@ -115,8 +115,6 @@ class FollowResult:
     fused_sensors: tuple[str, ...]
     state: str
     guidance: Guidance | None  # None while lost
-    rows_used: int
-    rows_rejected: int
 
 
 @dataclass
@@ -165,9 +163,12 @@ class Follower:
     def on_odometry(self, speed: float, yaw_rate: float, received: float) -> None:
         self.odometry = (speed, yaw_rate, received)
 
+    def odometry_fresh(self, now: float) -> bool:
+        return self.odometry is not None and now - self.odometry[2] <= ODOMETRY_MAX_AGE
+
     def motion(self, received: float) -> tuple[float, float]:
         """(forward speed, yaw rate) to predict with: fresh odometry, else the assumed speed."""
-        if self.odometry is not None and received - self.odometry[2] <= ODOMETRY_MAX_AGE:
+        if self.odometry_fresh(received):
             return self.odometry[0], self.odometry[1]
         return self.settings.vehicle_speed, 0.0
 
@@ -177,12 +178,7 @@ class Follower:
         if not self.tracker.started or self.windrow.state == LOST:
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
-        return self.tracker.lateral_at(self.row_forward(), state)
-
-    def row_forward(self) -> np.ndarray:
-        """Forward position of each grid row's centre."""
-        d = self.detector
-        return d.forward_min + (np.arange(d.forward_cells) + 0.5) * d.forward_resolution
+        return self.tracker.lateral_at(self.detector.row_centres, state)
 
     def fresh_sensors(self, received: float) -> list[str]:
         """Sensors whose latest line is recent (received) and not lagging (stamped) behind."""
@@ -239,7 +235,7 @@ class Follower:
             self.tracker.reset()  # a new windrow starts a new track
         self._count(line, used)
         guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state != LOST else None
-        return FollowResult(fused, tuple(fresh), state, guidance, int(used.sum()), int(len(line) - used.sum()))
+        return FollowResult(fused, tuple(fresh), state, guidance)
 
     def _count(self, line: Centerline, used: np.ndarray) -> None:
         self.stats.frames += 1
@@ -263,6 +259,6 @@ class Follower:
         d = self.detector
         if self.windrow.state == LOST or not self.tracker.started:
             return Centerline.empty(d.forward_axis)
-        forward = self.row_forward()
+        forward = self.detector.row_centres
         lateral = self.tracker.lateral_at(forward)
         return Centerline(np.arange(forward.size), forward, lateral, np.zeros_like(forward), lateral, d.forward_axis)

@@ -44,7 +44,6 @@ class GuidanceRecord:
     fused: float  # the fused line at the look-ahead; NaN without one
     truth: float  # truth at the look-ahead; NaN where there is no windrow
     in_view: bool  # the truth has windrow inside the grid
-    fused_sensors: tuple[str, ...]
 
 
 def line_at(forward: np.ndarray, lateral: np.ndarray, at: float) -> float:
@@ -61,6 +60,19 @@ def windrow_in_grid(truth: np.ndarray, detector: DetectorSettings) -> bool:
     inside = ((forward >= detector.forward_min) & (forward <= detector.forward_max)
               & (lateral >= detector.lateral_min) & (lateral <= detector.lateral_max))
     return bool(inside.any())
+
+
+def lookahead_errors(lateral_by_stamp: dict[float, float], truths: dict[float, np.ndarray], distance: float,
+                     stamps: Iterable[float]) -> np.ndarray:
+    """Published look-ahead lateral minus the truth at ``distance``, for those of ``stamps`` that
+    have both (e.g. the node's ~/guidance, recorded by stamp, against a slice's truth)."""
+    errors = []
+    for stamp in stamps:
+        if stamp in lateral_by_stamp and stamp in truths:
+            truth = lateral_at(truths[stamp], np.array([distance]))[0]
+            if np.isfinite(truth):
+                errors.append(lateral_by_stamp[stamp] - truth)
+    return np.array(errors)
 
 
 def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: GuidanceSettings,
@@ -85,7 +97,7 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
             result.guidance.lateral if result.guidance else np.nan,
             line_at(line.forward, line.lateral, distance),
             line_at(result.fused.forward, result.fused.lateral, distance),
-            truth, in_view, result.fused_sensors))
+            truth, in_view))
     return out
 
 

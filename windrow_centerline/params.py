@@ -11,6 +11,8 @@ from dataclasses import dataclass, fields
 import math
 from typing import Any, Iterable, Mapping
 
+import numpy as np
+
 from windrow_centerline.errors import SettingsError
 
 NODE_NAME = 'windrow_centerline'
@@ -295,6 +297,11 @@ class DetectorSettings(_Settings):
     @property
     def forward_cells(self) -> int:
         return int((self.forward_max - self.forward_min) / self.forward_resolution) + 1
+
+    @property
+    def row_centres(self) -> np.ndarray:
+        """Forward position [m] of each grid row's centre."""
+        return self.forward_min + (np.arange(self.forward_cells) + 0.5) * self.forward_resolution
 
     @property
     def ridge_radius(self) -> float:

@@ -1,32 +1,18 @@
 """A Kalman filter over frames on the windrow's centreline in the vehicle frame.
 
 The line is lateral(f) = offset + heading * f + curvature * f^2 / 2 in the target
-frame's (lateral, forward) terms. Between frames the vehicle drives ``travelled``
-metres and turns ``turned`` radians (odometry, or the assumed speed): the line is
-carried along; what the motion does not explain is process noise per second.
-Each frame's rows update it; rows too far from the prediction are outliers.
+frame's (lateral, forward) terms. Between frames the vehicle drives speed * dt and
+turns yaw_rate * dt (odometry, or the assumed speed): the line is carried along;
+what the motion does not explain is process noise per second. Each frame's rows
+update it; rows too far from the prediction are outliers.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import numpy as np
 
 # The line before any frame: offset within 1 m, heading 0.3 rad, curvature 0.05 1/m (20 m radius).
 _PRIOR_SIGMA = np.array([1.0, 0.3, 0.05])
-
-
-@dataclass(frozen=True)
-class TrackUpdate:
-    """What a frame did to the track."""
-
-    used: np.ndarray  # bool per row: inside the gate and used
-    initialised: bool  # the track started from this frame
-
-    @property
-    def rows_used(self) -> int:
-        return int(self.used.sum())
 
 
 def _design(forward: np.ndarray) -> np.ndarray:
@@ -92,9 +78,10 @@ class LineTracker:
         return np.abs(innovation) <= gate * np.sqrt(spread)
 
     def update(self, stamp: float, forward: np.ndarray, lateral: np.ndarray, sigma: np.ndarray,
-               gate: float | None, speed: float = 0.0, yaw_rate: float = 0.0) -> TrackUpdate:
+               gate: float | None, speed: float = 0.0, yaw_rate: float = 0.0) -> np.ndarray:
         """Predict to ``stamp``, then take the rows (forward, lateral, sigma) within ``gate``
-        standard deviations of the prediction (None: all). The first frame starts the track, ungated."""
+        standard deviations of the prediction (None: all). The first frame starts the track,
+        ungated. Returns which rows were used."""
         initialised = not self.started
         self.predict(stamp, speed, yaw_rate)
         design = _design(forward)
@@ -110,7 +97,7 @@ class LineTracker:
             self.state = covariance @ (np.linalg.solve(self.covariance, self.state)
                                        + rows.T @ (weights * lateral[used]))
             self.covariance = 0.5 * (covariance + covariance.T)
-        return TrackUpdate(used, initialised)
+        return used
 
     def lateral_at(self, forward: np.ndarray, state: np.ndarray | None = None) -> np.ndarray:
         return _design(forward) @ (self.state if state is None else state)

@@ -72,22 +72,15 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
 
 def guidance_figures(recorder, truths: dict) -> dict:
     """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
+    from windrow_centerline.guidance_eval import lookahead_errors  # noqa: PLC0415
     from windrow_centerline.params import SPECS  # noqa: PLC0415
-    from windrow_centerline.sim.truth import lateral_at  # noqa: PLC0415
 
     lookahead = SPECS['lookahead_distance'].default
     answered = {s for t in recorder.times.values() for s in t.answered}
-    errors = []
     published = [s for s in recorder.guidance if s in answered]
-    for stamp in published:
-        lateral = recorder.guidance[stamp][0]
-        if stamp in truths:
-            truth = lateral_at(truths[stamp], np.array([lookahead]))[0]
-            if np.isfinite(truth):
-                errors.append(lateral - truth)
-    if not errors:
+    errors = lookahead_errors({s: g[0] for s, g in recorder.guidance.items()}, truths, lookahead, published)
+    if errors.size == 0:
         return {}
-    errors = np.array(errors)
     return {'lookahead_m': lookahead, 'frames': int(errors.size), 'rmse': float(np.sqrt(np.mean(errors**2))),
             'max': float(np.max(np.abs(errors))), 'share': len(published) / max(1, len(answered)),
             'states': ' -> '.join(recorder.states)}

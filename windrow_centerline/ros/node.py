@@ -394,8 +394,8 @@ class WindrowCenterlineNode(Node):
             'frames': str(stats.frames), 'rows_used': str(stats.rows_used), 'rows_rejected_outliers': str(stats.rows_rejected),
             'neighbour_rows': str(stats.neighbour_rows),
             'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
-            'motion': ('odometry ' + self.odometry_topic) if self.follower.odometry and
-                      now - self.follower.odometry[2] <= 1.0 else f'assumed {self.guidance_settings.vehicle_speed} m/s',
+            'motion': (f'odometry {self.odometry_topic}' if self.follower.odometry_fresh(now)
+                       else f'assumed {self.guidance_settings.vehicle_speed} m/s'),
         }
         if result is not None and result.guidance is not None and state != LOST:
             g = result.guidance
