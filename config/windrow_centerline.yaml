@@ -55,6 +55,8 @@ windrow_centerline:
     ground_model: grid_slope
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: nearest
+    # How a row's ridge becomes its lateral centre: cells (the paper: cell centres weighted by cell height above the threshold) or points (its points weighted by their height above the threshold, each half-cell strip counting once, within a window symmetric about the centre: no cell quantization, and neither sampling density nor where the cells cut a flank pulls it).
+    row_centroid: points
     # A row's ridge counts only if its highest cell is this far above the row's ground line [m]; flat or stubble fields then give no line. 0: every row counts (the paper).
     min_ridge_height: 0.15
     # Fewer rows with a ridge than this are no windrow (a bump in the ground is not a long ridge); 1: any row (the paper).

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from windrow_centerline.agreement import paper_score
-from windrow_centerline.detector import detect
+from windrow_centerline.detector import detect, region_points
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.pcd import read_pcd
 from windrow_centerline.urdf import load_urdf
@@ -16,26 +16,58 @@ FRAMES = {'ouster': ('ouster_frame_000.pcd', 'os_sensor', 34_603),
 
 
 @pytest.fixture(scope='module')
-def lines(real_dir):
+def frames(real_dir):
+    """Per sensor: (the detector's centerline, the cloud's points near the grid in base_link)."""
     tree = load_urdf(real_dir / 'vario700_sensorrig_msa.urdf')
     out = {}
     for sensor, (name, frame, count) in FRAMES.items():
         cloud = read_pcd(real_dir / name)
         assert cloud.layout.n_points == count
-        out[sensor] = detect(cloud.xyz(), tree.transform('base_link', frame), DetectorSettings()).centerline
+        mount = tree.transform('base_link', frame)
+        settings = DetectorSettings()
+        out[sensor] = (detect(cloud.xyz(), mount, settings).centerline, region_points(cloud.xyz(), mount, settings))
     return out
 
 
+@pytest.fixture(scope='module')
+def lines(frames):
+    return {sensor: line for sensor, (line, _) in frames.items()}
+
+
+def half_height_middle(lateral: np.ndarray, height: np.ndarray) -> float:
+    """Midway between the two places where a row's height profile (medians of 0.1 m strips)
+    crosses half way from the ground (the outer strips) to its top: a centre found without
+    the detector."""
+    edges = np.arange(-2.0, 2.01, 0.1)
+    strip = np.digitize(lateral, edges) - 1
+    centres = edges[:-1] + 0.05
+    profile = np.array([np.median(height[strip == i]) for i in range(centres.size)])
+    ground = np.median(np.r_[profile[:5], profile[-5:]])
+    half = (ground + profile.max()) / 2
+    left = right = int(np.argmax(profile))
+    while profile[left - 1] > half:
+        left -= 1
+    while profile[right + 1] > half:
+        right += 1
+    left_edge = np.interp(half, profile[left - 1:left + 1], centres[left - 1:left + 1])
+    right_edge = np.interp(half, profile[right:right + 2][::-1], centres[right:right + 2][::-1])
+    return float(left_edge + right_edge) / 2
+
+
 @pytest.mark.parametrize('sensor', FRAMES)
-def test_centerline_lies_inside_the_windrow(lines, sensor):
-    # The README of the data: centre from x = +0.1 m at 4.5 m ahead to +0.5 m at 9.5 m, windrow
-    # about 0.4 m high. A 0.4 m cell allows +-0.1 m about that straight line (half a cell
-    # of quantization; the paper's moving average adds its end-row pull on a line of slope 0.08).
-    line = lines[sensor]
+def test_centerline_lies_inside_the_windrow(frames, sensor):
+    # The README of the data: one windrow about 0.4 m high, its centre from x = +0.1 m at 4.5 m
+    # ahead to +0.5 m at 9.5 m; its section is 1.4-1.6 m wide at half height and not symmetric
+    # (flat-topped, leaning), so a centre is only defined to a few cm: each row's centroid and
+    # the line must lie within 0.1 m of the middle of the half-height width (measured: the row
+    # centroids 0.5-7 cm off it, the cell centroids of the paper up to 9 cm).
+    line, region = frames[sensor]
     np.testing.assert_allclose(line.forward, np.arange(4.5, 10.0, 1.0))
-    expected = 0.1 + (line.forward - 4.5) * 0.08
-    assert np.max(np.abs(line.lateral_raw - expected)) < 0.1
-    assert np.max(np.abs(line.lateral - expected)) < 0.1
+    middle = np.array([half_height_middle(region.lateral[np.abs(region.forward - f) < 0.5],
+                                          region.height[np.abs(region.forward - f) < 0.5]) for f in line.forward])
+    assert 0.0 < middle[0] < 0.2 and 0.4 < middle[-1] < 0.6, middle  # the README's description
+    assert np.max(np.abs(line.lateral_raw - middle)) < 0.1, (line.lateral_raw, middle)
+    assert np.max(np.abs(line.lateral - middle)) < 0.1, (line.lateral, middle)
     assert np.all(np.diff(line.lateral) > 0), 'the windrow drifts steadily to +x'
 
 

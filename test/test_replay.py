@@ -107,11 +107,14 @@ def test_real_frames_slice_through_the_node(node, slices):
     report, recorder = hil(bag)
     assert all(report[s]['dropped'] == 0 and report[s]['frames_in'] == slices['real']['frames'][s]
                for s in ('ouster', 'zed'))
-    for times in recorder.times.values():
-        for line in times.lines.values():
-            # inside the windrow: x from about +0.1 at 4.5 m to +0.5 at 9.5 m (data README)
+    want = expected_lines(bag)
+    for sensor, times in recorder.times.items():
+        for stamp, line in times.lines.items():
+            np.testing.assert_allclose(line, want[sensor, stamp], atol=1e-9)  # exactly the core's answer
+            # well inside the windrow (x from about +0.1 at 4.5 m to +0.5 at 9.5 m, data README; about
+            # 1.5 m wide at half height); test_real_data checks the centre itself to 0.1 m
             np.testing.assert_allclose(line[:, 1], np.arange(4.5, 10.0, 1.0))
-            assert np.max(np.abs(line[:, 0] - (0.1 + (line[:, 1] - 4.5) * 0.08))) < 0.1
+            assert np.max(np.abs(line[:, 0] - (0.1 + (line[:, 1] - 4.5) * 0.08))) < 0.15
 
 
 def test_as_fast_as_the_node_keeps_up(node, slices):

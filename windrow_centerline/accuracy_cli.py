@@ -1,7 +1,8 @@
 """windrow_centerline_accuracy: lateral error of detector settings on the simulated scenario set.
 
-Renders each scenario's frames once (both sensors) and scores every settings against the
-ground truth over the rows 4-10 m ahead: RMSE, p95, max, bias per sensor.
+Renders each scenario's frames once per seed (both sensors) and scores every settings against
+the ground truth over the rows 4-10 m ahead: RMSE, p95, max per sensor, the errors of all seeds
+pooled (each seed draws another windrow, drive and sensor noise).
 """
 
 from __future__ import annotations
@@ -13,43 +14,60 @@ import sys
 
 import numpy as np
 
-from windrow_centerline.evaluation import scenario_errors
+from windrow_centerline.evaluation import error_summary, scenario_frame_errors
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
-IMPROVED = DetectorSettings()  # the defaults: quadratic fit, grid_slope ground
-CANDIDATES = {'paper': PAPER, 'row_line': DetectorSettings(ground_model='row_line'), 'default': IMPROVED}
+IMPROVED = DetectorSettings()  # the defaults: quadratic fit, grid_slope ground, points centroid
+CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
+              'row_line': DetectorSettings(ground_model='row_line'), 'default': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 
-def _one(job: tuple[str, float, int, int]) -> tuple[str, list]:
+def _one(job: tuple[str, float, int, int]) -> tuple[tuple[str, int], list]:
     name, seconds, seed, frames = job
-    return name, scenario_errors(build(name, seconds, seed), list(CANDIDATES.values()),
-                                 np.linspace(0, seconds, frames), seed)
+    return (name, seed), scenario_frame_errors(build(name, seconds, seed), list(CANDIDATES.values()),
+                                               np.linspace(0, seconds, frames), seed)
+
+
+def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
+    """Per candidate, {sensor: error_summary} over the frames of all ``seeds`` of scenario ``name``."""
+    out = []
+    for index in range(len(CANDIDATES)):
+        per_sensor = {}
+        for sensor in ('ouster', 'zed'):
+            frames = [e for seed in seeds for e in results[name, seed][index][sensor]]
+            per_sensor[sensor] = error_summary(frames, len(frames))
+        out.append(per_sensor)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_accuracy', description=__doc__.split('\n')[0])
     parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
     parser.add_argument('--seconds', type=float, default=6.0)
-    parser.add_argument('--frames', type=int, default=10, help='frames per scenario and sensor')
-    parser.add_argument('--seed', type=int, default=3)
+    parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[3], help='one run per seed, errors pooled')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
-    jobs = [(name, args.seconds, args.seed, args.frames) for name in args.scenarios]
+    jobs = [(name, args.seconds, seed, args.frames) for seed in args.seeds for name in args.scenarios]
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
+    summaries = {name: pooled(results, name, args.seeds) for name in args.scenarios}
+    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s')
     print(f"{'scenario':11s} {'settings':9s} {'Ouster RMSE/p95/max cm':>24s} {'ZED RMSE/p95/max cm':>22s}")
     for name in args.scenarios:
-        for label, summary in zip(CANDIDATES, results[name]):
+        for label, summary in zip(CANDIDATES, summaries[name]):
             cells = [f"{summary[s]['rmse'] * 100:5.1f} {summary[s]['p95'] * 100:5.1f} {summary[s]['max'] * 100:5.1f}"
                      for s in ('ouster', 'zed')]
             print(f'{name:11s} {label:9s} {cells[0]:>24s} {cells[1]:>22s}')
     if args.json:
         with open(args.json, 'w') as out:
-            json.dump({name: dict(zip(CANDIDATES, rows)) for name, rows in results.items()}, out, indent=2)
+            json.dump({'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+                       'scenarios': {name: dict(zip(CANDIDATES, rows)) for name, rows in summaries.items()}},
+                      out, indent=2)
     return 0
 
 

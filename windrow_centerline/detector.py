@@ -22,6 +22,8 @@ import numpy as np
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.params import DetectorSettings
 
+# Lateral strips per cell in the points centroid (see _point_centroids).
+_STRIPS_PER_CELL = 2
 # float32 rounding of the cheap pre-filter is far below this [m]; exact tests follow in float64.
 _PREFILTER_SLACK = 1e-3
 
@@ -260,21 +262,142 @@ def _row_median(values: np.ndarray) -> np.ndarray:
     return np.where(valid > 0, median, np.nan)
 
 
-def _ridge_runs(above: np.ndarray) -> np.ndarray:
-    """Label each row's runs of adjacent cells above the threshold (a single cell below it
-    between two above is bridged: a hole in the cloud, not a second ridge). -1 elsewhere;
-    labels count up row by row, near to far, left to right."""
+def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """Label each row's runs of adjacent cells above the threshold. Bridged into one run: a
+    single cell below it between two above (a hole in the cloud), and any cells without enough
+    points between two above (the crest or a flank in shadow: no evidence of ground between).
+    -1 elsewhere; labels count up row by row, near to far, left to right."""
     bridged = above.copy()
     bridged[:, 1:-1] |= above[:, :-2] & above[:, 2:]
+    n_cells = above.shape[1]
+    column = np.arange(n_cells)
+    # per cell, the nearest usable cell to its left and to its right (-1 / n_cells: none)
+    left = np.maximum.accumulate(np.where(usable, column, -1), axis=1)
+    right = np.minimum.accumulate(np.where(usable, column, n_cells)[:, ::-1], axis=1)[:, ::-1]
+    rows = np.arange(above.shape[0])[:, None]
+    padded = np.concatenate([above, np.zeros((above.shape[0], 1), dtype=bool)], axis=1)  # index -1 / n: False
+    bridged |= ~usable & padded[rows, left] & padded[rows, np.where(right < n_cells, right, -1)]
     starts = bridged.copy()
     starts[:, 1:] &= ~bridged[:, :-1]
     labels = np.cumsum(starts.ravel()).reshape(above.shape) - 1
     return np.where(bridged, labels, -1)
 
 
+def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, reference: np.ndarray,
+                     threshold: np.ndarray, cell_lateral: np.ndarray, start: np.ndarray,
+                     settings: DetectorSettings, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
+    """(lateral, forward) per ridge label from its points (row_centroid points).
+
+    The ridge's extent is its cells, the sparse (shadowed) cells beside them and one cell more
+    either side. Each point there weighs its height above the ground reference and the row
+    threshold, shared with the other points of its strip (half a cell wide). The first pass
+    takes the whole extent; each further pass only the points within a window about the last
+    centre as wide as the extent allows on its nearer side, so the window is symmetric about the
+    centre: a symmetric section then gives its centre wherever the cells cut it. ``start``: the
+    cell-level centroids, kept for ridges without weight (forward: NaN for those).
+    """
+    n_labels = start.size
+    lateral, forward = start.copy(), np.full(n_labels, np.nan)
+    n_rows, n_cells = labels.shape
+    # each sparse cell takes the label of the nearest cell with points enough or a label, left
+    # first, then right: a ridge's extent reaches through shadow up to where the ground shows
+    decided = (labels >= 0) | (grid.counts >= settings.min_points_per_cell)
+    column = np.arange(n_cells)
+    rows = np.arange(n_rows)[:, None]
+    left = np.maximum.accumulate(np.where(decided, column, -1), axis=1)
+    right = np.minimum.accumulate(np.where(decided, column, n_cells)[:, ::-1], axis=1)[:, ::-1]
+    padded = np.concatenate([labels, np.full((n_rows, 1), -1, dtype=labels.dtype)], axis=1)
+    extended = np.where(decided, labels, padded[rows, left])
+    extended = np.where(extended >= 0, extended, padded[rows, np.where(right < n_cells, right, -1)])
+    # and one cell more either side: a flank whose cell mean fell below the threshold still has
+    # points above it, and the window must not end where the cells happen to
+    grown = extended.copy()
+    grown[:, 1:] = np.where(grown[:, 1:] < 0, extended[:, :-1], grown[:, 1:])
+    grown[:, :-1] = np.where(grown[:, :-1] < 0, extended[:, 1:], grown[:, :-1])
+    extended = grown
+    flat = extended.ravel()
+    on = flat >= 0
+    half = settings.lateral_resolution / 2
+    low = np.full(n_labels, np.inf)
+    high = np.full(n_labels, -np.inf)
+    column_lateral = np.broadcast_to(cell_lateral, labels.shape).ravel()[on]
+    np.minimum.at(low, flat[on], column_lateral - half)
+    np.maximum.at(high, flat[on], column_lateral + half)
+
+    point = np.flatnonzero(grid.cell_of_point >= 0)
+    cell = grid.cell_of_point[point]
+    label = flat[cell]
+    point, cell, label = point[label >= 0], cell[label >= 0], label[label >= 0]
+    if label.size == 0:
+        return lateral, forward
+    row, column = np.divmod(cell, n_cells)
+    x = region.lateral[point]
+    # the reference is a straight line across each row: read it at the point, not the cell centre
+    cross_slope = (reference[:, 1] - reference[:, 0]) / settings.lateral_resolution if n_cells > 1 else np.zeros(n_rows)
+    relief = region.height[point] - reference[row, column] - cross_slope[row] * (x - cell_lateral[column])
+    # a strip counts once however densely the sensor sampled it (range, shadow): the sampling
+    # pattern does not move the centre
+    strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
+    n_strips = n_cells * _STRIPS_PER_CELL
+    strip = np.clip(((x - settings.lateral_min) / strip_width).astype(np.int64), 0, n_strips - 1)
+    key = label * n_strips + strip
+    count = np.bincount(key, minlength=n_labels * n_strips)
+    weight = np.nan_to_num(np.maximum(relief - threshold[row], 0.0) / count[key], nan=0.0, posinf=0.0)
+    # a strip without points between two with points (the flank behind a nearer part of the
+    # windrow, a crest in shadow) counts with the height interpolated across the hole, at its
+    # centre; else the visible side alone would pull the centre over
+    with np.errstate(invalid='ignore', divide='ignore'):
+        strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
+    hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
+    x_all = np.concatenate([x, hole_x])
+    label_all = np.concatenate([label, hole_label])
+    weight_all = np.concatenate([weight, hole_weight])
+    real = np.arange(x_all.size) < x.size
+    y_all = np.concatenate([region.forward[point], np.zeros(hole_x.size)])
+    reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
+    for _ in range(passes):
+        in_window = np.where(np.abs(x_all - lateral[label_all]) <= reach[label_all], weight_all, 0.0)
+        total = np.bincount(label_all, weights=in_window, minlength=n_labels)
+        has = total > 0
+        lateral = np.where(has, np.bincount(label_all, weights=in_window * x_all, minlength=n_labels)
+                           / np.where(has, total, 1.0), lateral)
+        # where along the row: from the points seen only
+        seen = np.where(real, in_window, 0.0)
+        seen_total = np.bincount(label_all, weights=seen, minlength=n_labels)
+        has_seen = seen_total > 0
+        forward = np.where(has_seen, np.bincount(label_all, weights=seen * y_all, minlength=n_labels)
+                           / np.where(has_seen, seen_total, 1.0), forward)
+        reach = np.minimum(lateral - low, high - lateral)
+    return lateral, forward
+
+
+def _interpolated_holes(strip_relief: np.ndarray, threshold: np.ndarray, label: np.ndarray, row: np.ndarray,
+                        settings: DetectorSettings, strip_width: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(lateral, label, weight) of each empty strip lying between two strips with points of the
+    same ridge, its height interpolated linearly between them. ``strip_relief``: (labels,
+    strips) mean height above the ground reference, NaN where empty."""
+    n_labels, n_strips = strip_relief.shape
+    filled = ~np.isnan(strip_relief)
+    index = np.arange(n_strips)
+    left = np.maximum.accumulate(np.where(filled, index, -1), axis=1)
+    right = np.minimum.accumulate(np.where(filled, index, n_strips)[:, ::-1], axis=1)[:, ::-1]
+    hole = ~filled & (left >= 0) & (right < n_strips)
+    ridge, strip = np.nonzero(hole)
+    if ridge.size == 0:
+        return np.empty(0), np.empty(0, dtype=np.int64), np.empty(0)
+    lo, hi = left[ridge, strip], right[ridge, strip]
+    share = (strip - lo) / (hi - lo)
+    relief = strip_relief[ridge, lo] * (1 - share) + strip_relief[ridge, hi] * share
+    label_row = np.zeros(n_labels, dtype=np.int64)
+    label_row[label] = row
+    weight = np.maximum(relief - threshold[label_row[ridge]], 0.0)
+    return settings.lateral_min + (strip + 0.5) * strip_width, ridge, weight
+
+
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
-                  prior: np.ndarray | None = None) -> Centerline:
-    """Per forward row: height-weighted lateral centroid of the cells above the row threshold.
+                  prior: np.ndarray | None = None, region: RegionPoints | None = None) -> Centerline:
+    """Per forward row: height-weighted lateral centroid of the cells above the row threshold
+    (row_centroid cells), or of their points (points; needs ``region``, the grid's points).
 
     ridge_selection all (the paper): one centroid of all those cells. nearest: each run of
     adjacent cells is a ridge of its own, and the row keeps the one nearest ``prior`` (the
@@ -290,13 +413,14 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     # The ground line across each row: the reference for the crest height whatever ground_model
     # says, so a cross slope is not taken for a ridge.
     above_ground = grid.heights - row_ground(grid.heights, usable, cell_lateral)
-    relief = grid.heights
+    reference = np.zeros_like(grid.heights)  # ground_model none: heights as they are
     if settings.ground_model == 'row_line':
-        relief = above_ground
+        reference = grid.heights - above_ground
     elif settings.ground_model == 'grid_slope':
         # the near rows weigh most: more points, and stereo height noise grows with range^2
         cell_weight = grid.counts / np.maximum(np.abs(settings.row_centres), 1.0)[:, None] ** 4
-        relief = grid.heights - row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weight)
+        reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weight)
+    relief = grid.heights - reference
     heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
     rows_with_cells = n_usable > 0
@@ -319,7 +443,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         flank[:, :-1] |= core[:, 1:]
         above &= core | flank
         weights = np.where(above, weights, 0.0)
-        labels = _ridge_runs(above)
+        labels = _ridge_runs(above, usable)
         # a ridge still 60 % of its crest high at the grid's side is cut off there: its centroid
         # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
         edge = np.zeros_like(core)
@@ -351,6 +475,10 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
         ridge_forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
     ridge_points = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
+    if settings.row_centroid == 'points' and region is not None:
+        ridge_lateral, point_forward = _point_centroids(region, grid, labels, reference, threshold, cell_lateral,
+                                                        ridge_lateral, settings)
+        ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
 
     kept = np.flatnonzero(keep)
     rows_of_kept = ridge_row[kept]
@@ -513,7 +641,7 @@ def detect(
     clock.lap('transform')
     grid = build_grid(region, settings)
     clock.lap('grid')
-    centerline = fit_line(row_centroids(grid, settings, prior), settings)
+    centerline = fit_line(row_centroids(grid, settings, prior, region), settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')

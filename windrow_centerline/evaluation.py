@@ -34,9 +34,10 @@ def error_summary(per_frame: list[np.ndarray], frames: int) -> dict[str, float]:
     }
 
 
-def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None) -> list[dict[str, dict]]:
+def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
+                          urdf_path=None) -> list[dict[str, list[np.ndarray]]]:
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
-    one {sensor: error_summary} per settings. Frames are rendered once and shared."""
+    one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared."""
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.detector import detect  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
@@ -60,4 +61,10 @@ def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=Non
             for index, settings in enumerate(settings_list):
                 line = detect(points, mount, settings, with_ridge=False).centerline
                 errors[index][sensor].append(lateral_errors(line.xyz(), truth))
+    return errors
+
+
+def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None) -> list[dict[str, dict]]:
+    """As scenario_frame_errors, summarised: one {sensor: error_summary} per settings."""
+    errors = scenario_frame_errors(scenario, settings_list, times, seed, urdf_path)
     return [{sensor: error_summary(per_frame, len(times)) for sensor, per_frame in e.items()} for e in errors]

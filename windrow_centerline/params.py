@@ -110,6 +110,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '
               'adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).',
               choices=('nearest', 'all'), detector=True),
+    ParamSpec('row_centroid', 'string', 'points',
+              "How a row's ridge becomes its lateral centre: cells (the paper: cell centres weighted by cell "
+              'height above the threshold) or points (its points weighted by their height above the threshold, '
+              'each half-cell strip counting once, within a window symmetric about the centre: no cell '
+              'quantization, and neither sampling density nor where the cells cut a flank pulls it).',
+              choices=('points', 'cells'), detector=True),
     ParamSpec('min_ridge_height', 'double', 0.15,
               "A row's ridge counts only if its highest cell is this far above the row's ground line [m]; "
               'flat or stubble fields then give no line. 0: every row counts (the paper).',
@@ -173,7 +179,7 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
     'centerline_fit': 'moving_average', 'ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
-    'min_line_rows': 1,
+    'min_line_rows': 1, 'row_centroid': 'cells',
 }
 MAX_GRID_CELLS = 1_000_000
 
@@ -231,6 +237,7 @@ class DetectorSettings(_Settings):
     fit_residual_sigma: float = SPECS['fit_residual_sigma'].default
     ground_model: str = SPECS['ground_model'].default
     ridge_selection: str = SPECS['ridge_selection'].default
+    row_centroid: str = SPECS['row_centroid'].default
     min_ridge_height: float = SPECS['min_ridge_height'].default
     min_line_rows: int = SPECS['min_line_rows'].default
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
