@@ -120,6 +120,51 @@ def test_row_ground_line_removes_the_cross_slope_bias():
     np.testing.assert_allclose(grounded.height, paper.height, atol=0.05)
 
 
+POINTS = DetectorSettings()  # the defaults: row_centroid points
+CELLS = DetectorSettings(row_centroid='cells')
+
+
+def test_points_centroid_has_no_cell_quantization():
+    # The cell centroid is pulled towards cell centres (up to 0.9 cm here, for a 1.6 m ridge on
+    # 0.4 m cells); the points' symmetric window is not: only the 5 cm lattice's own asymmetry
+    # about an arbitrary centre is left (measured 0.04 mm).
+    quantization = []
+    for centre in np.linspace(-0.93, 0.87, 13):
+        points = RidgeScene(offset=centre, width=1.6).lattice(0.05, 0.05)
+        line = run(points, POINTS).centerline
+        assert len(line) == 6
+        assert np.max(np.abs(line.lateral_raw - centre)) < 0.001
+        quantization.append(np.max(np.abs(run(points, CELLS).centerline.lateral_raw - centre)))
+    assert max(quantization) > 0.005
+
+
+@pytest.mark.parametrize('centre', [0.13, -0.37, 0.51])
+def test_points_centroid_is_not_pulled_by_denser_sampling(centre):
+    # The left half of the ridge sampled four times as densely: a mean over the points would sit
+    # 3/8 of the half-width over on that side ((4 * -0.3 + 0.3) / 5 = -18 cm); each half-cell
+    # strip counts once, so only the strip the change falls in is weighted wrongly (measured <= 0.5 cm).
+    scene = RidgeScene(offset=centre, width=1.6)
+    dense, sparse = scene.lattice(0.0125, 0.05), scene.lattice(0.05, 0.05)
+    points = np.vstack([dense[dense[:, 0] < centre], sparse[sparse[:, 0] >= centre]])
+    line = run(points, POINTS).centerline
+    assert len(line) == 6 and np.max(np.abs(line.lateral_raw - centre)) < 0.01
+
+
+@pytest.mark.parametrize('centre', [0.13, 0.51])
+def test_flank_in_shadow_is_bridged_and_interpolated(centre):
+    # No points 0.1-0.7 m left of the centre (the flank hidden behind a nearer part of a curving
+    # windrow, as the simulator's ZED sees it): the cells either side are one ridge, and the hole
+    # is filled by a straight line across it; that lies under the true (convex) flank, so the
+    # centre still leans a few cm to the seen side (measured 3.9-4.8 cm). The paper's cells lean
+    # 25 cm.
+    points = RidgeScene(offset=centre, width=1.6).lattice(0.05, 0.05)
+    points = points[~((points[:, 0] > centre - 0.7) & (points[:, 0] < centre - 0.1))]
+    line = run(points, POINTS).centerline
+    assert len(line) == 6 and np.all(line.ridges == 1)
+    assert np.max(np.abs(line.lateral_raw - centre)) < 0.06
+    assert np.max(np.abs(run(points, CELLS).centerline.lateral_raw - centre)) > 0.15
+
+
 @pytest.mark.parametrize('fit', ['line', 'quadratic'])
 def test_robust_fit_has_no_end_row_bias_on_a_heading(fit):
     heading = math.radians(5.0)
