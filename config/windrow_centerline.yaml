@@ -67,8 +67,8 @@ windrow_centerline:
     lookahead_distance: 6.0
     # Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.
     stereo_sensors: [zed]
-    # Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m), for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.
-    row_sigma: 0.03
+    # Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m; 1.2-1.4 cm measured 4-6 m ahead), for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.
+    row_sigma: 0.015
     # A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) is left out of the fused line.
     stale_after: 0.3
     # Optional nav_msgs/Odometry (twist: forward speed, yaw rate) to predict the tracked line; empty: vehicle_speed and no turning.

@@ -60,7 +60,7 @@ def test_centerline_lies_inside_the_windrow(frames, sensor):
     # ahead to +0.5 m at 9.5 m; its section is 1.4-1.6 m wide at half height and not symmetric
     # (flat-topped, leaning), so a centre is only defined to a few cm: each row's centroid and
     # the line must lie within 0.1 m of the middle of the half-height width (measured: the row
-    # centroids 0.5-7 cm off it, the cell centroids of the paper up to 9 cm).
+    # centroids 0.5-7 cm off it, row_centroid cells up to 9.4 cm).
     line, region = frames[sensor]
     np.testing.assert_allclose(line.forward, np.arange(4.5, 10.0, 1.0))
     middle = np.array([half_height_middle(region.lateral[np.abs(region.forward - f) < 0.5],

@@ -262,6 +262,16 @@ def _row_median(values: np.ndarray) -> np.ndarray:
     return np.where(valid > 0, median, np.nan)
 
 
+def _nearest_marked(marked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per element of each row, the column of the nearest ``marked`` one at or left of it (-1:
+    none) and at or right of it (the row length: none)."""
+    n = marked.shape[1]
+    column = np.arange(n)
+    left = np.maximum.accumulate(np.where(marked, column, -1), axis=1)
+    right = np.minimum.accumulate(np.where(marked, column, n)[:, ::-1], axis=1)[:, ::-1]
+    return left, right
+
+
 def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
     """Label each row's runs of adjacent cells above the threshold. Bridged into one run: a
     single cell below it between two above (a hole in the cloud), and any cells without enough
@@ -270,10 +280,7 @@ def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
     bridged = above.copy()
     bridged[:, 1:-1] |= above[:, :-2] & above[:, 2:]
     n_cells = above.shape[1]
-    column = np.arange(n_cells)
-    # per cell, the nearest usable cell to its left and to its right (-1 / n_cells: none)
-    left = np.maximum.accumulate(np.where(usable, column, -1), axis=1)
-    right = np.minimum.accumulate(np.where(usable, column, n_cells)[:, ::-1], axis=1)[:, ::-1]
+    left, right = _nearest_marked(usable)
     rows = np.arange(above.shape[0])[:, None]
     padded = np.concatenate([above, np.zeros((above.shape[0], 1), dtype=bool)], axis=1)  # index -1 / n: False
     bridged |= ~usable & padded[rows, left] & padded[rows, np.where(right < n_cells, right, -1)]
@@ -302,10 +309,8 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     # each sparse cell takes the label of the nearest cell with points enough or a label, left
     # first, then right: a ridge's extent reaches through shadow up to where the ground shows
     decided = (labels >= 0) | (grid.counts >= settings.min_points_per_cell)
-    column = np.arange(n_cells)
     rows = np.arange(n_rows)[:, None]
-    left = np.maximum.accumulate(np.where(decided, column, -1), axis=1)
-    right = np.minimum.accumulate(np.where(decided, column, n_cells)[:, ::-1], axis=1)[:, ::-1]
+    left, right = _nearest_marked(decided)
     padded = np.concatenate([labels, np.full((n_rows, 1), -1, dtype=labels.dtype)], axis=1)
     extended = np.where(decided, labels, padded[rows, left])
     extended = np.where(extended >= 0, extended, padded[rows, np.where(right < n_cells, right, -1)])
@@ -349,11 +354,12 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     with np.errstate(invalid='ignore', divide='ignore'):
         strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
     hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
-    x_all = np.concatenate([x, hole_x])
-    label_all = np.concatenate([label, hole_label])
-    weight_all = np.concatenate([weight, hole_weight])
-    real = np.arange(x_all.size) < x.size
-    y_all = np.concatenate([region.forward[point], np.zeros(hole_x.size)])
+    counted = weight > 0  # the ground around the ridge mostly lies below the threshold
+    x_all = np.concatenate([x[counted], hole_x])
+    label_all = np.concatenate([label[counted], hole_label])
+    weight_all = np.concatenate([weight[counted], hole_weight])
+    real = np.arange(x_all.size) < np.count_nonzero(counted)
+    y_all = np.concatenate([region.forward[point[counted]], np.zeros(hole_x.size)])
     reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
     for _ in range(passes):
         in_window = np.where(np.abs(x_all - lateral[label_all]) <= reach[label_all], weight_all, 0.0)
@@ -378,9 +384,7 @@ def _interpolated_holes(strip_relief: np.ndarray, threshold: np.ndarray, label: 
     strips) mean height above the ground reference, NaN where empty."""
     n_labels, n_strips = strip_relief.shape
     filled = ~np.isnan(strip_relief)
-    index = np.arange(n_strips)
-    left = np.maximum.accumulate(np.where(filled, index, -1), axis=1)
-    right = np.minimum.accumulate(np.where(filled, index, n_strips)[:, ::-1], axis=1)[:, ::-1]
+    left, right = _nearest_marked(filled)
     hole = ~filled & (left >= 0) & (right < n_strips)
     ridge, strip = np.nonzero(hole)
     if ridge.size == 0:

@@ -133,9 +133,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('stereo_sensors', 'string_array', ['zed'],
               'Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.',
               guidance=True),
-    ParamSpec('row_sigma', 'double', 0.03,
-              'Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m), for the rows of a long, high '
-              'ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.',
+    ParamSpec('row_sigma', 'double', 0.015,
+              'Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m; 1.2-1.4 cm measured 4-6 m ahead), '
+              'for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in '
+              'fusion and tracking.',
               minimum=0.001, maximum=1.0, guidance=True),
     ParamSpec('stale_after', 'double', 0.3,
               'A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) '
