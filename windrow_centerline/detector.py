@@ -24,6 +24,8 @@ from windrow_centerline.params import DetectorSettings
 
 # Lateral strips per cell in the points centroid (see _point_centroids).
 _STRIPS_PER_CELL = 2
+# Width [m] of the bins the points centroid's window passes run over.
+_BIN_WIDTH = 0.01
 # float32 rounding of the cheap pre-filter is far below this [m]; exact tests follow in float64.
 _PREFILTER_SLACK = 1e-3
 
@@ -354,24 +356,32 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     with np.errstate(invalid='ignore', divide='ignore'):
         strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
     hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
-    counted = weight > 0  # the ground around the ridge mostly lies below the threshold
-    x_all = np.concatenate([x[counted], hole_x])
-    label_all = np.concatenate([label[counted], hole_label])
-    weight_all = np.concatenate([weight[counted], hole_weight])
-    real = np.arange(x_all.size) < np.count_nonzero(counted)
-    y_all = np.concatenate([region.forward[point[counted]], np.zeros(hole_x.size)])
+    # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
+    # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
+    n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
+    bin_key = label * n_bins + np.clip(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, n_bins - 1)
+    size = n_labels * n_bins
+    seen_weight = np.bincount(bin_key, weights=weight, minlength=size)
+    seen_x = np.bincount(bin_key, weights=weight * x, minlength=size)
+    seen_y = np.bincount(bin_key, weights=weight * region.forward[point], minlength=size)
+    occupied = np.flatnonzero(seen_weight > 0)
+    bin_label = np.concatenate([occupied // n_bins, hole_label])
+    bin_weight = np.concatenate([seen_weight[occupied], hole_weight])
+    bin_wx = np.concatenate([seen_x[occupied], hole_weight * hole_x])
+    bin_seen = np.concatenate([seen_weight[occupied], np.zeros(hole_x.size)])  # forward: points seen only
+    bin_wy = np.concatenate([seen_y[occupied], np.zeros(hole_x.size)])
+    with np.errstate(invalid='ignore', divide='ignore'):
+        bin_x = bin_wx / bin_weight
     reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
     for _ in range(passes):
-        in_window = np.where(np.abs(x_all - lateral[label_all]) <= reach[label_all], weight_all, 0.0)
-        total = np.bincount(label_all, weights=in_window, minlength=n_labels)
+        inside = np.abs(bin_x - lateral[bin_label]) <= reach[bin_label]
+        total = np.bincount(bin_label, weights=np.where(inside, bin_weight, 0.0), minlength=n_labels)
         has = total > 0
-        lateral = np.where(has, np.bincount(label_all, weights=in_window * x_all, minlength=n_labels)
+        lateral = np.where(has, np.bincount(bin_label, weights=np.where(inside, bin_wx, 0.0), minlength=n_labels)
                            / np.where(has, total, 1.0), lateral)
-        # where along the row: from the points seen only
-        seen = np.where(real, in_window, 0.0)
-        seen_total = np.bincount(label_all, weights=seen, minlength=n_labels)
+        seen_total = np.bincount(bin_label, weights=np.where(inside, bin_seen, 0.0), minlength=n_labels)
         has_seen = seen_total > 0
-        forward = np.where(has_seen, np.bincount(label_all, weights=seen * y_all, minlength=n_labels)
+        forward = np.where(has_seen, np.bincount(bin_label, weights=np.where(inside, bin_wy, 0.0), minlength=n_labels)
                            / np.where(has_seen, seen_total, 1.0), forward)
         reach = np.minimum(lateral - low, high - lateral)
     return lateral, forward
