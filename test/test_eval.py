@@ -84,13 +84,14 @@ def test_truth_summary_by_hand():
 
 
 def test_simulated_slice_truth_error(slices):
-    # The straight slice: the paper's settings, and the ground model with the robust fit.
+    # The straight slice: the paper's settings against the defaults and the row ground line.
     bag = Path(slices['db3']['path'])
     paper = truth_summary(bag_lines(bag, DetectorSettings.paper()))
-    better = truth_summary(bag_lines(bag, DetectorSettings(centerline_fit='quadratic', ground_model='row_line')))
-    assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
-    assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03  # the targets
-    assert better['ouster']['rmse'] < paper['ouster']['rmse'] and better['zed']['rmse'] < paper['zed']['rmse']
+    for settings in (DetectorSettings(), DetectorSettings(ground_model='row_line')):  # defaults; the row ground line
+        better = truth_summary(bag_lines(bag, settings))
+        assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
+        assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03, better  # the targets
+        assert better['ouster']['rmse'] < paper['ouster']['rmse'] and better['zed']['rmse'] < paper['zed']['rmse']
 
 
 def test_real_frames_reach_the_papers_score(slices):

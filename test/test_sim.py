@@ -187,3 +187,19 @@ def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
     # row); the 1.5 cm ground roughness tilts single rows by up to a few %: half a centimetre more
     assert improved['ouster']['rmse'] < 0.025 and improved['zed']['rmse'] < 0.03
     assert improved['ouster']['frames_with_line'] == 1.0
+
+
+def test_accuracy_pools_the_errors_of_all_seeds():
+    # Two seeds of one scenario, every candidate with the same errors: the pooled RMSE is over all
+    # four frames' rows, not the mean of the two seeds' RMSEs; the max is the largest of them.
+    from windrow_centerline.accuracy_cli import CANDIDATES, pooled  # noqa: PLC0415
+
+    frames = {0: [np.array([0.01, -0.01]), np.array([np.nan, 0.02])], 1: [np.array([0.04]), np.array([])]}
+    results = {('straight', seed): [{'ouster': per_frame, 'zed': per_frame} for _ in CANDIDATES]
+               for seed, per_frame in frames.items()}
+    summary = pooled(results, 'straight', [0, 1])
+    assert len(summary) == len(CANDIDATES)
+    ouster = summary[0]['ouster']
+    assert ouster['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.04]))))
+    assert ouster['max'] == pytest.approx(0.04) and ouster['points'] == 4
+    assert ouster['frames_with_line'] == pytest.approx(3 / 4)
