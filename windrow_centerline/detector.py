@@ -5,7 +5,11 @@ points in the target frame are binned into a (forward row, lateral cell) grid; p
 row, cells whose height exceeds the row's ``height_threshold_percentile`` pull the
 lateral centre towards them with weight (height - threshold); the row centres are
 smoothed with a shrinking moving average; the ridge points are the highest
-``ridge_keep_percent`` of points near each centerline point.
+``ridge_keep_percent`` of points near each centerline point (DetectorSettings.paper()).
+
+The defaults change what the figures showed to fall short: heights above a ground model,
+ridges per row (the one followed kept), each ridge's centre from its points in a symmetric
+window (``row_centroid: points``), and a robust fit of the row centres instead of the average.
 
 Index arithmetic is done in float64 like the reference (float32 points, double
 bounds), so cell membership matches it point for point.
