@@ -48,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
     parser.add_argument('--seconds', type=float, default=6.0)
     parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
-    parser.add_argument('--seeds', type=int, nargs='+', default=[3], help='one run per seed, errors pooled')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2, 3, 4],
+                        help='one run per seed, errors pooled (the README table: 0-4)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
