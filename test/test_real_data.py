@@ -23,9 +23,8 @@ def frames(real_dir):
     for sensor, (name, frame, count) in FRAMES.items():
         cloud = read_pcd(real_dir / name)
         assert cloud.layout.n_points == count
-        mount = tree.transform('base_link', frame)
-        settings = DetectorSettings()
-        out[sensor] = (detect(cloud.xyz(), mount, settings).centerline, region_points(cloud.xyz(), mount, settings))
+        mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), DetectorSettings()
+        out[sensor] = (detect(points, mount, settings).centerline, region_points(points, mount, settings))
     return out
 
 
@@ -63,8 +62,8 @@ def test_centerline_lies_inside_the_windrow(frames, sensor):
     # centroids 0.5-7 cm off it, row_centroid cells up to 9.4 cm).
     line, region = frames[sensor]
     np.testing.assert_allclose(line.forward, np.arange(4.5, 10.0, 1.0))
-    middle = np.array([half_height_middle(region.lateral[np.abs(region.forward - f) < 0.5],
-                                          region.height[np.abs(region.forward - f) < 0.5]) for f in line.forward])
+    in_row = [np.abs(region.forward - forward) < 0.5 for forward in line.forward]
+    middle = np.array([half_height_middle(region.lateral[row], region.height[row]) for row in in_row])
     assert 0.0 < middle[0] < 0.2 and 0.4 < middle[-1] < 0.6, middle  # the README's description
     assert np.max(np.abs(line.lateral_raw - middle)) < 0.1, (line.lateral_raw, middle)
     assert np.max(np.abs(line.lateral - middle)) < 0.1, (line.lateral, middle)
