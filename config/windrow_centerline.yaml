@@ -7,6 +7,8 @@ windrow_centerline:
       input_topic: /ouster/points
     zed:
       input_topic: /zed/zed_node/point_cloud/cloud_registered
+    # Sensors whose clouds are stereo depth: their ground reference is stereo_ground_model and their row noise grows with the square of range (fusion); others are taken as LiDAR.
+    stereo_sensors: [zed]
     # URDF with the rig extrinsics; empty: robot_description, else the packaged rig URDF.
     urdf_file: ''
     # URDF text (as robot_state_publisher takes it), used when urdf_file is empty.
@@ -51,8 +53,10 @@ windrow_centerline:
     centerline_fit: quadratic
     # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
     fit_residual_sigma: 0.02
-    # Height reference per row: none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most), for sloped ground.
-    ground_model: grid_slope
+    # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most).
+    ground_model: row_line
+    # ground_model for the clouds of stereo_sensors. Stereo depth beside and beyond a windrow is not to be trusted row by row (on the real ZED frame the ground right of it reads 10 cm high 8-10 m ahead), so by default the rows share one cross slope.
+    stereo_ground_model: grid_slope
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: nearest
     # How a row's ridge becomes its lateral centre: cells (the paper: cell centres weighted by cell height above the threshold) or points (its points weighted by their height above the threshold, each half-cell strip counting once, within a window symmetric about the centre: no cell quantization, and neither sampling density nor where the cells cut a flank pulls it).
@@ -65,8 +69,6 @@ windrow_centerline:
     ridge_keep_percent: 30.0
     # Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead).
     lookahead_distance: 6.0
-    # Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.
-    stereo_sensors: [zed]
     # Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m; 1.2-1.4 cm measured 4-6 m ahead), for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in fusion and tracking.
     row_sigma: 0.015
     # A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) is left out of the fused line.

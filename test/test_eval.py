@@ -15,21 +15,38 @@ from windrow_centerline.evalbag import FrameLine, agreement_summary, analyzer_sc
 from windrow_centerline.params import DetectorSettings
 
 
-def line(lateral, forward=(4.5, 5.5, 6.5, 7.5, 8.5, 9.5)):
+ROWS = (4.5, 5.5, 6.5, 7.5, 8.5, 9.5)
+
+
+def line(lateral, forward=ROWS):
     lateral = np.broadcast_to(np.asarray(lateral, dtype=np.float64), (len(forward),))
     return np.column_stack([lateral, forward, np.full(len(forward), 0.3)])
 
 
+def frame(lateral, forward=ROWS, sensor='ouster', stamp=0.0, recorded=0.0, truth=None):
+    """A FrameLine on the default grid (rows of 1 m from 4 m): each point in the row it lies in."""
+    rows = np.floor(np.asarray(forward, dtype=np.float64) - 4.0).astype(np.int64)
+    return FrameLine(sensor, stamp, recorded, line(lateral, forward), rows, truth)
+
+
 def test_paper_score_by_hand():
     # 5 cm apart on every row: 0.95; the sign does not matter
-    assert paper_score_of(line(0.10), line(0.05)) == pytest.approx(0.95)
-    assert paper_score_of(line(0.05), line(0.10)) == pytest.approx(0.95)
+    assert paper_score_of(frame(0.10), frame(0.05)) == pytest.approx(0.95)
+    assert paper_score_of(frame(0.05), frame(0.10)) == pytest.approx(0.95)
     # only the rows both have count: rows 4.5 and 5.5 with offsets +0.1 and -0.3 -> mean -0.1
-    a = line([0.1, -0.3], forward=(4.5, 5.5))
-    b = line(0.0, forward=(4.5, 5.5, 6.5))
-    b[2, 0] = 5.0  # a row only b has: ignored
+    a = frame([0.1, -0.3], forward=(4.5, 5.5))
+    b = frame([0.0, 0.0, 5.0], forward=(4.5, 5.5, 6.5))  # a row only b has: ignored
     assert paper_score_of(a, b) == pytest.approx(0.9)
-    assert paper_score_of(line(0.0, forward=(4.5,)), line(0.0, forward=(9.5,))) is None
+    assert paper_score_of(frame(0.0, forward=(4.5,)), frame(0.0, forward=(9.5,))) is None
+    # each sensor reads a row where its points lie: the same row pairs, wherever in it
+    assert paper_score_of(frame([0.1, 0.1], forward=(4.2, 5.9)), frame([0.0, 0.0], forward=(4.8, 5.1))) \
+        == pytest.approx(0.9)
+    # ... and compares the lines at one forward distance: two sensors on one line at a 10 %
+    # heading, reading each row 0.6 m apart along it, agree (their points differ by 6 cm)
+    on_line = lambda forward: 0.1 * np.asarray(forward)  # noqa: E731
+    a, b = (4.2, 5.2, 6.7), (4.8, 5.6, 6.1)
+    assert paper_score_of(frame(on_line(a), forward=a), frame(on_line(b), forward=b)) == pytest.approx(1.0)
+    assert paper_score_of(frame(on_line(a) + 0.03, forward=a), frame(on_line(b), forward=b)) == pytest.approx(0.97)
 
 
 def test_analyzer_score_by_hand():
@@ -44,8 +61,8 @@ def frames_with_offsets(offsets, ouster_lateral=0.2):
     lines = []
     for k, offset in enumerate(offsets):
         recorded = 100.0 + k * 0.1
-        lines.append(FrameLine('ouster', 1.0 + k * 0.1, recorded + 0.012, line(ouster_lateral), None))
-        lines.append(FrameLine('zed', 50.0 + k * 0.1, recorded + 0.040, line(ouster_lateral - offset), None))
+        lines.append(frame(ouster_lateral, sensor='ouster', stamp=1.0 + k * 0.1, recorded=recorded + 0.012))
+        lines.append(frame(ouster_lateral - offset, sensor='zed', stamp=50.0 + k * 0.1, recorded=recorded + 0.040))
     return lines
 
 
@@ -70,13 +87,13 @@ def test_summary_statistics_on_known_frames():
 def test_pairing_is_by_recording_time_not_stamps():
     # the ZED stamps above are 49 s off the Ouster's (another clock); recording times pair them
     lines = frames_with_offsets([0.0] * 4)
-    lines.append(FrameLine('zed', 60.0, 200.0, line(0.0), None))  # recorded far from any Ouster frame
+    lines.append(frame(0.0, sensor='zed', stamp=60.0, recorded=200.0))  # recorded far from any Ouster frame
     assert agreement_summary(lines)['frames'] == 4
 
 
 def test_truth_summary_by_hand():
     truth = np.column_stack([np.zeros(60), np.linspace(3, 11, 60), np.zeros(60)])
-    lines = [FrameLine('ouster', 0.0, 0.0, line([0.01, -0.01, 0.02, -0.02, 0.03, -0.03]), truth)]
+    lines = [frame([0.01, -0.01, 0.02, -0.02, 0.03, -0.03], truth=truth)]
     row = truth_summary(lines)['ouster']
     assert row['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.02, 0.03, 0.03]))))
     assert row['bias'] == pytest.approx(0.0, abs=1e-12) and row['max'] == pytest.approx(0.03)
@@ -87,7 +104,7 @@ def test_simulated_slice_truth_error(slices):
     # The straight slice: the paper's settings against the defaults and the row ground line.
     bag = Path(slices['db3']['path'])
     paper = truth_summary(bag_lines(bag, DetectorSettings.paper()))
-    for settings in (DetectorSettings(), DetectorSettings(ground_model='row_line')):  # defaults; the row ground line
+    for settings in (DetectorSettings(), DetectorSettings(stereo_ground_model='row_line')):  # defaults; row lines for both
         better = truth_summary(bag_lines(bag, settings))
         assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
         assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03, better  # the issue's targets

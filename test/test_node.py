@@ -39,7 +39,7 @@ DEFAULTS = DetectorSettings()
 
 
 def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS):
-    return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings)
+    return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings.for_sensor(sensor))
 
 
 @pytest.fixture(scope='module')

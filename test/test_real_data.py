@@ -23,7 +23,7 @@ def frames(real_dir):
     for sensor, (name, frame, count) in FRAMES.items():
         cloud = read_pcd(real_dir / name)
         assert cloud.layout.n_points == count
-        mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), DetectorSettings()
+        mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), DetectorSettings().for_sensor(sensor)
         out[sensor] = (detect(points, mount, settings).centerline, region_points(points, mount, settings))
     return out
 
@@ -61,8 +61,9 @@ def test_centerline_lies_inside_the_windrow(frames, sensor):
     # the line must lie within 0.1 m of the middle of the half-height width (measured: the row
     # centroids 0.5-7 cm off it, row_centroid cells up to 9.4 cm).
     line, region = frames[sensor]
-    np.testing.assert_allclose(line.forward, np.arange(4.5, 10.0, 1.0))
-    in_row = [np.abs(region.forward - forward) < 0.5 for forward in line.forward]
+    np.testing.assert_array_equal(line.rows, np.arange(6))  # every row, each read where its points lie
+    assert np.all((line.forward > 4.0 + line.rows) & (line.forward < 5.0 + line.rows)), line.forward
+    in_row = [(region.forward >= 4.0 + row) & (region.forward < 5.0 + row) for row in line.rows]
     middle = np.array([half_height_middle(region.lateral[row], region.height[row]) for row in in_row])
     assert 0.0 < middle[0] < 0.2 and 0.4 < middle[-1] < 0.6, middle  # the README's description
     assert np.max(np.abs(line.lateral_raw - middle)) < 0.1, (line.lateral_raw, middle)

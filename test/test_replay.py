@@ -49,8 +49,9 @@ def expected_lines(bag: Path) -> dict[tuple[str, float], np.ndarray]:
             message = reader.deserialize(raw, CLOUD_TYPE)
             stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
             transform = tree.transform('base_link', message.header.frame_id)
+            settings = DetectorSettings().for_sensor(TOPICS[topic])
             out[TOPICS[topic], stamp] = detect(xyz_view(CloudLayout.from_msg(message), message.data), transform,
-                                               DetectorSettings()).centerline.xyz()
+                                               settings).centerline.xyz()
     return out
 
 
@@ -113,7 +114,7 @@ def test_real_frames_slice_through_the_node(node, slices):
             np.testing.assert_allclose(line, want[sensor, stamp], atol=1e-9)  # exactly the core's answer
             # well inside the windrow (x from about +0.1 at 4.5 m to +0.5 at 9.5 m, data README; about
             # 1.5 m wide at half height); test_real_data checks the centre itself to 0.1 m
-            np.testing.assert_allclose(line[:, 1], np.arange(4.5, 10.0, 1.0))
+            assert np.all(np.floor(line[:, 1]) == np.arange(4.0, 10.0)), line[:, 1]  # a point in each row
             assert np.max(np.abs(line[:, 0] - (0.1 + (line[:, 1] - 4.5) * 0.08))) < 0.15
 
 

@@ -19,9 +19,11 @@ from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
-IMPROVED = DetectorSettings()  # the defaults: quadratic fit, grid_slope ground, points centroid
+IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo grid_slope
+# the defaults with one thing changed: the cell centroid; one ground model for both sensors
 CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
-              'row_line': DetectorSettings(ground_model='row_line'), 'default': IMPROVED}
+              'grid_slope': DetectorSettings(ground_model='grid_slope'),
+              'row_line': DetectorSettings(stereo_ground_model='row_line'), 'default': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 

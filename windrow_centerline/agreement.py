@@ -6,25 +6,41 @@ import numpy as np
 
 from windrow_centerline.detector import Centerline
 
-# Row centres of two centerlines from the same grid are equal; this only absorbs rounding.
-_ROW_MATCH_TOLERANCE = 1e-6
-
 
 def common_rows(a: Centerline, b: Centerline) -> tuple[np.ndarray, np.ndarray]:
-    """Indices into ``a`` and ``b`` of the forward rows both centerlines have."""
-    if len(a) == 0 or len(b) == 0:
-        return np.empty(0, dtype=np.int64), np.empty(0, dtype=np.int64)
-    nearest = np.abs(a.forward[:, None] - b.forward[None, :])
-    in_a, in_b = np.nonzero(nearest <= _ROW_MATCH_TOLERANCE)
+    """Indices into ``a`` and ``b`` of the grid rows both centerlines have (by row index: each
+    sensor reads its row where its points lie, not at one shared forward position)."""
+    _, in_a, in_b = np.intersect1d(a.rows, b.rows, assume_unique=True, return_indices=True)
     return in_a, in_b
 
 
+def lateral_on_line(line: Centerline, forward: np.ndarray) -> np.ndarray:
+    """The line's lateral position at ``forward``: straight between its points, and beyond its
+    ends along the end segment (one point: its lateral)."""
+    if len(line) == 1:
+        return np.full(np.shape(forward), float(line.lateral[0]))
+    order = np.argsort(line.forward)
+    along, lateral = line.forward[order], line.lateral[order]
+    out = np.interp(forward, along, lateral)
+    before, after = forward < along[0], forward > along[-1]
+    out[before] = lateral[0] + (forward[before] - along[0]) * (lateral[1] - lateral[0]) / (along[1] - along[0])
+    out[after] = lateral[-1] + (forward[after] - along[-1]) * (lateral[-1] - lateral[-2]) / (along[-1] - along[-2])
+    return out
+
+
 def mean_lateral_offset(a: Centerline, b: Centerline) -> float | None:
-    """Mean of (a - b) lateral positions over the common rows [m]; None without common rows."""
+    """Mean of (a - b) lateral positions over the common rows [m]; None without common rows.
+
+    Each row's offset is taken at one forward distance, midway between where the two lines
+    put that row's point (with row_centroid points each sensor reads a row where its points
+    lie; on a line at a heading, points a few cm apart along it differ laterally without any
+    disagreement). With the paper's row-centre points this is its per-row difference exactly.
+    """
     in_a, in_b = common_rows(a, b)
     if in_a.size == 0:
         return None
-    return float(np.mean(a.lateral[in_a] - b.lateral[in_b]))
+    forward = (a.forward[in_a] + b.forward[in_b]) / 2
+    return float(np.mean(lateral_on_line(a, forward) - lateral_on_line(b, forward)))
 
 
 def paper_score(a: Centerline, b: Centerline) -> float | None:

@@ -63,7 +63,7 @@ class Centerline:
     """One centerline point per forward row that has a windrow, near to far."""
 
     rows: np.ndarray  # row index in the grid
-    forward: np.ndarray  # row centre [m]
+    forward: np.ndarray  # where the centre is read [m]: the row's middle, or (row_centroid points) its points' mean
     lateral: np.ndarray  # fitted (smoothed) lateral position [m]
     height: np.ndarray  # weighted mean cell height [m]
     lateral_raw: np.ndarray  # per-row weighted centroid before smoothing
@@ -513,7 +513,11 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     has_second = ridges > 1
     neighbour[has_second] = ridge_lateral[kept[order[second[has_second]]]]
     lateral = ridge_lateral[chosen]
-    return Centerline(rows, settings.row_centres[rows], lateral, ridge_height[chosen], lateral, settings.forward_axis,
+    # a row's points are not spread evenly along it (rings, range, shadow): its centre is read
+    # where they lie, not at the row's middle (the paper's cells keep the middle)
+    forward = ridge_forward[chosen] if settings.row_centroid == 'points' and region is not None \
+        else settings.row_centres[rows]
+    return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
                       ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour)
 
 

@@ -6,7 +6,7 @@ No DDS: bags are read with rosbags and the clouds parsed from their CDR bytes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,13 @@ class FrameLine:
     stamp: float
     recorded: float
     line: np.ndarray  # (K, 3) in the target frame: x lateral, y forward
+    rows: np.ndarray  # (K,) the grid row of each point: the sensors' points are paired by it
     truth: np.ndarray | None
+
+    def in_band(self, low: float, high: float) -> FrameLine:
+        """The points from ``low`` to ``high`` [m] ahead."""
+        keep = (self.line[:, 1] >= low) & (self.line[:, 1] < high)
+        return replace(self, line=self.line[keep], rows=self.rows[keep])
 
 
 def rig_for(bag_reader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
@@ -58,10 +64,11 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
             cloud = parse_pointcloud2(raw)
             if cloud.frame_id not in transforms:
                 transforms[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
-            line = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings,
-                          with_ridge=False).centerline
             sensor = sensor_for_topic(topic)
-            out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), truths.get(round(cloud.stamp, 6))))
+            line = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings.for_sensor(sensor),
+                          with_ridge=False).centerline
+            out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), line.rows,
+                                 truths.get(round(cloud.stamp, 6))))
     return out
 
 
@@ -74,17 +81,16 @@ def analyzer_score(zed: np.ndarray, ouster: np.ndarray) -> float | None:
     return max(0.0, 1.0 - float(distance.mean()))
 
 
-def paper_score_of(a: np.ndarray, b: np.ndarray) -> float | None:
-    """The paper's score 1 - |mean lateral offset| over the rows (forward positions) both have."""
+def paper_score_of(a: FrameLine, b: FrameLine) -> float | None:
+    """The paper's score 1 - |mean lateral offset| over the grid rows both lines have."""
     from windrow_centerline.agreement import paper_score  # noqa: PLC0415
 
     return paper_score(_as_centerline(a), _as_centerline(b))
 
 
-def _as_centerline(points: np.ndarray) -> Centerline:
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    rows = np.arange(points.shape[0])
-    return Centerline(rows, points[:, 1], points[:, 0], points[:, 2], points[:, 0])
+def _as_centerline(frame: FrameLine) -> Centerline:
+    points = np.asarray(frame.line, dtype=np.float64).reshape(-1, 3)
+    return Centerline(np.asarray(frame.rows), points[:, 1], points[:, 0], points[:, 2], points[:, 0])
 
 
 def pairs(lines: list[FrameLine], first: str = 'ouster', second: str = 'zed') -> list[tuple[FrameLine, FrameLine]]:
@@ -108,7 +114,7 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
     """The paper's Section 4.2 summary over the paired frames."""
     scored = []
     for ouster, zed in pairs(lines):
-        value = paper_score_of(ouster.line, zed.line) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+        value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
         if value is not None:
             scored.append((value, ouster, zed))
     ranked = sorted(scored, key=lambda item: item[0])
@@ -127,16 +133,12 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
     for low, high in BANDS:
         band_scores = []
         for _, ouster, zed in scored:
-            value = paper_score_of(_in_band(ouster.line, low, high), _in_band(zed.line, low, high))
+            value = paper_score_of(ouster.in_band(low, high), zed.in_band(low, high))
             if value is not None:
                 band_scores.append(value)
         summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
     summary['series'] = [(item[1].recorded, item[0]) for item in scored]
     return summary
-
-
-def _in_band(line: np.ndarray, low: float, high: float) -> np.ndarray:
-    return line[(line[:, 1] >= low) & (line[:, 1] < high)]
 
 
 def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
@@ -188,7 +190,7 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
                 frame.line, cloud.stamp, 'base_link', f'{sensor}/centerline', RESULT_COLOURS.get(sensor, (1, 1, 1))))
             written += 3
         for ouster, zed in pairs(lines):
-            value = paper_score_of(ouster.line, zed.line) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+            value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
             if value is not None:
                 out.write(f'/{node_name}/agreement', int(max(ouster.recorded, zed.recorded) * 1e9), bagwrite.float64_msg(value))
                 written += 1

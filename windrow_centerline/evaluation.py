@@ -59,7 +59,7 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
             layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
             points = xyz_view(layout, data)
             for index, settings in enumerate(settings_list):
-                line = detect(points, mount, settings, with_ridge=False).centerline
+                line = detect(points, mount, settings.for_sensor(sensor), with_ridge=False).centerline
                 errors[index][sensor].append(lateral_errors(line.xyz(), truth))
     return errors
 

@@ -37,7 +37,7 @@ class FusedLine:
     """The sensors' centerlines combined per grid row, near to far."""
 
     rows: np.ndarray
-    forward: np.ndarray  # row centre [m]
+    forward: np.ndarray  # [m], the sensors' forward positions weighed as their laterals
     lateral: np.ndarray  # [m]
     height: np.ndarray  # [m]
     sigma: np.ndarray  # lateral standard deviation [m]
@@ -73,6 +73,7 @@ def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
     def weighted_mean(values: np.ndarray) -> np.ndarray:
         return np.bincount(index, weights=weight * values) / weight_sum
 
-    return FusedLine(unique, np.bincount(index, weights=forward) / np.bincount(index), weighted_mean(lateral),
+    # forward weighed as lateral: the fused point lies on the chord between the sensors' points
+    return FusedLine(unique, weighted_mean(forward), weighted_mean(lateral),
                      weighted_mean(height), 1.0 / np.sqrt(weight_sum), np.bincount(index),
                      weighted_mean(lateral_raw), weighted_mean(forward_raw))

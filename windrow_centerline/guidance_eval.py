@@ -85,7 +85,8 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
         if frame.motion is not None:
             follower.on_odometry(*frame.motion, frame.stamp)
         prior = follower.prior(frame.stamp, frame.stamp)
-        line: Centerline = detect(frame.points, frame.mount, detector, with_ridge=False, prior=prior).centerline
+        line: Centerline = detect(frame.points, frame.mount, detector.for_sensor(frame.sensor), with_ridge=False,
+                                  prior=prior).centerline
         result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)
         truth = np.nan
         in_view = False

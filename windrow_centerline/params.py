@@ -7,7 +7,8 @@ and a test checks that the committed copies still match.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
+import functools
 import math
 from typing import Any, Iterable, Mapping
 
@@ -40,10 +41,16 @@ class ParamSpec:
     guidance: bool = False  # part of GuidanceSettings (changeable live)
 
 
+GROUND_MODELS = ('none', 'row_line', 'grid_slope')
+
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('sensors', 'string_array', ['ouster', 'zed'],
               'Sensor names; each gets <sensor>.input_topic and ~/<sensor>/... outputs.',
               read_only=True),
+    ParamSpec('stereo_sensors', 'string_array', ['zed'],
+              'Sensors whose clouds are stereo depth: their ground reference is stereo_ground_model and their '
+              'row noise grows with the square of range (fusion); others are taken as LiDAR.',
+              detector=True, guidance=True),
     ParamSpec('urdf_file', 'string', '',
               'URDF with the rig extrinsics; empty: robot_description, else the packaged rig URDF.',
               read_only=True),
@@ -101,11 +108,17 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are '
               'smoothed away, real bends of the windrow kept; 0 is the pure fit.',
               minimum=0.0, maximum=1.0, detector=True),
-    ParamSpec('ground_model', 'string', 'grid_slope',
-              'Height reference per row: none (raw z, the paper), row_line (a line fitted to the '
-              "row's lower cells is subtracted) or grid_slope (a height per row and one cross slope for "
-              'the grid, the near rows weighing most), for sloped ground.',
-              choices=('none', 'row_line', 'grid_slope'), detector=True),
+    ParamSpec('ground_model', 'string', 'row_line',
+              'Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the '
+              "paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under "
+              'each row, as uneven ground has it) or grid_slope (a height per row and one cross slope for the '
+              'grid, the near rows weighing most).',
+              choices=GROUND_MODELS, detector=True),
+    ParamSpec('stereo_ground_model', 'string', 'grid_slope',
+              'ground_model for the clouds of stereo_sensors. Stereo depth beside and beyond a windrow is '
+              'not to be trusted row by row (on the real ZED frame the ground right of it reads 10 cm high '
+              '8-10 m ahead), so by default the rows share one cross slope.',
+              choices=GROUND_MODELS, detector=True),
     ParamSpec('ridge_selection', 'string', 'nearest',
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '
               'adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).',
@@ -130,9 +143,6 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('lookahead_distance', 'double', 6.0,
               'Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead).',
               minimum=0.5, maximum=50.0, guidance=True),
-    ParamSpec('stereo_sensors', 'string_array', ['zed'],
-              'Sensors whose row noise grows with the square of range (stereo depth); others are taken as LiDAR.',
-              guidance=True),
     ParamSpec('row_sigma', 'double', 0.015,
               'Lateral noise [m] of one row centroid (LiDAR; stereo at 5 m; 1.2-1.4 cm measured 4-6 m ahead), '
               'for the rows of a long, high ridge; fewer points or a lower ridge raise it. Weighs the rows in '
@@ -179,7 +189,7 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
-    'centerline_fit': 'moving_average', 'ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
+    'centerline_fit': 'moving_average', 'ground_model': 'none', 'stereo_ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
     'min_line_rows': 1, 'row_centroid': 'cells',
 }
 MAX_GRID_CELLS = 1_000_000
@@ -237,6 +247,8 @@ class DetectorSettings(_Settings):
     centerline_fit: str = SPECS['centerline_fit'].default
     fit_residual_sigma: float = SPECS['fit_residual_sigma'].default
     ground_model: str = SPECS['ground_model'].default
+    stereo_ground_model: str = SPECS['stereo_ground_model'].default
+    stereo_sensors: tuple[str, ...] = tuple(SPECS['stereo_sensors'].default)
     ridge_selection: str = SPECS['ridge_selection'].default
     row_centroid: str = SPECS['row_centroid'].default
     min_ridge_height: float = SPECS['min_ridge_height'].default
@@ -244,6 +256,7 @@ class DetectorSettings(_Settings):
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
         self._check_each()
         if self.x_min >= self.x_max:
             msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
@@ -262,6 +275,11 @@ class DetectorSettings(_Settings):
     def paper(cls, **changes: Any) -> DetectorSettings:
         """The paper's and reference node's method exactly, with ``changes``."""
         return cls(**{**PAPER_VALUES, **changes})
+
+    def for_sensor(self, sensor: str) -> DetectorSettings:
+        """The settings the clouds of ``sensor`` are detected with: for a stereo sensor,
+        ground_model is stereo_ground_model."""
+        return _sensor_settings(self, sensor in self.stereo_sensors)
 
     # The grid in (lateral, forward) terms, whichever target axis is forward.
     @property
@@ -314,6 +332,14 @@ class DetectorSettings(_Settings):
     @property
     def ridge_radius(self) -> float:
         return min(self.x_grid_resolution, self.y_grid_resolution) * 0.7
+
+
+@functools.lru_cache(maxsize=16)
+def _sensor_settings(settings: DetectorSettings, stereo: bool) -> DetectorSettings:
+    # cached: the node asks per cloud, and building settings validates every field
+    if not stereo or settings.stereo_ground_model == settings.ground_model:
+        return settings
+    return replace(settings, ground_model=settings.stereo_ground_model)
 
 
 @dataclass(frozen=True)

@@ -94,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
             cloud = parse_pointcloud2(raw)
             points = xyz_view(cloud.layout, cloud.data)
             timings['decode'] = (time.perf_counter() - started) * 1e3
-            detection = detect(points, transform, settings, timings)
+            detection = detect(points, transform, settings.for_sensor(sensor), timings)
             core_done = time.perf_counter()
             messages.centerline_path(detection.centerline, header)
             messages.xyz_cloud(detection.ridge_points, header)

@@ -269,7 +269,7 @@ class WindrowCenterlineNode(Node):
             sensor.monitor.on_sequence(info.get('publication_sequence_number'))
             if info.get('source_timestamp') and info.get('received_timestamp'):
                 sensor.monitor.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
-        settings = self.settings  # one frozen snapshot for the whole cloud
+        settings = self.settings.for_sensor(sensor.name)  # one frozen snapshot for the whole cloud
         stages: dict[str, float] = {}
         try:
             cloud = parse_pointcloud2(raw)
