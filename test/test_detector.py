@@ -165,6 +165,28 @@ def test_flank_in_shadow_is_bridged_and_interpolated(centre):
     assert np.max(np.abs(run(points, CELLS).centerline.lateral_raw - centre)) > 0.15
 
 
+@pytest.mark.parametrize('near_share', [0.3, 0.5])
+def test_points_centroid_is_read_where_the_row_was_seen(near_share):
+    # A ridge at 10 degrees (17.6 cm of lateral per metre) whose rows are sampled only over their
+    # near part (as sparse rings or range leave a row): a row's centroid is the centre where its
+    # points lie, so the point is put there, and each point is a sample of the windrow. At the
+    # row's middle (the cells, as the paper) the same centroid is 17.6 cm x (0.5 - share / 2)
+    # off (6.2 cm for 0.3). (The straight fit is right either way on a straight ridge; on a
+    # meandering one the residual it keeps is only right where it was measured.)
+    scene = RidgeScene(offset=-0.4, heading=math.radians(10.0), width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    points = points[(points[:, 1] % 1.0) < near_share]
+    line = run(points, POINTS).centerline
+    assert len(line) == 6
+    np.testing.assert_allclose(line.forward, ROW_CENTRES - 0.5 + near_share / 2, atol=0.03)
+    assert np.max(np.abs(line.lateral_raw - scene.centre(line.forward))) < 0.01
+    assert np.max(np.abs(line.lateral - scene.centre(line.forward))) < 0.01
+    cells = run(points, CELLS).centerline
+    np.testing.assert_allclose(cells.forward, ROW_CENTRES)
+    off = 0.176 * (0.5 - near_share / 2)
+    np.testing.assert_allclose(np.abs(cells.lateral_raw - scene.centre(cells.forward)), off, atol=0.02)
+
+
 @pytest.mark.parametrize('fit', ['line', 'quadratic'])
 def test_robust_fit_has_no_end_row_bias_on_a_heading(fit):
     heading = math.radians(5.0)

@@ -37,6 +37,21 @@ def test_invalid_settings_name_the_parameter(values, message):
         DetectorSettings.from_values(values)
 
 
+def test_stereo_sensors_get_the_stereo_ground_model():
+    s = DetectorSettings()
+    assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'grid_slope')
+    assert s.for_sensor('ouster') is s  # nothing else changes, and nothing is rebuilt per cloud
+    assert s.for_sensor('zed') == DetectorSettings(ground_model='grid_slope')
+    other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
+    assert other.for_sensor('zed').ground_model == 'row_line' and other.for_sensor('front_stereo').ground_model == 'none'
+    paper = DetectorSettings.paper()
+    assert paper.for_sensor('zed').ground_model == paper.for_sensor('ouster').ground_model == 'none'
+    with pytest.raises(SettingsError, match='stereo_ground_model must be one of none, row_line, grid_slope'):
+        DetectorSettings(stereo_ground_model='plane')
+    with pytest.raises(SettingsError, match='stereo_sensors must be a list of strings'):
+        DetectorSettings.from_values({'stereo_sensors': 'zed'})
+
+
 def test_topic_parameters():
     assert params.sensor_topic_default('ouster') == '/ouster/points'
     assert params.sensor_topic_default('zed') == '/zed/zed_node/point_cloud/cloud_registered'

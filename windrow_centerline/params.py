@@ -256,7 +256,8 @@ class DetectorSettings(_Settings):
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
+        if isinstance(self.stereo_sensors, list):  # a ROS string array; a lone string is refused below
+            object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
         self._check_each()
         if self.x_min >= self.x_max:
             msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
@@ -362,7 +363,8 @@ class GuidanceSettings(_Settings):
     uncertain_sigma: float = SPECS['uncertain_sigma'].default
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
+        if isinstance(self.stereo_sensors, list):  # a ROS string array; a lone string is refused below
+            object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
         self._check_each()
 
 
