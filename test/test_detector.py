@@ -187,6 +187,30 @@ def test_points_centroid_is_read_where_the_row_was_seen(near_share):
     np.testing.assert_allclose(np.abs(cells.lateral_raw - scene.centre(cells.forward)), off, atol=0.02)
 
 
+@pytest.mark.parametrize('y_grid_resolution', [1.0, 0.4])
+def test_ridge_points_are_all_points_near_a_centerline_point(y_grid_resolution):
+    # Centerline points lie where their rows' points lie: at the front of a row, the radius (0.7
+    # rows) reaches past the middle of the row before. Against a plain search over all points.
+    settings = DetectorSettings(y_grid_resolution=y_grid_resolution)
+    scene = RidgeScene(offset=-0.3, heading=math.radians(6.0), width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    row, within = np.divmod(points[:, 1], y_grid_resolution)
+    points = points[(row % 2 == 0) | (within < 0.15 * y_grid_resolution)].astype(np.float32)  # odd rows: their front
+    detection = run(points, settings)
+    line = detection.centerline
+    assert len(line) == round(6 / y_grid_resolution) and np.any(np.abs(line.forward - settings.row_centres[line.rows]) > 0.1)
+    cell_lateral = np.trunc((line.lateral - settings.lateral_min) / settings.lateral_resolution)
+    expected = []
+    for k in range(len(line)):
+        in_cell = ((np.floor((points[:, 0] - settings.lateral_min) / settings.lateral_resolution) == cell_lateral[k])
+                   & (np.floor((points[:, 1] - settings.forward_min) / settings.forward_resolution) == line.rows[k]))
+        heights = np.sort(points[in_cell, 2])[::-1]
+        floor = heights[min(max(1, int(heights.size * settings.ridge_keep_percent / 100.0)), heights.size) - 1]
+        near = np.hypot(points[:, 0] - line.lateral[k], points[:, 1] - line.forward[k]) <= settings.ridge_radius
+        expected.append(points[near & (points[:, 2] >= floor)])
+    np.testing.assert_array_equal(detection.ridge_points, np.vstack(expected))
+
+
 @pytest.mark.parametrize('fit', ['line', 'quadratic'])
 def test_robust_fit_has_no_end_row_bias_on_a_heading(fit):
     heading = math.radians(5.0)

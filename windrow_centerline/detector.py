@@ -619,14 +619,20 @@ def ridge_points(
             continue
         keep = min(max(1, int(n * settings.ridge_keep_percent / 100.0)), n)
         z_floor[k] = np.partition(cell_heights, n - keep)[n - keep]
-    # Each point can only be within the radius (< row spacing) of the two nearest rows.
+    # A centerline point lies in its row (at its middle, or where the row's points lie), so a
+    # point can only be near those of its own row and, within half a row of radius, of the row
+    # beside its nearer end; the radius reaches 0.7 rows on square cells: both rows beside it.
     row_of = np.full(n_forward + 2, -1, dtype=np.int64)
     row_of[centerline.rows + 1] = np.arange(len(centerline))
-    lower = np.floor((region.forward - settings.forward_min) / settings.forward_resolution - 0.5)
-    lower = np.clip(lower, -1, n_forward).astype(np.int64)
+    position = (region.forward - settings.forward_min) / settings.forward_resolution
+    own = np.clip(np.floor(position), -1, n_forward).astype(np.int64)
     radius = settings.ridge_radius
+    if radius <= 0.5 * settings.forward_resolution:
+        candidates = (own, np.where(position - own >= 0.5, own + 1, own - 1))
+    else:
+        candidates = (own - 1, own, own + 1)
     chosen_point, chosen_line = [], []
-    for candidate_row in (lower, lower + 1):
+    for candidate_row in candidates:
         line = row_of[np.clip(candidate_row, -1, n_forward) + 1]
         has_line = np.flatnonzero(line >= 0)
         line = line[has_line]
