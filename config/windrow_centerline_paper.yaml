@@ -55,7 +55,7 @@ windrow_centerline:
     fit_residual_sigma: 0.02
     # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most).
     ground_model: none
-    # ground_model for the clouds of stereo_sensors. Stereo depth beside and beyond a windrow is not to be trusted row by row (on the real ZED frame the ground right of it reads 10 cm high 8-10 m ahead), so by default the rows share one cross slope.
+    # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row tilts; by default the rows share one cross slope, which the near rows set.
     stereo_ground_model: none
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: all

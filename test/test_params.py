@@ -40,7 +40,7 @@ def test_invalid_settings_name_the_parameter(values, message):
 def test_stereo_sensors_get_the_stereo_ground_model():
     s = DetectorSettings()
     assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'grid_slope')
-    assert s.for_sensor('ouster') is s  # nothing else changes, and nothing is rebuilt per cloud
+    assert s.for_sensor('ouster') == s and s.for_sensor('zed') is s.for_sensor('zed')  # not rebuilt per cloud
     assert s.for_sensor('zed') == DetectorSettings(ground_model='grid_slope')
     other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
     assert other.for_sensor('zed').ground_model == 'row_line' and other.for_sensor('front_stereo').ground_model == 'none'

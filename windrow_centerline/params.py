@@ -115,9 +115,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'grid, the near rows weighing most).',
               choices=GROUND_MODELS, detector=True),
     ParamSpec('stereo_ground_model', 'string', 'grid_slope',
-              'ground_model for the clouds of stereo_sensors. Stereo depth beside and beyond a windrow is '
-              'not to be trusted row by row (on the real ZED frame the ground right of it reads 10 cm high '
-              '8-10 m ahead), so by default the rows share one cross slope.',
+              'ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real '
+              "ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached "
+              'within the grid), so a line per row tilts; by default the rows share one cross slope, which '
+              'the near rows set.',
               choices=GROUND_MODELS, detector=True),
     ParamSpec('ridge_selection', 'string', 'nearest',
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '

@@ -167,7 +167,9 @@ class WindrowCenterlineNode(Node):
             # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
             self.create_subscription(
                 PointCloud2, topic, lambda raw, info, s=state: self.on_cloud(s, raw, info), qos, raw=True)
-            self.get_logger().info(f'{sensor}: listening on {topic}')
+            kind = 'stereo' if sensor in self.settings.stereo_sensors else 'LiDAR'
+            self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
+                                   f'{self.settings.for_sensor(sensor).ground_model})')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.fused_pub = self.create_publisher(Path, '~/fused/centerline', 10)
         self.tracked_pub = self.create_publisher(Path, '~/tracked/centerline', 10)
