@@ -53,10 +53,10 @@ windrow_centerline:
     centerline_fit: quadratic
     # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
     fit_residual_sigma: 0.02
-    # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it) or grid_slope (a height per row and one cross slope for the grid, the near rows weighing most).
+    # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it), grid_slope (a height per row and one cross slope for the grid, the near rows weighing most) or lidar_rows (for stereo_ground_model).
     ground_model: row_line
-    # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row tilts; by default the rows share one cross slope, which the near rows set.
-    stereo_ground_model: grid_slope
+    # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row tilted as the latest LiDAR cloud's ground line (stamped within 0.3 s) tilts against its mean; grid_slope while there is none.
+    stereo_ground_model: lidar_rows
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: nearest
     # How a row's ridge becomes its lateral centre: cells (the paper: cell centres weighted by cell height above the threshold) or points (its points weighted by their height above the threshold, each half-cell strip counting once, within a window symmetric about the centre: no cell quantization, and neither sampling density nor where the cells cut a flank pulls it).

@@ -12,6 +12,7 @@ import pytest
 from reference_port import reference_centerline
 from windrow_centerline.detector import detect, moving_average
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, to_vehicle_axes
 from windrow_centerline.cloud import xyz_view
@@ -209,6 +210,45 @@ def test_ridge_points_are_all_points_near_a_centerline_point(y_grid_resolution):
         near = np.hypot(points[:, 0] - line.lateral[k], points[:, 1] - line.forward[k]) <= settings.ridge_radius
         expected.append(points[near & (points[:, 2] >= floor)])
     np.testing.assert_array_equal(detection.ridge_points, np.vstack(expected))
+
+
+def test_rows_tilted_by_rough_ground_and_a_lent_ground():
+    # The ground tilted by a different amount under each row (+-3 %, as rough ground has it
+    # under a windrow), a ridge on it. A parabolic section on ground of slope s leans by
+    # s (W/2)^2 / 2H = 0.8 s: 2.4 cm at 3 %. row_line sees each row's tilt; one cross slope for
+    # the grid cannot; lent the first cloud's row tilts (lidar_rows), it reads as row_line does.
+    tilts = np.array([0.03, -0.02, 0.01, -0.03, 0.02, 0.0])
+    scene = RidgeScene(offset=0.3, width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    row = np.floor(points[:, 1] - 4.0).astype(np.int64)
+    tilted = (row >= 0) & (row < 6)
+    points[tilted, 2] += tilts[row[tilted]] * points[tilted, 0]
+    own = run(points, DetectorSettings())
+    np.testing.assert_allclose(np.diff(own.row_tilt[:6]), np.diff(tilts), atol=1e-6)  # less the mean
+    assert np.max(np.abs(own.centerline.lateral_raw - 0.3)) < 0.003
+    shared = run(points, DetectorSettings(ground_model='grid_slope')).centerline
+    assert np.max(np.abs(shared.lateral_raw - 0.3)) > 0.015
+    lent = detect(points.astype(np.float32), IDENTITY, DetectorSettings(ground_model='lidar_rows'),
+                  lent_tilt=own.row_tilt).centerline
+    assert np.max(np.abs(lent.lateral_raw - 0.3)) < 0.003
+    # without a lender lidar_rows is grid_slope
+    alone = run(points, DetectorSettings(ground_model='lidar_rows')).centerline
+    np.testing.assert_array_equal(alone.lateral_raw, shared.lateral_raw)
+
+
+def test_ground_lender_lends_recent_lidar_rows_to_stereo_only():
+    settings = DetectorSettings()
+    lidar = run(RidgeScene(cross_slope=0.02).lattice(0.1, 0.1), settings)
+    lender = GroundLender()
+    assert lender.tilt_for(settings, 'zed', 10.0) is None  # nothing kept yet
+    lender.keep(settings, 'zed', 10.0, lidar)  # a stereo cloud lends nothing
+    assert lender.tilt_for(settings, 'zed', 10.0) is None
+    lender.keep(settings, 'ouster', 10.0, lidar)
+    assert lender.tilt_for(settings, 'zed', 10.0 + LEND_MAX_AGE - 1e-6) is lidar.row_tilt
+    assert lender.tilt_for(settings, 'zed', 10.0 - LEND_MAX_AGE + 1e-6) is lidar.row_tilt  # stamps out of order
+    assert lender.tilt_for(settings, 'zed', 10.0 + LEND_MAX_AGE + 0.01) is None
+    assert lender.tilt_for(settings, 'ouster', 10.0) is None  # LiDARs keep their own ground
+    assert lender.tilt_for(DetectorSettings(y_grid_resolution=0.5), 'zed', 10.0) is None  # another grid
 
 
 @pytest.mark.parametrize('fit', ['line', 'quadratic'])

@@ -38,8 +38,10 @@ def scene_cloud(sensor: str, scene: RidgeScene):
 DEFAULTS = DetectorSettings()
 
 
-def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS):
-    return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings.for_sensor(sensor))
+def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS, lent_by=None):
+    """The core's detection; ``lent_by``: the LiDAR detection the node lends a stereo cloud."""
+    return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings.for_sensor(sensor),
+                  lent_tilt=None if lent_by is None else lent_by.row_tilt)
 
 
 @pytest.fixture(scope='module')
@@ -119,7 +121,8 @@ def test_agreement_is_the_paper_score_for_close_stamps(node):
     send(probe, 'ouster', *ouster, seconds=base)
     send(probe, 'zed', *zed, seconds=base + 0.05)
     assert probe.spin_until(lambda: len(probe.agreement) > count, 5)
-    want = paper_score(expected('ouster', *ouster).centerline, expected('zed', *zed).centerline)
+    lidar = expected('ouster', *ouster)
+    want = paper_score(lidar.centerline, expected('zed', *zed, lent_by=lidar).centerline)
     assert want == pytest.approx(0.8, abs=1e-4)  # 20 cm apart
     assert probe.agreement[-1] == pytest.approx(want, abs=1e-9)
     count = len(probe.agreement)
@@ -206,6 +209,24 @@ def test_accepted_parameter_change_applies_to_the_next_cloud(node):
         assert len(path.poses) == 12
     finally:
         assert all(r.successful for r in probe.set_parameters({'x_grid_resolution': 0.4, 'y_grid_resolution': 1.0}))
+
+
+def test_stereo_cloud_is_lent_the_lidar_ground(node):
+    # A field with rough ground (the simulator's): the ZED cloud stamped 50 ms after the Ouster's
+    # gets the Ouster's row tilts (stereo_ground_model lidar_rows); one 1 s later does not.
+    probe, _ = node
+    scenario = build('straight', 2.0, seed=4)
+    ouster = sensor_frame(scenario, 'ouster', 1.0)
+    zed = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(100_000))
+    lidar = expected('ouster', *ouster)
+    lent, alone = expected('zed', *zed, lent_by=lidar).centerline.xyz(), expected('zed', *zed).centerline.xyz()
+    assert np.max(np.abs(lent[:, 0] - alone[:, 0])) > 0.002  # the lent tilts move the rows
+    base = float(next(STAMPS))
+    send(probe, 'ouster', *ouster, seconds=base)
+    _, path = send(probe, 'zed', *zed, seconds=base + 0.05)
+    np.testing.assert_allclose(path_xyz(path), lent, atol=1e-9)
+    _, path = send(probe, 'zed', *zed, seconds=base + 1.0)
+    np.testing.assert_allclose(path_xyz(path), alone, atol=1e-9)
 
 
 def test_full_size_clouds_cross_processes(node):

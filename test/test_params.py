@@ -39,14 +39,14 @@ def test_invalid_settings_name_the_parameter(values, message):
 
 def test_stereo_sensors_get_the_stereo_ground_model():
     s = DetectorSettings()
-    assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'grid_slope')
+    assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'lidar_rows')
     assert s.for_sensor('ouster') == s and s.for_sensor('zed') is s.for_sensor('zed')  # not rebuilt per cloud
-    assert s.for_sensor('zed') == DetectorSettings(ground_model='grid_slope')
+    assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows')
     other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
     assert other.for_sensor('zed').ground_model == 'row_line' and other.for_sensor('front_stereo').ground_model == 'none'
     paper = DetectorSettings.paper()
     assert paper.for_sensor('zed').ground_model == paper.for_sensor('ouster').ground_model == 'none'
-    with pytest.raises(SettingsError, match='stereo_ground_model must be one of none, row_line, grid_slope'):
+    with pytest.raises(SettingsError, match='stereo_ground_model must be one of none, row_line, grid_slope, lidar_rows'):
         DetectorSettings(stereo_ground_model='plane')
     with pytest.raises(SettingsError, match='stereo_sensors must be a list of strings'):
         DetectorSettings.from_values({'stereo_sensors': 'zed'})

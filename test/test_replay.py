@@ -18,6 +18,7 @@ from windrow_centerline.cloud import CloudLayout, xyz_view
 from windrow_centerline.dds import loopback_environment
 from windrow_centerline.detector import detect
 from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.lending import LEND_MAX_AGE
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import load_urdf
@@ -40,19 +41,39 @@ def node(ros, real_dir, tmp_path_factory):
     assert 'Traceback' not in process.log()
 
 
-def expected_lines(bag: Path) -> dict[tuple[str, float], np.ndarray]:
-    """The detector run in this process on every cloud of the bag."""
+def expected_lines(bag: Path) -> dict[tuple[str, float], list[np.ndarray]]:
+    """The detector run in this process on every cloud of the bag: per cloud the lines it may
+    give. A LiDAR cloud: one. A stereo cloud is lent the ground of the LiDAR cloud the node
+    handled last (LEND_MAX_AGE), which depends on the order the clouds arrive in over DDS: its
+    line without one and with each LiDAR cloud stamped near enough."""
     tree = load_urdf(URDF)
-    out = {}
+    base = DetectorSettings()
+    clouds = []
     with open_reader(bag) as reader:
         for topic, _, raw in raw_messages(reader, connections_of(reader, list(TOPICS), CLOUD_TYPE)):
             message = reader.deserialize(raw, CLOUD_TYPE)
             stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
             transform = tree.transform('base_link', message.header.frame_id)
-            settings = DetectorSettings().for_sensor(TOPICS[topic])
-            out[TOPICS[topic], stamp] = detect(xyz_view(CloudLayout.from_msg(message), message.data), transform,
-                                               settings).centerline.xyz()
+            clouds.append((TOPICS[topic], stamp, xyz_view(CloudLayout.from_msg(message), message.data), transform))
+    lidar = {}
+    for sensor, stamp, points, transform in clouds:
+        if sensor not in base.stereo_sensors:
+            lidar[stamp] = detect(points, transform, base.for_sensor(sensor))
+    out = {}
+    for sensor, stamp, points, transform in clouds:
+        if sensor not in base.stereo_sensors:
+            out[sensor, stamp] = [lidar[stamp].centerline.xyz()]
+            continue
+        lenders = [None] + [d.row_tilt for s, d in lidar.items() if abs(s - stamp) <= LEND_MAX_AGE]
+        out[sensor, stamp] = [detect(points, transform, base.for_sensor(sensor), lent_tilt=tilt).centerline.xyz()
+                              for tilt in lenders]
     return out
+
+
+def assert_one_of(line: np.ndarray, candidates: list[np.ndarray]) -> None:
+    """``line`` is one of the core's answers (to 1e-9 m)."""
+    assert any(line.shape == c.shape and np.allclose(line, c, rtol=0, atol=1e-9) for c in candidates), \
+        (line, candidates[:2])
 
 
 def hil(bag: Path, rate: float = 1.0):
@@ -93,7 +114,7 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
     for sensor, times in recorder.times.items():
         errors = []
         for stamp, line in times.lines.items():
-            np.testing.assert_allclose(line, want[sensor, stamp], atol=1e-9)  # exactly the core's answer
+            assert_one_of(line, want[sensor, stamp])  # exactly the core's answer
             errors.append(lateral_errors(line, truth[stamp]))
         summary = error_summary(errors, len(times.sent))
         # at least 4 of the 6 rows every frame: on the curve the far rows' windrow runs off the
@@ -111,7 +132,7 @@ def test_real_frames_slice_through_the_node(node, slices):
     want = expected_lines(bag)
     for sensor, times in recorder.times.items():
         for stamp, line in times.lines.items():
-            np.testing.assert_allclose(line, want[sensor, stamp], atol=1e-9)  # exactly the core's answer
+            assert_one_of(line, want[sensor, stamp])  # exactly the core's answer
             # well inside the windrow (x from about +0.1 at 4.5 m to +0.5 at 9.5 m, data README; about
             # 1.5 m wide at half height); test_real_data checks the centre itself to 0.1 m
             assert np.all(np.floor(line[:, 1]) == np.arange(4.0, 10.0)), line[:, 1]  # a point in each row

@@ -22,7 +22,7 @@ PAPER = DetectorSettings.paper()
 IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo grid_slope
 # the defaults with one thing changed: the cell centroid; one ground model for both sensors
 CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
-              'grid_slope': DetectorSettings(ground_model='grid_slope'),
+              'grid_slope': DetectorSettings(ground_model='grid_slope', stereo_ground_model='grid_slope'),
               'row_line': DetectorSettings(stereo_ground_model='row_line'), 'default': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 

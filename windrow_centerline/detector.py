@@ -104,6 +104,9 @@ class Detection:
     centerline: Centerline
     ridge_points: np.ndarray  # (P, 3) float32, target frame
     points_in_grid: int
+    # per grid row: how much the ground line's cross slope differs from the cloud's mean cross
+    # slope (NaN: no line); a LiDAR cloud's lends a stereo cloud the ground's roughness
+    row_tilt: np.ndarray | None = None
 
 
 class _StageClock:
@@ -412,8 +415,40 @@ def _interpolated_holes(strip_relief: np.ndarray, threshold: np.ndarray, label: 
     return settings.lateral_min + (strip + 0.5) * strip_width, ridge, weight
 
 
+def cell_centres(settings: DetectorSettings) -> np.ndarray:
+    """Lateral position [m] of each grid column's centre."""
+    return settings.lateral_min + (np.arange(settings.lateral_cells) + 0.5) * settings.lateral_resolution
+
+
+def _cell_weights(grid: HeightGrid, settings: DetectorSettings) -> np.ndarray:
+    # the near rows weigh most in a shared slope: more points, and stereo height noise grows with range^2
+    return grid.counts / np.maximum(np.abs(settings.row_centres), 1.0)[:, None] ** 4
+
+
+def ground_lines(grid: HeightGrid, settings: DetectorSettings) -> np.ndarray:
+    """The ground as a straight line across each row (see row_ground), (rows, cells)."""
+    return row_ground(grid.heights, grid.counts >= settings.min_points_per_cell, cell_centres(settings))
+
+
+def row_tilts(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSettings) -> np.ndarray:
+    """Per row, its ground line's cross slope minus the mean over the rows, weighted as the
+    grid_slope fit weighs them (the near rows most): the ground's roughness, without the
+    sensor's own roll. NaN for rows with fewer than two usable cells (no line)."""
+    usable = grid.counts >= settings.min_points_per_cell
+    if ground_line.shape[1] < 2:
+        return np.full(ground_line.shape[0], np.nan)
+    slope = (ground_line[:, 1] - ground_line[:, 0]) / settings.lateral_resolution
+    lined = usable.sum(axis=1) >= 2
+    weight = np.where(lined, np.where(usable, _cell_weights(grid, settings), 0.0).sum(axis=1), 0.0)
+    if weight.sum() <= 0:
+        return np.full(slope.shape, np.nan)
+    mean = float((weight * slope).sum() / weight.sum())
+    return np.where(lined, slope - mean, np.nan)
+
+
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
-                  prior: np.ndarray | None = None, region: RegionPoints | None = None) -> Centerline:
+                  prior: np.ndarray | None = None, region: RegionPoints | None = None,
+                  ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None) -> Centerline:
     """Per forward row: height-weighted lateral centroid of the cells above the row threshold
     (row_centroid cells), or of their points (points; needs ``region``, the grid's points).
 
@@ -421,23 +456,26 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     adjacent cells is a ridge of its own, and the row keeps the one nearest ``prior`` (the
     lateral position per row of the line being followed; NaN or None: the vehicle's centre).
     Ridges whose crest is less than min_ridge_height above the row's ground line are dropped.
+    ``ground_line``: ground_lines(grid, settings), if already at hand. ``lent_tilt``: for
+    ground_model lidar_rows, another (LiDAR) cloud's Detection.row_tilt.
     """
     usable = grid.counts >= settings.min_points_per_cell
     n_rows, n_cells = usable.shape
-    lateral_index = np.arange(settings.lateral_cells)
-    cell_lateral = (
-        settings.lateral_min + lateral_index * settings.lateral_resolution + settings.lateral_resolution / 2.0
-    )
+    cell_lateral = cell_centres(settings)
     # The ground line across each row: the reference for the crest height whatever ground_model
     # says, so a cross slope is not taken for a ridge.
-    above_ground = grid.heights - row_ground(grid.heights, usable, cell_lateral)
+    if ground_line is None:
+        ground_line = ground_lines(grid, settings)
+    above_ground = grid.heights - ground_line
     reference = np.zeros_like(grid.heights)  # ground_model none: heights as they are
     if settings.ground_model == 'row_line':
-        reference = grid.heights - above_ground
-    elif settings.ground_model == 'grid_slope':
-        # the near rows weigh most: more points, and stereo height noise grows with range^2
-        cell_weight = grid.counts / np.maximum(np.abs(settings.row_centres), 1.0)[:, None] ** 4
-        reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weight)
+        reference = ground_line
+    elif settings.ground_model in ('grid_slope', 'lidar_rows'):
+        reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=_cell_weights(grid, settings))
+        if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
+            # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per
+            # row does not matter: the threshold is per row)
+            reference = reference + np.nan_to_num(lent_tilt)[:, None] * cell_lateral[None, :]
     relief = grid.heights - reference
     heights = np.where(usable, relief, np.inf)
     n_usable = usable.sum(axis=1)
@@ -657,20 +695,24 @@ def detect(
     *,
     with_ridge: bool = True,
     prior: np.ndarray | None = None,
+    lent_tilt: np.ndarray | None = None,
 ) -> Detection:
     """The whole detector on one cloud's (..., 3) sensor-frame points.
 
     ``timings``, when given, gets the milliseconds of each stage added under
     'transform', 'grid', 'centroid', 'ridge'. ``prior``: the followed line's lateral position
-    per grid row (see row_centroids).
+    per grid row (see row_centroids). ``lent_tilt``: a LiDAR cloud's row_tilt, for
+    ground_model lidar_rows (see GroundLender).
     """
     clock = _StageClock(timings)
     region = region_points(points, transform, settings)
     clock.lap('transform')
     grid = build_grid(region, settings)
     clock.lap('grid')
-    centerline = fit_line(row_centroids(grid, settings, prior, region), settings)
+    ground_line = ground_lines(grid, settings)
+    centerline = fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+    tilt = row_tilts(grid, ground_line, settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
-    return Detection(centerline, ridge, grid.points_in_grid)
+    return Detection(centerline, ridge, grid.points_in_grid, tilt)

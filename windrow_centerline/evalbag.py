@@ -17,6 +17,7 @@ from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings, sensor_for_topic
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
@@ -60,13 +61,16 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
         tree, _ = rig_for(reader, urdf_path)
         truths = read_paths(reader, TRUTH_TOPIC) if any(c.topic == TRUTH_TOPIC for c in reader.connections) else {}
         transforms = {}
+        lender = GroundLender()  # in recording order, as the node gets them
         for topic, recorded, raw in raw_messages(reader, connections_of(reader, None, CLOUD_TYPE)):
             cloud = parse_pointcloud2(raw)
             if cloud.frame_id not in transforms:
                 transforms[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
             sensor = sensor_for_topic(topic)
-            line = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings.for_sensor(sensor),
-                          with_ridge=False).centerline
+            detection = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings.for_sensor(sensor),
+                               with_ridge=False, lent_tilt=lender.tilt_for(settings, sensor, cloud.stamp))
+            lender.keep(settings, sensor, cloud.stamp, detection)
+            line = detection.centerline
             out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), line.rows,
                                  truths.get(round(cloud.stamp, 6))))
     return out

@@ -40,6 +40,7 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
     one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared."""
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.detector import detect  # noqa: PLC0415
+    from windrow_centerline.lending import GroundLender  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
     from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
     from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
@@ -51,16 +52,20 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
     raster = scenario.raster()
     rng = np.random.default_rng(seed)
     errors = [{'ouster': [], 'zed': []} for _ in settings_list]
+    lenders = [GroundLender() for _ in settings_list]
     for t in times:
         vehicle = scenario.drive.vehicle_to_world(float(t), scenario.surface)
         truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
-        for sensor, model in (('ouster', OusterModel()), ('zed', ZedModel())):
+        for sensor, model in (('ouster', OusterModel()), ('zed', ZedModel())):  # the LiDAR first: it lends
             mount = tree.transform('base_link', DEFAULT_SENSOR_FRAMES[sensor])
             layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
             points = xyz_view(layout, data)
             for index, settings in enumerate(settings_list):
-                line = detect(points, mount, settings.for_sensor(sensor), with_ridge=False).centerline
-                errors[index][sensor].append(lateral_errors(line.xyz(), truth))
+                lender = lenders[index]
+                detection = detect(points, mount, settings.for_sensor(sensor), with_ridge=False,
+                                   lent_tilt=lender.tilt_for(settings, sensor, float(t)))
+                lender.keep(settings, sensor, float(t), detection)
+                errors[index][sensor].append(lateral_errors(detection.centerline.xyz(), truth))
     return errors
 
 

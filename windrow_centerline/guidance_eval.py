@@ -20,6 +20,7 @@ from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import LOST, Follower
+from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES, DetectorSettings, GuidanceSettings, sensor_for_topic
 from windrow_centerline.sim.truth import lateral_at
 
@@ -79,14 +80,17 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
            sensors: Sequence[str] = ('ouster', 'zed')) -> list[GuidanceRecord]:
     """Every frame through detector and Follower as the node does (received = stamp)."""
     follower = Follower(sensors, detector, settings)
+    lender = GroundLender()
     distance = settings.lookahead_distance
     out = []
     for frame in frames:
         if frame.motion is not None:
             follower.on_odometry(*frame.motion, frame.stamp)
         prior = follower.prior(frame.stamp, frame.stamp)
-        line: Centerline = detect(frame.points, frame.mount, detector.for_sensor(frame.sensor), with_ridge=False,
-                                  prior=prior).centerline
+        detection = detect(frame.points, frame.mount, detector.for_sensor(frame.sensor), with_ridge=False,
+                           prior=prior, lent_tilt=lender.tilt_for(detector, frame.sensor, frame.stamp))
+        lender.keep(detector, frame.sensor, frame.stamp, detection)
+        line: Centerline = detection.centerline
         result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)
         truth = np.nan
         in_view = False

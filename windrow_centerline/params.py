@@ -41,7 +41,7 @@ class ParamSpec:
     guidance: bool = False  # part of GuidanceSettings (changeable live)
 
 
-GROUND_MODELS = ('none', 'row_line', 'grid_slope')
+GROUND_MODELS = ('none', 'row_line', 'grid_slope', 'lidar_rows')
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('sensors', 'string_array', ['ouster', 'zed'],
@@ -111,14 +111,15 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec('ground_model', 'string', 'row_line',
               'Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the '
               "paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under "
-              'each row, as uneven ground has it) or grid_slope (a height per row and one cross slope for the '
-              'grid, the near rows weighing most).',
+              'each row, as uneven ground has it), grid_slope (a height per row and one cross slope for the '
+              'grid, the near rows weighing most) or lidar_rows (for stereo_ground_model).',
               choices=GROUND_MODELS, detector=True),
-    ParamSpec('stereo_ground_model', 'string', 'grid_slope',
+    ParamSpec('stereo_ground_model', 'string', 'lidar_rows',
               'ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real '
               "ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached "
-              'within the grid), so a line per row tilts; by default the rows share one cross slope, which '
-              'the near rows set.',
+              'within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row '
+              "tilted as the latest LiDAR cloud's ground line (stamped within 0.3 s) tilts against its mean; "
+              'grid_slope while there is none.',
               choices=GROUND_MODELS, detector=True),
     ParamSpec('ridge_selection', 'string', 'nearest',
               'Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of '

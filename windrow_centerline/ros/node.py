@@ -45,6 +45,7 @@ from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import DETECTED, LOST, Follower, FollowResult
+from windrow_centerline.lending import GroundLender
 from windrow_centerline.monitor import SensorMonitor
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
@@ -154,6 +155,7 @@ class WindrowCenterlineNode(Node):
         )
         self.guidance_settings = params.GuidanceSettings.from_values(values)
         self.follower = Follower(self.sensor_names, self.settings, self.guidance_settings)
+        self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
         self.last_result: FollowResult | None = None
         self.sensors: dict[str, SensorState] = {}
         for index, sensor in enumerate(self.sensor_names):
@@ -170,6 +172,8 @@ class WindrowCenterlineNode(Node):
             kind = 'stereo' if sensor in self.settings.stereo_sensors else 'LiDAR'
             self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
                                    f'{self.settings.for_sensor(sensor).ground_model})')
+        if self.settings.stereo_ground_model == 'lidar_rows' and not set(self.sensor_names) - set(self.settings.stereo_sensors):
+            self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.fused_pub = self.create_publisher(Path, '~/fused/centerline', 10)
         self.tracked_pub = self.create_publisher(Path, '~/tracked/centerline', 10)
@@ -271,7 +275,8 @@ class WindrowCenterlineNode(Node):
             sensor.monitor.on_sequence(info.get('publication_sequence_number'))
             if info.get('source_timestamp') and info.get('received_timestamp'):
                 sensor.monitor.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
-        settings = self.settings.for_sensor(sensor.name)  # one frozen snapshot for the whole cloud
+        base = self.settings  # one frozen snapshot for the whole cloud
+        settings = base.for_sensor(sensor.name)
         stages: dict[str, float] = {}
         try:
             cloud = parse_pointcloud2(raw)
@@ -283,7 +288,9 @@ class WindrowCenterlineNode(Node):
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
             # the followed line tells the detector which ridge is ours when there are several
             prior = self.follower.prior(cloud.stamp, time.monotonic())
-            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior)
+            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior,
+                               lent_tilt=self.lender.tilt_for(base, sensor.name, cloud.stamp))
+            self.lender.keep(base, sensor.name, cloud.stamp, detection)
         except WindrowError as err:
             reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
             self._reject(sensor, reason, str(err))
