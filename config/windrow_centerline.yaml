@@ -55,7 +55,7 @@ windrow_centerline:
     fit_residual_sigma: 0.02
     # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it), grid_slope (a height per row and one cross slope for the grid, the near rows weighing most) or lidar_rows (for stereo_ground_model).
     ground_model: row_line
-    # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row tilted as the latest LiDAR cloud's ground line (stamped within 0.3 s) tilts against its mean; grid_slope while there is none.
+    # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row tilted as the latest LiDAR cloud's ground line (stamped within 0.15 s) tilts against its mean; grid_slope while there is none.
     stereo_ground_model: lidar_rows
     # Cells above the threshold in a row: all pull one centroid (the paper), or nearest: each run of adjacent cells is a ridge and the one nearest the followed line is kept (neighbouring windrows).
     ridge_selection: nearest

@@ -7,6 +7,7 @@ import pytest
 
 from windrow_centerline.agreement import paper_score
 from windrow_centerline.detector import detect, region_points
+from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.pcd import read_pcd
 from windrow_centerline.urdf import load_urdf
@@ -20,11 +21,14 @@ def frames(real_dir):
     """Per sensor: (the detector's centerline, the cloud's points near the grid in base_link)."""
     tree = load_urdf(real_dir / 'vario700_sensorrig_msa.urdf')
     out = {}
+    base, lender = DetectorSettings(), GroundLender()  # the Ouster first: it lends the ZED its ground
     for sensor, (name, frame, count) in FRAMES.items():
         cloud = read_pcd(real_dir / name)
         assert cloud.layout.n_points == count
-        mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), DetectorSettings().for_sensor(sensor)
-        out[sensor] = (detect(points, mount, settings).centerline, region_points(points, mount, settings))
+        mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), base.for_sensor(sensor)
+        detection = detect(points, mount, settings, lent_tilt=lender.tilt_for(base, sensor, 0.0))
+        lender.keep(base, sensor, 0.0, detection)
+        out[sensor] = (detection.centerline, region_points(points, mount, settings))
     return out
 
 

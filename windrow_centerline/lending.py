@@ -13,9 +13,9 @@ import numpy as np
 from windrow_centerline.detector import Detection
 from windrow_centerline.params import DetectorSettings
 
-# A LiDAR cloud lends to stereo clouds stamped at most this far from it [s]: at 10 km/h the
-# vehicle moves 0.8 m meanwhile, under a row.
-LEND_MAX_AGE = 0.3
+# A LiDAR cloud lends to stereo clouds stamped at most this far from it [s]: one and a half
+# frames of a 10 Hz LiDAR; at 10 km/h the vehicle moves 0.4 m meanwhile, under half a row.
+LEND_MAX_AGE = 0.15
 
 
 class GroundLender:

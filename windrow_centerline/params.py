@@ -118,7 +118,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real '
               "ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached "
               'within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row '
-              "tilted as the latest LiDAR cloud's ground line (stamped within 0.3 s) tilts against its mean; "
+              "tilted as the latest LiDAR cloud's ground line (stamped within 0.15 s) tilts against its mean; "
               'grid_slope while there is none.',
               choices=GROUND_MODELS, detector=True),
     ParamSpec('ridge_selection', 'string', 'nearest',
