@@ -19,7 +19,7 @@ from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
-IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo grid_slope
+IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo lidar_rows
 # the defaults with one thing changed: the cell centroid; one ground model for both sensors
 CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
               'grid_slope': DetectorSettings(ground_model='grid_slope', stereo_ground_model='grid_slope'),

@@ -23,6 +23,7 @@ class SensorMonitor:
     last_rejection: str = ''
     points_in_grid: int = 0
     rows_found: int = 0
+    ground: str = ''  # the ground model the last cloud was detected with (and whether one was lent)
     stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
     lost: int = 0  # clouds the publisher sent that never reached the callback (sequence gaps)
     lost_reported: int = 0
@@ -98,6 +99,7 @@ class SensorMonitor:
             'processing_ms_max': f'{max(times):.3f}' if times else 'nan',
             'points_in_grid': str(self.points_in_grid),
             'rows_found': str(self.rows_found),
+            'ground_model': self.ground,
             'messages_received': str(self.received),
             'messages_processed': str(self.processed),
             'messages_rejected': str(sum(self.rejected.values())),

@@ -191,8 +191,8 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
-    'centerline_fit': 'moving_average', 'ground_model': 'none', 'stereo_ground_model': 'none', 'ridge_selection': 'all', 'min_ridge_height': 0.0,
-    'min_line_rows': 1, 'row_centroid': 'cells',
+    'centerline_fit': 'moving_average', 'ground_model': 'none', 'stereo_ground_model': 'none', 'ridge_selection': 'all',
+    'min_ridge_height': 0.0, 'min_line_rows': 1, 'row_centroid': 'cells',
 }
 MAX_GRID_CELLS = 1_000_000
 

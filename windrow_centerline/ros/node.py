@@ -45,7 +45,7 @@ from windrow_centerline.detector import Centerline, detect
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import DETECTED, LOST, Follower, FollowResult
-from windrow_centerline.lending import GroundLender
+from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.monitor import SensorMonitor
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
@@ -172,7 +172,8 @@ class WindrowCenterlineNode(Node):
             kind = 'stereo' if sensor in self.settings.stereo_sensors else 'LiDAR'
             self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
                                    f'{self.settings.for_sensor(sensor).ground_model})')
-        if self.settings.stereo_ground_model == 'lidar_rows' and not set(self.sensor_names) - set(self.settings.stereo_sensors):
+        lidars = set(self.sensor_names) - set(self.settings.stereo_sensors)
+        if self.settings.stereo_ground_model == 'lidar_rows' and not lidars:
             self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
         self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
         self.fused_pub = self.create_publisher(Path, '~/fused/centerline', 10)
@@ -288,9 +289,14 @@ class WindrowCenterlineNode(Node):
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
             # the followed line tells the detector which ridge is ours when there are several
             prior = self.follower.prior(cloud.stamp, time.monotonic())
-            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior,
-                               lent_tilt=self.lender.tilt_for(base, sensor.name, cloud.stamp))
+            lent = self.lender.tilt_for(base, sensor.name, cloud.stamp)
+            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior, lent_tilt=lent)
             self.lender.keep(base, sensor.name, cloud.stamp, detection)
+            if settings.ground_model == 'lidar_rows':
+                sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if lent is not None else \
+                    f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)'
+            else:
+                sensor.monitor.ground = settings.ground_model
         except WindrowError as err:
             reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
             self._reject(sensor, reason, str(err))
