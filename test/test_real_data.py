@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from windrow_centerline.agreement import paper_score
-from windrow_centerline.detector import detect, region_points
+from windrow_centerline.detector import region_points
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.pcd import read_pcd
@@ -26,9 +26,7 @@ def frames(real_dir):
         cloud = read_pcd(real_dir / name)
         assert cloud.layout.n_points == count
         mount, points, settings = tree.transform('base_link', frame), cloud.xyz(), base.for_sensor(sensor)
-        detection = detect(points, mount, settings, lent_tilt=lender.tilt_for(base, sensor, 0.0))
-        lender.keep(base, sensor, 0.0, detection)
-        out[sensor] = (detection.centerline, region_points(points, mount, settings))
+        out[sensor] = (lender.detect(points, mount, base, sensor, 0.0).centerline, region_points(points, mount, settings))
     return out
 
 

@@ -15,7 +15,7 @@ from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, 
 from windrow_centerline.bagwrite import TRUTH_TOPIC
 from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.detector import Centerline
 from windrow_centerline.evaluation import error_summary, lateral_errors
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings, sensor_for_topic
@@ -67,10 +67,8 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
             if cloud.frame_id not in transforms:
                 transforms[cloud.frame_id] = tree.transform(target_frame, cloud.frame_id)
             sensor = sensor_for_topic(topic)
-            detection = detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings.for_sensor(sensor),
-                               with_ridge=False, lent_tilt=lender.tilt_for(settings, sensor, cloud.stamp))
-            lender.keep(settings, sensor, cloud.stamp, detection)
-            line = detection.centerline
+            line = lender.detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings, sensor,
+                                 cloud.stamp, with_ridge=False).centerline
             out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), line.rows,
                                  truths.get(round(cloud.stamp, 6))))
     return out

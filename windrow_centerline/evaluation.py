@@ -39,7 +39,6 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
     one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared."""
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
-    from windrow_centerline.detector import detect  # noqa: PLC0415
     from windrow_centerline.lending import GroundLender  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
     from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
@@ -61,11 +60,8 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
             layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
             points = xyz_view(layout, data)
             for index, settings in enumerate(settings_list):
-                lender = lenders[index]
-                detection = detect(points, mount, settings.for_sensor(sensor), with_ridge=False,
-                                   lent_tilt=lender.tilt_for(settings, sensor, float(t)))
-                lender.keep(settings, sensor, float(t), detection)
-                errors[index][sensor].append(lateral_errors(detection.centerline.xyz(), truth))
+                line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False).centerline
+                errors[index][sensor].append(lateral_errors(line.xyz(), truth))
     return errors
 
 

@@ -17,7 +17,7 @@ from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, 
 from windrow_centerline.bagwrite import TRUTH_TOPIC
 from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.detector import Centerline
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import LOST, Follower
 from windrow_centerline.lending import GroundLender
@@ -87,10 +87,8 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
         if frame.motion is not None:
             follower.on_odometry(*frame.motion, frame.stamp)
         prior = follower.prior(frame.stamp, frame.stamp)
-        detection = detect(frame.points, frame.mount, detector.for_sensor(frame.sensor), with_ridge=False,
-                           prior=prior, lent_tilt=lender.tilt_for(detector, frame.sensor, frame.stamp))
-        lender.keep(detector, frame.sensor, frame.stamp, detection)
-        line: Centerline = detection.centerline
+        line: Centerline = lender.detect(frame.points, frame.mount, detector, frame.sensor, frame.stamp,
+                                         with_ridge=False, prior=prior).centerline
         result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)
         truth = np.nan
         in_view = False

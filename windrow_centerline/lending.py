@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from windrow_centerline.detector import Detection
+from windrow_centerline.detector import Detection, detect
+from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.params import DetectorSettings
 
 # A LiDAR cloud lends to stereo clouds stamped at most this far from it [s]: one and a half
@@ -24,6 +25,18 @@ class GroundLender:
     def __init__(self) -> None:
         self._stamp: float | None = None
         self._tilt: np.ndarray | None = None
+        self.lent_last = False  # whether the last cloud through detect() was lent a ground
+
+    def detect(self, points: np.ndarray, transform: RigidTransform, settings: DetectorSettings, sensor: str,
+               stamp: float, **options) -> Detection:
+        """The detector on a cloud of ``sensor`` stamped ``stamp``, with that sensor's settings
+        (``settings.for_sensor``), lent the LiDAR ground it is due, and kept to lend if it is a
+        LiDAR's. ``options``: detect()'s (timings, with_ridge, prior)."""
+        lent = self.tilt_for(settings, sensor, stamp)
+        detection = detect(points, transform, settings.for_sensor(sensor), lent_tilt=lent, **options)
+        self.keep(settings, sensor, stamp, detection)
+        self.lent_last = lent is not None
+        return detection
 
     def tilt_for(self, settings: DetectorSettings, sensor: str, stamp: float) -> np.ndarray | None:
         """What a cloud of ``sensor`` stamped ``stamp`` is lent: None for a LiDAR, without a

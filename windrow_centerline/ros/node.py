@@ -289,11 +289,10 @@ class WindrowCenterlineNode(Node):
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
             # the followed line tells the detector which ridge is ours when there are several
             prior = self.follower.prior(cloud.stamp, time.monotonic())
-            lent = self.lender.tilt_for(base, sensor.name, cloud.stamp)
-            detection = detect(points, transform, settings, stages, with_ridge=want_ridge, prior=prior, lent_tilt=lent)
-            self.lender.keep(base, sensor.name, cloud.stamp, detection)
+            detection = self.lender.detect(points, transform, base, sensor.name, cloud.stamp, timings=stages,
+                                           with_ridge=want_ridge, prior=prior)
             if settings.ground_model == 'lidar_rows':
-                sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if lent is not None else \
+                sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if self.lender.lent_last else \
                     f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)'
             else:
                 sensor.monitor.ground = settings.ground_model
