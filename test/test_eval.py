@@ -47,6 +47,9 @@ def test_paper_score_by_hand():
     a, b = (4.2, 5.2, 6.7), (4.8, 5.6, 6.1)
     assert paper_score_of(frame(on_line(a), forward=a), frame(on_line(b), forward=b)) == pytest.approx(1.0)
     assert paper_score_of(frame(on_line(a) + 0.03, forward=a), frame(on_line(b), forward=b)) == pytest.approx(0.97)
+    # two rows' points at one forward position (degenerate: on their common boundary): no NaN
+    degenerate = FrameLine('zed', 0.0, 0.0, line([0.0, 0.1], forward=(5.0, 5.0)), np.array([0, 1]), None)
+    assert paper_score_of(frame([0.0, 0.1], forward=(4.9, 5.1)), degenerate) == pytest.approx(1.0)
 
 
 def test_analyzer_score_by_hand():

@@ -14,6 +14,11 @@ def common_rows(a: Centerline, b: Centerline) -> tuple[np.ndarray, np.ndarray]:
     return in_a, in_b
 
 
+def _slope(forward_a: float, forward_b: float, lateral_a: float, lateral_b: float) -> float:
+    span = forward_b - forward_a
+    return float((lateral_b - lateral_a) / span) if span > 1e-9 else 0.0
+
+
 def lateral_on_line(line: Centerline, forward: np.ndarray) -> np.ndarray:
     """The line's lateral position at ``forward``: straight between its points, and beyond its
     ends along the end segment (one point: its lateral)."""
@@ -23,8 +28,11 @@ def lateral_on_line(line: Centerline, forward: np.ndarray) -> np.ndarray:
     along, lateral = line.forward[order], line.lateral[order]
     out = np.interp(forward, along, lateral)
     before, after = forward < along[0], forward > along[-1]
-    out[before] = lateral[0] + (forward[before] - along[0]) * (lateral[1] - lateral[0]) / (along[1] - along[0])
-    out[after] = lateral[-1] + (forward[after] - along[-1]) * (lateral[-1] - lateral[-2]) / (along[-1] - along[-2])
+    # end segments as slopes; two points at one forward position (degenerate) extend flat
+    first = _slope(along[0], along[1], lateral[0], lateral[1])
+    last = _slope(along[-2], along[-1], lateral[-2], lateral[-1])
+    out[before] = lateral[0] + (forward[before] - along[0]) * first
+    out[after] = lateral[-1] + (forward[after] - along[-1]) * last
     return out
 
 
