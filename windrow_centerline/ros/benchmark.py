@@ -4,7 +4,8 @@ Stages: decode (serialized PointCloud2 to a points view, see cdr.py), transform 
 frame, cropped to the grid), grid, centroid (row centroids and smoothing), ridge,
 messages (Path, ridge cloud, markers). 'core' is decode to ridge; 'callback' is
 the node's whole cloud callback including publishing, measured on a node in this
-process with a subscriber attached.
+process with a subscriber attached. A stereo frame is timed as the default settings run it:
+lent the ground of the LiDAR frame of the same scene (stereo_ground_model lidar_rows).
 """
 
 from __future__ import annotations
@@ -70,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from windrow_centerline.cdr import parse_pointcloud2  # noqa: PLC0415
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
-    from windrow_centerline.detector import detect  # noqa: PLC0415
+    from windrow_centerline.lending import GroundLender  # noqa: PLC0415
     from windrow_centerline.ros import messages  # noqa: PLC0415
     from windrow_centerline.ros.harness import Probe, stamp  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.logging.set_logger_level('windrow_centerline', rclpy.logging.LoggingSeverity.WARN)
     settings = DetectorSettings()
     results = {}
+    lidar_of_scene: dict[str, tuple[str, bytes, GroundLender]] = {}  # by URDF: the scene's LiDAR frame
     print(f'{args.repeats} repeats; milliseconds, median / p90\n')
     print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in (*STAGES, 'core', 'callback')))
     for name, sensor, layout, data, urdf in frames(args.real):
@@ -88,13 +90,19 @@ def main(argv: list[str] | None = None) -> int:
         raw = serialize_message(msg)  # what the node's raw subscription hands it
         header = Header(stamp=msg.header.stamp, frame_id='base_link')
         samples: dict[str, list[float]] = {s: [] for s in (*STAGES, 'core')}
+        stereo = sensor in settings.stereo_sensors
+        if not stereo:  # its timing runs below keep its ground for the scene's stereo frames
+            lidar_of_scene[urdf] = (sensor, raw, GroundLender())
+        lidar, lidar_raw, lender = lidar_of_scene.get(urdf, (None, None, GroundLender()))
         for _ in range(args.repeats):
             timings: dict[str, float] = {}
             started = time.perf_counter()
             cloud = parse_pointcloud2(raw)
             points = xyz_view(cloud.layout, cloud.data)
             timings['decode'] = (time.perf_counter() - started) * 1e3
-            detection = detect(points, transform, settings.for_sensor(sensor), timings)
+            # stamped as the scene's LiDAR frame: a stereo frame is lent its ground (a LiDAR's own
+            # frame only replaces what it keeps to lend)
+            detection = lender.detect(points, transform, settings, sensor, 1.0, timings=timings)
             core_done = time.perf_counter()
             messages.centerline_path(detection.centerline, header)
             messages.xyz_cloud(detection.ridge_points, header)
@@ -106,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=urdf)])
         listener = Probe({sensor: '/unused'}, probe_name='benchmark_listener')
         state = node.sensors[sensor]
+        if stereo and lidar is not None:
+            node.on_cloud(node.sensors[lidar], lidar_raw)  # the LiDAR ground to lend, same stamp
         callback = []
         for _ in range(args.repeats):
             started = time.perf_counter()
@@ -114,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         samples['callback'] = callback
         listener.destroy_node()
         node.destroy_node()
+        if stereo and not (lender.lent_last and node.lender.lent_last):
+            name += ' (no LiDAR ground lent)'
         figures = {stage: percentiles(values) for stage, values in samples.items()}
         results[name] = {stage: {'median_ms': m, 'p90_ms': p} for stage, (m, p) in figures.items()}
         print(f'{name:32s}' + ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' for s in (*STAGES, 'core', 'callback')))
