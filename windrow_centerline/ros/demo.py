@@ -146,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"\nguidance (the node's ~/guidance, {guidance['lookahead_m']:g} m ahead, against the truth): "
               f"lateral error RMSE {guidance['rmse'] * 100:.2f} cm, max {guidance['max'] * 100:.2f} cm over "
               f"{guidance['frames']} clouds; published on "
-              f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (lost when the replay ends)")
+              f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (the first detection is the "
+              "warm-up's, stamped an hour earlier, so the timed replay starts lost; lost when the replay ends)")
         ok &= guidance['rmse'] < MAX_RMSE
     write_report(report, args.out / 'demo_report.json', args.out / 'demo_report.csv',
                  {'bag': str(bag), 'accuracy': accuracy, 'guidance': guidance})
