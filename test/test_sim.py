@@ -16,7 +16,7 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.field import Field, HeightRaster, Windrow, Wobble
 from windrow_centerline.sim.motion import Drive, Oscillation
 from windrow_centerline.sim.scenarios import NAMES, build
-from windrow_centerline.sim.sensors import OusterModel, ZedModel
+from windrow_centerline.sim.sensors import OusterModel, SurfaceSampler, ZedModel
 from windrow_centerline.sim.truth import truth_in_vehicle
 from windrow_centerline.urdf import load_urdf
 
@@ -187,6 +187,41 @@ def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
     # row); the 1.5 cm ground roughness tilts single rows by up to a few %: half a centimetre more
     assert improved['ouster']['rmse'] < 0.025 and improved['zed']['rmse'] < 0.03
     assert improved['ouster']['frames_with_line'] == 1.0
+
+
+def test_surface_sampler_lies_on_the_true_surface_about_the_vehicle():
+    # Sloped, rough ground with a windrow, the vehicle moved, turned and rolled: every sample, taken
+    # back to the world, is at the surface's height where it lies, one per 3 cm square of the region.
+    surface = Field((Windrow(x0=0.3, width=1.6, height=0.4),), slope_x=0.06, slope_y=0.03,
+                    roughness=Wobble.random(np.random.default_rng(1), 0.015, (1.5, 8.0), two_d=True))
+    vehicle = RigidTransform.from_xyz_rpy((0.5, 20.0, float(surface.ground(np.array(0.5), np.array(20.0)))),
+                                          (0.02, -0.01, 0.2))
+    sampler = SurfaceSampler()
+    points = sampler.sample(surface, vehicle, np.random.default_rng(0))
+    assert points.shape == (200 * 267, 3)
+    world = vehicle.apply(points)
+    np.testing.assert_allclose(world[:, 2], surface.height(world[:, 0], world[:, 1]), atol=1e-9)
+    # in base_link: the region, half a spacing of jitter and at most 1 cm (the roll and pitch on the
+    # ground's and hay's height over base_link) beyond it
+    assert points[:, 0].min() > -3.025 and points[:, 0].max() < 3.025
+    assert points[:, 1].min() > 2.975 and points[:, 1].max() < 11.025
+    assert world[:, 2].max() > 0.4 + 0.06 * 0.3 + 0.03 * 20 - 0.1  # the crest is sampled
+
+
+def test_the_papers_lean_on_sloped_ground_is_the_methods_own():
+    # Seen perfectly (the true surface, no sensor), the paper's raw-z threshold still leans uphill on
+    # the 6 % cross slope: 9.3 cm RMSE over seeds 0-9, as with the sensors (11.3); the defaults' own
+    # error is the 1.5 cm ground roughness under the windrow and its 1 m rows (0.9 cm).
+    from windrow_centerline.accuracy_cli import IMPROVED, PAPER  # noqa: PLC0415
+    from windrow_centerline.evaluation import scenario_errors  # noqa: PLC0415
+
+    paper, improved = scenario_errors(build('slope', 3.0, seed=2), [PAPER, IMPROVED], [0.5, 1.5, 2.5], seed=2,
+                                      observation='perfect')
+    assert paper['ouster']['rmse'] > 0.05 and paper['zed']['rmse'] > 0.05
+    assert improved['ouster']['rmse'] < 0.015 and improved['zed']['rmse'] < 0.015
+    assert improved['ouster']['frames_with_line'] == 1.0
+    with pytest.raises(ValueError, match="observation 'ideal'"):
+        scenario_errors(build('slope', 3.0, seed=2), [PAPER], [0.5], observation='ideal')
 
 
 def test_accuracy_pools_the_errors_of_all_seeds():

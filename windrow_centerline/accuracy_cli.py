@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from windrow_centerline.evaluation import error_summary, scenario_frame_errors
+from windrow_centerline.evaluation import OBSERVATIONS, error_summary, scenario_frame_errors
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
@@ -27,10 +27,10 @@ CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 
-def _one(job: tuple[str, float, int, int]) -> tuple[tuple[str, int], list]:
-    name, seconds, seed, frames = job
+def _one(job: tuple[str, float, int, int, str]) -> tuple[tuple[str, int], list]:
+    name, seconds, seed, frames, observation = job
     return (name, seed), scenario_frame_errors(build(name, seconds, seed), list(CANDIDATES.values()),
-                                               np.linspace(0, seconds, frames), seed)
+                                               np.linspace(0, seconds, frames), seed, observation=observation)
 
 
 def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
@@ -52,14 +52,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
     parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2, 3, 4],
                         help='one run per seed, errors pooled (the README table: 0-4)')
+    parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
+                        help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
+                             'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
-    jobs = [(name, args.seconds, seed, args.frames) for seed in args.seeds for name in args.scenarios]
+    jobs = [(name, args.seconds, seed, args.frames, args.observation) for seed in args.seeds for name in args.scenarios]
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
     summaries = {name: pooled(results, name, args.seeds) for name in args.scenarios}
-    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s')
+    seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
+    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}')
     print(f"{'scenario':11s} {'settings':9s} {'Ouster RMSE/p95/max cm':>24s} {'ZED RMSE/p95/max cm':>22s}")
     for name in args.scenarios:
         for label, summary in zip(CANDIDATES, summaries[name]):
@@ -68,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f'{name:11s} {label:9s} {cells[0]:>24s} {cells[1]:>22s}')
     if args.json:
         with open(args.json, 'w') as out:
-            json.dump({'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+            json.dump({'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
                        'scenarios': {name: dict(zip(CANDIDATES, rows)) for name, rows in summaries.items()}},
                       out, indent=2)
     return 0

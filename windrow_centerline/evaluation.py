@@ -6,6 +6,9 @@ import numpy as np
 
 from windrow_centerline.sim.truth import lateral_at
 
+# How the accuracy evaluation observes a scenario: its sensor models, or the true surface itself.
+OBSERVATIONS = ('sensors', 'perfect')
+
 
 def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """Per centerline point (K, 3; x lateral, y forward): its lateral minus the truth's at the
@@ -34,38 +37,49 @@ def error_summary(per_frame: list[np.ndarray], frames: int) -> dict[str, float]:
     }
 
 
-def scenario_frame_errors(scenario, settings_list, times, seed: int = 0,
-                          urdf_path=None) -> list[dict[str, list[np.ndarray]]]:
+def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
+                          observation: str = 'sensors') -> list[dict[str, list[np.ndarray]]]:
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
-    one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared."""
+    one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared.
+
+    ``observation``: ``sensors`` renders each sensor's cloud; ``perfect`` gives both sensors'
+    settings the true surface sampled densely (SurfaceSampler): the method's own error."""
     from windrow_centerline.cloud import xyz_view  # noqa: PLC0415
+    from windrow_centerline.geometry import RigidTransform  # noqa: PLC0415
     from windrow_centerline.lending import GroundLender  # noqa: PLC0415
+    from windrow_centerline.params import DEFAULT_SENSOR_FRAMES  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
-    from windrow_centerline.sim.sensors import OusterModel, ZedModel  # noqa: PLC0415
+    from windrow_centerline.sim.sensors import OusterModel, SurfaceSampler, ZedModel  # noqa: PLC0415
     from windrow_centerline.sim.truth import truth_in_vehicle  # noqa: PLC0415
     from windrow_centerline.urdf import load_urdf  # noqa: PLC0415
 
+    if observation not in OBSERVATIONS:
+        msg = f"observation '{observation}' is not one of {', '.join(OBSERVATIONS)}"
+        raise ValueError(msg)
     tree = load_urdf(urdf_path or config_file(DEFAULT_URDF))
-    from windrow_centerline.params import DEFAULT_SENSOR_FRAMES  # noqa: PLC0415
-
-    raster = scenario.raster()
+    raster = scenario.raster() if observation == 'sensors' else None
     rng = np.random.default_rng(seed)
     errors = [{'ouster': [], 'zed': []} for _ in settings_list]
     lenders = [GroundLender() for _ in settings_list]
     for t in times:
         vehicle = scenario.drive.vehicle_to_world(float(t), scenario.surface)
         truth = truth_in_vehicle(scenario.followed, scenario.surface, vehicle).centre
+        if observation == 'perfect':
+            surface_points = SurfaceSampler().sample(scenario.surface, vehicle, rng)
         for sensor, model in (('ouster', OusterModel()), ('zed', ZedModel())):  # the LiDAR first: it lends
-            mount = tree.transform('base_link', DEFAULT_SENSOR_FRAMES[sensor])
-            layout, data = model.capture(scenario.surface, raster, vehicle @ mount, rng)
-            points = xyz_view(layout, data)
+            if observation == 'perfect':
+                points, mount = surface_points, RigidTransform.identity()
+            else:
+                mount = tree.transform('base_link', DEFAULT_SENSOR_FRAMES[sensor])
+                points = xyz_view(*model.capture(scenario.surface, raster, vehicle @ mount, rng))
             for index, settings in enumerate(settings_list):
                 line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False).centerline
                 errors[index][sensor].append(lateral_errors(line.xyz(), truth))
     return errors
 
 
-def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None) -> list[dict[str, dict]]:
+def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
+                    observation: str = 'sensors') -> list[dict[str, dict]]:
     """As scenario_frame_errors, summarised: one {sensor: error_summary} per settings."""
-    errors = scenario_frame_errors(scenario, settings_list, times, seed, urdf_path)
+    errors = scenario_frame_errors(scenario, settings_list, times, seed, urdf_path, observation)
     return [{sensor: error_summary(per_frame, len(times)) for sensor, per_frame in e.items()} for e in errors]

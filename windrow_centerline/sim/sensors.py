@@ -133,3 +133,27 @@ class ZedModel:
         keys = np.floor(points / self.voxel).astype(np.int64)
         _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
         return counts[inverse.reshape(-1)] >= 2
+
+
+@dataclass(frozen=True)
+class SurfaceSampler:
+    """Not a sensor: the true surface (soil and hay, no stubble) sampled on a jittered grid over
+    the ground about the detector's region, with no occlusion, noise or range limit.
+
+    What the detector gives on it is the method's own error (rows, ground model, fit); what a
+    sensor adds on top is the sensor's share.
+    """
+
+    spacing: float = 0.03  # [m]; 0.02 or 0.05 change the RMSEs by <= 0.02 cm, maxima by 0.1 cm
+    lateral: tuple[float, float] = (-3.0, 3.0)  # base_link x [m]
+    forward: tuple[float, float] = (3.0, 11.0)  # base_link y [m]
+
+    def sample(self, surface: Field, vehicle_to_world: RigidTransform, rng: np.random.Generator) -> np.ndarray:
+        """(N, 3) points in base_link: for each grid position the surface's height there."""
+        lateral, forward = np.meshgrid(np.arange(*self.lateral, self.spacing), np.arange(*self.forward, self.spacing))
+        ground = np.column_stack([lateral.ravel(), forward.ravel(), np.zeros(lateral.size)])
+        # jitter: a regular grid would beat with the cells and rows
+        ground[:, :2] += rng.uniform(-self.spacing / 2, self.spacing / 2, (ground.shape[0], 2))
+        world = vehicle_to_world.apply(ground)
+        world[:, 2] = surface.height(world[:, 0], world[:, 1])
+        return vehicle_to_world.inverse().apply(world)
