@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -210,8 +211,8 @@ def test_surface_sampler_lies_on_the_true_surface_about_the_vehicle():
 
 def test_the_papers_lean_on_sloped_ground_is_the_methods_own():
     # Seen perfectly (the true surface, no sensor), the paper's raw-z threshold still leans uphill on
-    # the 6 % cross slope: 9.3 cm RMSE over seeds 0-9, as with the sensors (11.3); the defaults' own
-    # error is the 1.5 cm ground roughness under the windrow and its 1 m rows (0.9 cm).
+    # the 6 % cross slope: 10.3 cm RMSE over seeds 0-4, with the sensors 11.3; the defaults' own
+    # error is the 1.5 cm ground roughness under the windrow and its 1 m rows (1.0 cm).
     from windrow_centerline.accuracy_cli import IMPROVED, PAPER  # noqa: PLC0415
     from windrow_centerline.evaluation import scenario_errors  # noqa: PLC0415
 
@@ -222,6 +223,22 @@ def test_the_papers_lean_on_sloped_ground_is_the_methods_own():
     assert improved['ouster']['frames_with_line'] == 1.0
     with pytest.raises(ValueError, match="observation 'ideal'"):
         scenario_errors(build('slope', 3.0, seed=2), [PAPER], [0.5], observation='ideal')
+
+
+def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
+    # The command's --observation reaches every candidate: both columns see the same surface (the
+    # stereo settings lent the LiDAR settings' ground on it), and the paper's lean is in its JSON.
+    from windrow_centerline.accuracy_cli import main  # noqa: PLC0415
+
+    out = tmp_path / 'perfect.json'
+    assert main(['--observation', 'perfect', '--scenarios', 'slope', '--seeds', '2', '--frames', '3',
+                 '--seconds', '3', '--workers', '1', '--json', str(out)]) == 0
+    assert 'seen by the true surface' in capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert figures['observation'] == 'perfect'
+    slope = figures['scenarios']['slope']
+    assert slope['paper']['ouster']['rmse'] > 0.05 and slope['default']['ouster']['rmse'] < 0.015
+    assert slope['default']['zed']['rmse'] == pytest.approx(slope['default']['ouster']['rmse'], abs=0.002)
 
 
 def test_accuracy_pools_the_errors_of_all_seeds():
