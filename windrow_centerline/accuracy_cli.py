@@ -2,7 +2,8 @@
 
 Renders each scenario's frames once per seed (both sensors) and scores every settings against
 the ground truth over the rows 4-10 m ahead: RMSE, p95, max per sensor, the errors of all seeds
-pooled (each seed draws another windrow, drive and sensor noise).
+pooled (each seed draws another windrow, drive and sensor noise). ``--observation perfect``
+gives the settings the true surface instead of the sensors' clouds: the method's own error.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Sensor models: Ouster OS0-128 and ZED2i by ray casting the field from their poses."""
+"""Sensor models: Ouster OS0-128 and ZED2i by ray casting the field from their poses; and a
+sampler of the true surface, to tell the detector's own error from the sensors'."""
 
 from __future__ import annotations
 
@@ -141,7 +142,8 @@ class SurfaceSampler:
     the ground about the detector's region, with no occlusion, noise or range limit.
 
     What the detector gives on it is the method's own error (rows, ground model, fit); what a
-    sensor adds on top is the sensor's share.
+    sensor adds on top is the sensor's share. The region covers the default grid (x +-2 m, y 4-10
+    m) and a metre beyond it.
     """
 
     spacing: float = 0.03  # [m]; 0.02 or 0.05 change the RMSEs by <= 0.02 cm, maxima by 0.1 cm
