@@ -222,7 +222,11 @@ class _Settings:
 
     def _check_each(self) -> None:
         for item in fields(self):  # type: ignore[arg-type]
-            _check_value(SPECS[item.name], getattr(self, item.name))
+            spec, value = SPECS[item.name], getattr(self, item.name)
+            if spec.type == 'string_array' and isinstance(value, list):  # a ROS string array; frozen: a tuple
+                value = tuple(value)
+                object.__setattr__(self, item.name, value)
+            _check_value(spec, value)  # a lone string is refused here
 
     @classmethod
     def from_values(cls, values: Mapping[str, Any]):  # noqa: ANN206 - the subclass
@@ -258,8 +262,6 @@ class DetectorSettings(_Settings):
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
 
     def __post_init__(self) -> None:
-        if isinstance(self.stereo_sensors, list):  # a ROS string array; a lone string is refused below
-            object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
         self._check_each()
         if self.x_min >= self.x_max:
             msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
@@ -365,8 +367,6 @@ class GuidanceSettings(_Settings):
     uncertain_sigma: float = SPECS['uncertain_sigma'].default
 
     def __post_init__(self) -> None:
-        if isinstance(self.stereo_sensors, list):  # a ROS string array; a lone string is refused below
-            object.__setattr__(self, 'stereo_sensors', tuple(self.stereo_sensors))
         self._check_each()
 
 
