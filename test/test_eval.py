@@ -12,6 +12,7 @@ import pytest
 from windrow_centerline.eval_cli import params_file_values, parse_value
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.evalbag import FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of, truth_summary
+from windrow_centerline.evaluation import error_summary
 from windrow_centerline.params import DetectorSettings
 
 
@@ -101,6 +102,18 @@ def test_truth_summary_by_hand():
     assert row['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.02, 0.03, 0.03]))))
     assert row['bias'] == pytest.approx(0.0, abs=1e-12) and row['max'] == pytest.approx(0.03)
     assert row['bands']['8-10 m']['rmse'] == pytest.approx(0.03)
+
+
+def test_error_summary_counts_the_points_over_the_bound():
+    # two frames of 100 errors each, all within 5.5 cm but two set to 6.5 and -7.5 cm
+    errors = [np.arange(100) * 0.0005 + 0.005, -np.arange(100) * 0.0005]
+    errors[0][[60, 70]] = [0.065, -0.075]
+    summary = error_summary(errors, 3)
+    assert summary['points'] == 200 and summary['over_bound'] == 2 and summary['bound'] == pytest.approx(0.06)
+    assert summary['p99'] == pytest.approx(np.percentile(np.abs(np.concatenate(errors)), 99))
+    assert summary['max'] == pytest.approx(0.075) and summary['frames_with_line'] == pytest.approx(2 / 3)
+    assert error_summary(errors, 2, bound=0.09)['over_bound'] == 0
+    assert error_summary([np.array([np.nan])], 1)['over_bound'] == 0
 
 
 def test_simulated_slice_truth_error(slices):

@@ -238,6 +238,8 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     assert figures['observation'] == 'perfect'
     slope = figures['scenarios']['slope']
     assert slope['paper']['ouster']['rmse'] > 0.05 and slope['default']['ouster']['rmse'] < 0.015
+    # the paper's lean puts rows over the 6 cm bound, the defaults' none
+    assert slope['paper']['ouster']['over_bound'] > 0 and slope['default']['ouster']['over_bound'] == 0
     assert slope['default']['zed']['rmse'] == pytest.approx(slope['default']['ouster']['rmse'], abs=0.002)
 
 

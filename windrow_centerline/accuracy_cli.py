@@ -1,9 +1,10 @@
 """windrow_centerline_accuracy: lateral error of detector settings on the simulated scenario set.
 
 Renders each scenario's frames once per seed (both sensors) and scores every settings against
-the ground truth over the rows 4-10 m ahead: RMSE, p95, max per sensor, the errors of all seeds
-pooled (each seed draws another windrow, drive and sensor noise). ``--observation perfect``
-gives the settings the true surface instead of the sensors' clouds: the method's own error.
+the ground truth over the rows 4-10 m ahead: RMSE, p95, p99, max per sensor and how many centerline
+points are more than the 6 cm target off, the errors of all seeds pooled (each seed draws another
+windrow, drive and sensor noise). ``--observation perfect`` gives the settings the true surface
+instead of the sensors' clouds: the method's own error.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import sys
 
 import numpy as np
 
-from windrow_centerline.evaluation import OBSERVATIONS, error_summary, scenario_frame_errors
+from windrow_centerline.evaluation import MAX_ERROR_TARGET, OBSERVATIONS, error_summary, scenario_frame_errors
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, build
 
@@ -65,12 +66,14 @@ def main(argv: list[str] | None = None) -> int:
     summaries = {name: pooled(results, name, args.seeds) for name in args.scenarios}
     seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
     print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}')
-    print(f"{'scenario':11s} {'settings':9s} {'Ouster RMSE/p95/max cm':>24s} {'ZED RMSE/p95/max cm':>22s}")
+    bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
+    print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {bound_cm} cm off / all')
+    print(f"{'scenario':11s} {'settings':10s} {'Ouster':>34s} {'ZED':>34s}")
     for name in args.scenarios:
         for label, summary in zip(CANDIDATES, summaries[name]):
-            cells = [f"{summary[s]['rmse'] * 100:5.1f} {summary[s]['p95'] * 100:5.1f} {summary[s]['max'] * 100:5.1f}"
-                     for s in ('ouster', 'zed')]
-            print(f'{name:11s} {label:9s} {cells[0]:>24s} {cells[1]:>22s}')
+            cells = [' '.join(f'{summary[s][key] * 100:5.1f}' for key in ('rmse', 'p95', 'p99', 'max'))
+                     + f" {summary[s]['over_bound']:5d}/{summary[s]['points']:<5d}" for s in ('ouster', 'zed')]
+            print(f'{name:11s} {label:10s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
     if args.json:
         with open(args.json, 'w') as out:
             json.dump({'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,

@@ -99,7 +99,10 @@ def print_summary(result: dict) -> None:
     for sensor, row in result['truth'].items():
         bands = '  '.join(f"{b} {r['rmse'] * 100:.1f}" for b, r in row['bands'].items())
         print(f"  {sensor} vs ground truth: RMSE {row['rmse'] * 100:.2f} cm, p95 {row['p95'] * 100:.2f} cm, "
-              f"bias {row['bias'] * 100:+.2f} cm, frames with a line {row['frames_with_line'] * 100:.0f}%  ({bands})")
+              f"p99 {row['p99'] * 100:.2f} cm, max {row['max'] * 100:.2f} cm "
+              f"({row['over_bound']} of {row['points']} points over {row['bound'] * 100:g} cm), "
+              f"bias {row['bias'] * 100:+.2f} cm, "
+              f"frames with a line {row['frames_with_line'] * 100:.0f}%  ({bands})")
 
 
 def csv_rows(results: list[dict]) -> str:

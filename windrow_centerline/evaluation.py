@@ -8,6 +8,8 @@ from windrow_centerline.sim.truth import lateral_at
 
 # How the accuracy evaluation observes a scenario: its sensor models, or the true surface itself.
 OBSERVATIONS = ('sensors', 'perfect')
+# The accuracy target's bound: no centerline point further off while a windrow is in view [m].
+MAX_ERROR_TARGET = 0.06
 
 
 def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -19,20 +21,25 @@ def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return line[:, 0] - lateral_at(np.asarray(truth, dtype=np.float64).reshape(-1, 3), line[:, 1])
 
 
-def error_summary(per_frame: list[np.ndarray], frames: int) -> dict[str, float]:
-    """RMSE, p95 and max of |error|, bias, over all points; share of frames with a line."""
+def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_ERROR_TARGET) -> dict[str, float]:
+    """RMSE, p95, p99 and max of |error|, bias, over all points; how many points are more than
+    ``bound`` off (a maximum only grows with the sample, a count per point does not); share of
+    frames with a line."""
     values = np.concatenate([e[np.isfinite(e)] for e in per_frame]) if per_frame else np.empty(0)
     with_line = sum(1 for e in per_frame if np.isfinite(e).any())
     if values.size == 0:
         nan = float('nan')
-        return {'rmse': nan, 'p95': nan, 'max': nan, 'bias': nan, 'points': 0,
-                'frames_with_line': with_line / frames if frames else nan}
+        return {'rmse': nan, 'p95': nan, 'p99': nan, 'max': nan, 'bias': nan, 'points': 0,
+                'bound': bound, 'over_bound': 0, 'frames_with_line': with_line / frames if frames else nan}
     return {
         'rmse': float(np.sqrt(np.mean(values**2))),
         'p95': float(np.percentile(np.abs(values), 95)),
+        'p99': float(np.percentile(np.abs(values), 99)),
         'max': float(np.max(np.abs(values))),
         'bias': float(np.mean(values)),
         'points': int(values.size),
+        'bound': bound,
+        'over_bound': int(np.count_nonzero(np.abs(values) > bound)),
         'frames_with_line': with_line / frames if frames else float('nan'),
     }
 

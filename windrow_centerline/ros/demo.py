@@ -20,7 +20,7 @@ from windrow_centerline.bagread import PATH_TYPE, open_reader, read_paths
 from windrow_centerline.bagwrite import OUSTER_TOPIC, TRUTH_TOPIC
 from windrow_centerline.dds import apply_loopback_environment, loopback_environment
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.evaluation import MAX_ERROR_TARGET, error_summary, lateral_errors
 from windrow_centerline.hil import table, write_report
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 
@@ -136,9 +136,12 @@ def main(argv: list[str] | None = None) -> int:
                                         np.array([np.nanmean(e) if np.isfinite(e).any() else np.nan for e in per_frame]))
     if accuracy:
         print('\nlateral error against the ground truth, rows 4-10 m ahead:')
-        print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {'bias cm':>8s} {'frames with a line':>19s}")
+        over_label = f'over {MAX_ERROR_TARGET * 100:g} cm'
+        print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {over_label:>10s} {'bias cm':>8s} "
+              f"{'frames with a line':>19s}")
         for sensor, row in accuracy.items():
-            print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} "
+            over = f"{row['over_bound']}/{row['points']}"
+            print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} {over:>10s} "
                   f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
             ok &= row['rmse'] < MAX_RMSE
     guidance = guidance_figures(recorder, truths)
