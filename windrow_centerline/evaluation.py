@@ -23,8 +23,8 @@ def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
 
 def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_ERROR_TARGET) -> dict[str, float]:
     """RMSE, p95, p99 and max of |error|, bias, over all points; how many points are more than
-    ``bound`` off (a maximum only grows with the sample, a count per point does not); share of
-    frames with a line."""
+    ``bound`` off (a maximum grows with the sample, the share of points over a bound does not);
+    share of frames with a line."""
     values = np.concatenate([e[np.isfinite(e)] for e in per_frame]) if per_frame else np.empty(0)
     with_line = sum(1 for e in per_frame if np.isfinite(e).any())
     if values.size == 0:
