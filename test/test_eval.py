@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 import subprocess
 import sys
@@ -151,6 +153,11 @@ def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
     assert chosen['ground_model'] == 'row_line' and chosen['centerline_fit'] == 'quadratic'
     rows = (tmp_path / 'sweep.csv').read_text().splitlines()
     assert len(rows) == 3 and rows[0].startswith('bag,settings,pairs')
+    # the tail columns: on 6 % slope the paper's raw heights lean the line over 6 cm, the row line does not
+    by_model = {json.loads(r['settings'])['ground_model']: r for r in csv.DictReader(rows)}
+    assert int(by_model['none']['ouster_points_over_6cm']) > 0 and int(by_model['row_line']['ouster_points_over_6cm']) == 0
+    assert float(by_model['row_line']['ouster_max_m']) < 0.06 < float(by_model['none']['ouster_max_m'])
+    assert int(by_model['row_line']['ouster_points']) > 0
 
 
 def test_eval_command_errors(tmp_path, slices):

@@ -28,6 +28,7 @@ import numpy as np
 from windrow_centerline import params
 from windrow_centerline.errors import SettingsError, WindrowError
 from windrow_centerline.evalbag import SCORES, agreement_summary, bag_lines, truth_summary
+from windrow_centerline.evaluation import MAX_ERROR_TARGET
 from windrow_centerline.hil import write_atomically
 
 
@@ -105,16 +106,29 @@ def print_summary(result: dict) -> None:
               f"frames with a line {row['frames_with_line'] * 100:.0f}%  ({bands})")
 
 
+def _truth_cell(truth: dict, sensor: str, key: str) -> str:
+    """One ground-truth figure for the CSV: counts as integers, metres to 0.1 mm, '' without truth."""
+    if sensor not in truth:
+        return ''
+    value = truth[sensor][key]
+    return str(value) if isinstance(value, int) else f'{value:.4f}'
+
+
 def csv_rows(results: list[dict]) -> str:
     out = io.StringIO()
     writer = csv.writer(out)
+    sensors = ('ouster', 'zed')
+    bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
+    # the tail columns come after the RMSEs, so scripts reading the older columns by position still work
+    tail = [(s, key) for s in sensors for key in ('p99', 'max', 'over_bound', 'points')]
+    tail_names = {'p99': 'p99_m', 'max': 'max_m', 'over_bound': f'points_over_{bound_cm}cm', 'points': 'points'}
     writer.writerow(['bag', 'settings', 'pairs', 'score_mean', 'score_std', 'score_median', 'score_min', 'score_max',
-                     'ouster_rmse_m', 'zed_rmse_m'])
+                     *(f'{s}_rmse_m' for s in sensors), *(f'{s}_{tail_names[key]}' for s, key in tail)])
     for result in results:
         a, truth = result['agreement'], result['truth']
         writer.writerow([result['bag'], json.dumps(result['values'], sort_keys=True), a['frames'],
                          *(f"{a[k]:.4f}" for k in ('mean', 'std', 'median', 'min', 'max')),
-                         *(f"{truth[s]['rmse']:.4f}" if s in truth else '' for s in ('ouster', 'zed'))])
+                         *(_truth_cell(truth, s, 'rmse') for s in sensors), *(_truth_cell(truth, s, key) for s, key in tail)])
     return out.getvalue()
 
 
