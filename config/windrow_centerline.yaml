@@ -53,6 +53,8 @@ windrow_centerline:
     centerline_fit: quadratic
     # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are smoothed away, real bends of the windrow kept; 0 is the pure fit.
     fit_residual_sigma: 0.02
+    # line/quadratic: a row whose cells within 0.6 m of its centre hold, per cell, fewer than this share of the points of its cells 1.2 m or more from it (those with min_points_per_cell) lies in the shadow of a nearer, taller part of the windrow; its centroid sees only what shows past that part, so the fit gives its point (its residual is not kept). 0: off.
+    shadow_point_ratio: 0.15
     # Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under each row, as uneven ground has it), grid_slope (a height per row and one cross slope for the grid, the near rows weighing most) or lidar_rows (for stereo_ground_model).
     ground_model: row_line
     # ground_model for the clouds of stereo_sensors. Far stereo rows come out blurred (on the real ZED frame 7-10 m ahead the windrow's flanks 5-19 cm high, the ground right of it not reached within the grid), so a line per row of its own tilts. lidar_rows: grid_slope with each row tilted as the latest LiDAR cloud's ground line (stamped within 0.15 s) tilts against its mean; grid_slope while there is none.

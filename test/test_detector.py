@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from reference_port import reference_centerline
-from windrow_centerline.detector import detect, moving_average
+from windrow_centerline.detector import detect, moving_average, shadowed_rows
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.params import DetectorSettings
@@ -281,6 +281,42 @@ def test_robust_fit_is_not_bent_by_one_bad_row():
     bad = line.forward == 6.5
     assert abs(line.lateral_raw[bad][0]) > 0.08
     np.testing.assert_allclose(line.lateral, 0.0, atol=0.02)
+
+
+def test_shadowed_rows_compare_the_crest_cells_with_the_ground_beside():
+    cells = np.arange(-1.6, 1.7, 0.4)  # 9 cells of 0.4 m
+    counts = np.array([
+        [20, 20, 20, 2, 3, 2, 20, 20, 20],  # crest 7 / 3 a cell, ground 20: 0.12 of it
+        [20, 20, 30, 40, 40, 40, 30, 20, 20],  # a windrow seen: more points than the ground
+        [20, 20, 20, 8, 8, 8, 20, 20, 20],  # 0.4 of the ground: sparse, not hidden
+        [0, 0, 0, 0, 3, 0, 0, 0, 0],  # no ground points to compare with
+    ])
+    np.testing.assert_array_equal(shadowed_rows(counts, np.zeros(4), cells, 0.3), [True, False, False, False])
+    # crest: the cells within 0.6 m of the centre (0.4-1.2 here), ground: 1.2 m or more (-1.6 ... -0.4)
+    np.testing.assert_array_equal(shadowed_rows(counts[:1], np.array([0.8]), cells, 0.3), [False])
+    assert not shadowed_rows(counts, np.zeros(4), cells, 0.0).any()
+
+
+def test_row_in_shadow_is_given_by_the_fit():
+    # The 8-9 m row hidden behind a nearer part of the windrow (as a taller lump hides a lower
+    # wide one from the Ouster): no points on it but a sparse patch of its left flank, one in
+    # seven, 0.1-0.7 m left of the centre; the ground beside shows. Its centroid leans to the
+    # patch (measured 4.9 cm); kept as a residual that is the row's point. In shadow, the fit of
+    # the rows either side gives it (measured 0.6 cm: the Huber fit still leans a little to it).
+    scene = RidgeScene(offset=0.1, width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    across = points[:, 0] - scene.offset
+    hidden = (points[:, 1] >= 8.0) & (points[:, 1] < 9.0) & (np.abs(across) < 1.2)
+    patch = (across > -0.7) & (across < -0.1) & (np.arange(len(points)) % 7 == 0)
+    points = points[~hidden | patch]
+    line = run(points, POINTS).centerline
+    np.testing.assert_array_equal(line.shadowed, line.forward == 8.5)
+    assert line.lateral_raw[line.shadowed][0] - scene.offset < -0.03
+    np.testing.assert_allclose(line.lateral, scene.offset, atol=0.01)
+    kept = run(points, DetectorSettings(shadow_point_ratio=0.0)).centerline
+    assert not kept.shadowed.any()
+    assert kept.lateral[line.shadowed][0] - scene.offset < -0.03
+    assert not run(points, DetectorSettings(centerline_fit='moving_average')).centerline.shadowed.any()
 
 
 def test_few_rows_fall_back_to_a_line_or_the_centroids():

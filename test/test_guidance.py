@@ -3,6 +3,7 @@ windrow state's hysteresis, several ridges, and no windrow on an empty field."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 
 import numpy as np
@@ -147,6 +148,18 @@ def test_follower_with_one_sensor_going_quiet():
     assert follower.check_inputs(0.95) == DETECTED
     assert follower.check_inputs(5.0) == LOST  # nothing from anyone: lost, said so
     assert 'no sensor is sending' in follower.windrow.reason
+
+
+def test_rows_in_shadow_do_not_reach_the_track():
+    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings())
+    for k in range(5):
+        follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
+    hidden = line(0.1)
+    hidden.lateral_raw[3] = -0.2  # the row 7-8 m ahead: only an edge showed past a nearer part
+    result = follower.on_line('ouster', replace(hidden, shadowed=ROWS == 3), 0.5, 0.5)
+    np.testing.assert_array_equal(result.fused.rows, [0, 1, 2, 4, 5])
+    assert follower.stats.rows_in_shadow == 1 and follower.stats.rows_rejected == 0
+    np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=1e-3)
 
 
 def test_hundred_metres_of_empty_field_never_detected():

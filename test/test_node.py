@@ -171,6 +171,7 @@ def test_diagnostics_by_value(node):
     level, message, values = probe.latest_diagnostics('zed')
     assert level == 0 and message == '6 rows'
     assert values['rows_found'] == '6'
+    assert values['rows_in_shadow'] == '0'
     assert values['ground_model'] == 'lidar_rows (no LiDAR cloud within 0.15 s: grid_slope)'  # 1 s apart
     assert values['points_in_grid'] == str(want.points_in_grid)
     assert values['messages_rejected'] == '0'

@@ -9,7 +9,8 @@ smoothed with a shrinking moving average; the ridge points are the highest
 
 The defaults change what the figures showed to fall short: heights above a ground model,
 ridges per row (the one followed kept), each ridge's centre from its points in a symmetric
-window (``row_centroid: points``), and a robust fit of the row centres instead of the average.
+window (``row_centroid: points``), and a robust fit of the row centres instead of the average,
+which also gives the rows hidden behind a nearer part of the windrow (``shadow_point_ratio``).
 
 Index arithmetic is done in float64 like the reference (float32 points, double
 bounds), so cell membership matches it point for point.
@@ -32,6 +33,10 @@ _STRIPS_PER_CELL = 2
 _BIN_WIDTH = 0.01
 # float32 rounding of the cheap pre-filter is far below this [m]; exact tests follow in float64.
 _PREFILTER_SLACK = 1e-3
+# A row's cells this near its centre [m] are the windrow's crest, this far or further its ground
+# (windrows are 1-2 m wide): see shadowed_rows.
+_SHADOW_CREST = 0.6
+_SHADOW_GROUND = 1.2
 
 
 @dataclass(frozen=True)
@@ -73,6 +78,7 @@ class Centerline:
     crest: np.ndarray | None = None  # highest cell of the ridge above the row's ground line [m]
     ridges: np.ndarray | None = None  # ridges found in the row (more than one: a neighbour)
     neighbour: np.ndarray | None = None  # lateral centroid of the nearest other ridge; NaN: none
+    shadowed: np.ndarray | None = None  # the row lies in the shadow of a nearer part (see shadowed_rows)
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -89,14 +95,15 @@ class Centerline:
     def take(self, keep: np.ndarray) -> Centerline:
         """The rows where ``keep`` (a bool per row) holds."""
         arrays = ('rows', 'forward', 'lateral', 'height', 'lateral_raw', 'forward_raw', 'points', 'crest',
-                  'ridges', 'neighbour')
+                  'ridges', 'neighbour', 'shadowed')
         return replace(self, **{name: getattr(self, name)[keep] for name in arrays if getattr(self, name) is not None})
 
     @classmethod
     def empty(cls, forward_axis: str = 'y') -> Centerline:
         nothing = np.empty(0)
         no_rows = np.empty(0, dtype=np.int64)
-        return cls(no_rows, nothing, nothing, nothing, nothing, forward_axis, nothing, nothing, nothing, no_rows, nothing)
+        return cls(no_rows, nothing, nothing, nothing, nothing, forward_axis, nothing, nothing, nothing, no_rows, nothing,
+                   np.empty(0, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -555,8 +562,29 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     # where they lie, not at the row's middle (the paper's cells keep the middle)
     forward = ridge_forward[chosen] if settings.row_centroid == 'points' and region is not None \
         else settings.row_centres[rows]
+    # only a fit has something better to give a shadowed row (the moving average is the paper's)
+    shadow_ratio = 0.0 if settings.centerline_fit == 'moving_average' else settings.shadow_point_ratio
+    shadowed = shadowed_rows(grid.counts[rows], lateral, cell_lateral, shadow_ratio, settings.min_points_per_cell)
     return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
-                      ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour)
+                      ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour, shadowed)
+
+
+def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.ndarray, ratio: float,
+                  min_points: int = 1) -> np.ndarray:
+    """Per row (``row_counts``: its cells' point counts; ``lateral``: its centre), whether its
+    cells within _SHADOW_CREST of the centre hold, per cell, fewer than ``ratio`` times the
+    points of its cells _SHADOW_GROUND or further out that have ``min_points`` (cells outside
+    the sensor's view do not count as ground). A windrow faces the sensor and gets more
+    points than the ground beside it; far fewer means a nearer, taller part hides it, and the
+    centroid is only the edges that show past that part (0: never)."""
+    if ratio <= 0 or row_counts.size == 0:
+        return np.zeros(lateral.shape, dtype=bool)
+    distance = np.abs(cell_lateral[None, :] - lateral[:, None])
+    crest, ground = distance <= _SHADOW_CREST, (distance >= _SHADOW_GROUND) & (row_counts >= min_points)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        crest_mean = np.where(crest, row_counts, 0).sum(axis=1) / crest.sum(axis=1)
+        ground_mean = np.where(ground, row_counts, 0).sum(axis=1) / ground.sum(axis=1)
+    return (ground_mean > 0) & (crest_mean < ratio * ground_mean)  # NaN (no such cells) compares False
 
 
 def _weighted_polyfit(x: np.ndarray, y: np.ndarray, degree: int, weights: np.ndarray) -> np.ndarray:
@@ -610,7 +638,8 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
     moving_average: the reference's shrinking moving average over the rows found. line /
     quadratic: a robust fit of the centroids against where their points lie along the row,
     read off at the row centres (a quadratic needs four rows, a line two; fewer: as found);
-    of each row's residual r the part r^2 / (r^2 + fit_residual_sigma^2) is kept.
+    of each row's residual r the part r^2 / (r^2 + fit_residual_sigma^2) is kept, none of a
+    shadowed row's (its centroid is what shows past a nearer part, not the windrow's centre).
     """
     raw = centerline.lateral_raw
     if settings.centerline_fit == 'moving_average':
@@ -625,7 +654,10 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
             if sigma > 0:
                 # keep what a row says beyond noise: a real bend of the windrow is not smoothed away
                 residual = raw - np.polyval(coefficients, along)
-                lateral = lateral + residual**2 / (residual**2 + sigma**2) * residual
+                kept = residual**2 / (residual**2 + sigma**2)
+                if centerline.shadowed is not None:
+                    kept = np.where(centerline.shadowed, 0.0, kept)
+                lateral = lateral + kept * residual
         else:
             lateral = raw.copy()
     return replace(centerline, lateral=lateral)

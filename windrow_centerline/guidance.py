@@ -122,6 +122,7 @@ class FollowerStats:
     frames: int = 0
     rows_used: int = 0
     rows_rejected: int = 0
+    rows_in_shadow: int = 0  # rows left out because a nearer part of the windrow hid them (detector.shadowed_rows)
     neighbour_rows: int = 0  # rows of the latest frames that held another ridge
     neighbour_lateral: float = math.nan  # median lateral of the nearest other ridge, latest frame
     stale: dict[str, str] = field(default_factory=dict)
@@ -205,6 +206,7 @@ class Follower:
 
         Its rows are gated against the predicted track; the inliers replace the sensor's latest
         line; the fresh sensors' lines are fused row by row, and the fused rows update the track.
+        A row in shadow is left out: its centroid is only what showed past a nearer part.
         Updating with the fused rows rather than with each sensor in turn keeps the sensors'
         small mutual offsets from zig-zagging the track; as each line takes part in about as many
         updates as there are fresh sensors, its variance is counted that many times.
@@ -218,8 +220,9 @@ class Follower:
 
         forward = line.forward_raw if line.forward_raw is not None else line.forward
         predicted_state, predicted_covariance = self.tracker.predicted(stamp, speed, yaw_rate)
+        in_shadow = line.shadowed if line.shadowed is not None else np.zeros(len(line), dtype=bool)
         used = self.tracker.gate(forward, line.lateral_raw, sigma, s.outlier_gate,
-                                 predicted_state, predicted_covariance)
+                                 predicted_state, predicted_covariance) & ~in_shadow
         self.latest[sensor] = SensorLine(line.take(used), sigma[used], stamp, received)
         fresh = self.fresh_sensors(received)
         fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
@@ -233,14 +236,15 @@ class Follower:
         state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead)
         if state == LOST and (previous != LOST or not seen):
             self.tracker.reset()  # a new windrow starts a new track
-        self._count(line, used)
+        self._count(line, used, in_shadow)
         guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state != LOST else None
         return FollowResult(fused, tuple(fresh), state, guidance)
 
-    def _count(self, line: Centerline, used: np.ndarray) -> None:
+    def _count(self, line: Centerline, used: np.ndarray, in_shadow: np.ndarray) -> None:
         self.stats.frames += 1
         self.stats.rows_used += int(used.sum())
-        self.stats.rows_rejected += int(used.size - used.sum())
+        self.stats.rows_in_shadow += int(in_shadow.sum())
+        self.stats.rows_rejected += int(used.size - used.sum() - in_shadow.sum())
         if line.neighbour is not None and line.neighbour.size:
             others = line.neighbour[np.isfinite(line.neighbour)]
             self.stats.neighbour_rows = int(others.size)

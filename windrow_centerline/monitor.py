@@ -23,6 +23,7 @@ class SensorMonitor:
     last_rejection: str = ''
     points_in_grid: int = 0
     rows_found: int = 0
+    rows_in_shadow: int = 0  # of those, rows the fit gives (detector.shadowed_rows)
     ground: str = ''  # the ground model the last cloud was detected with (and whether one was lent)
     stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
     lost: int = 0  # clouds the publisher sent that never reached the callback (sequence gaps)
@@ -69,13 +70,14 @@ class SensorMonitor:
         self._push(self.transport_ms, milliseconds)
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
-                     stages: dict[str, float] | None = None) -> None:
+                     stages: dict[str, float] | None = None, rows_in_shadow: int = 0) -> None:
         self.processed += 1
         self._push(self.processing_ms, elapsed_ms)
         for stage, ms in (stages or {}).items():
             self._push(self.stage_ms.setdefault(stage, deque()), ms)
         self.points_in_grid = points_in_grid
         self.rows_found = rows_found
+        self.rows_in_shadow = rows_in_shadow
 
     def on_rejected(self, reason: str, text: str) -> None:
         self.rejected[reason] += 1
@@ -99,6 +101,7 @@ class SensorMonitor:
             'processing_ms_max': f'{max(times):.3f}' if times else 'nan',
             'points_in_grid': str(self.points_in_grid),
             'rows_found': str(self.rows_found),
+            'rows_in_shadow': str(self.rows_in_shadow),
             'ground_model': self.ground,
             'messages_received': str(self.received),
             'messages_processed': str(self.processed),

@@ -108,6 +108,12 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]: noise-sized ones are '
               'smoothed away, real bends of the windrow kept; 0 is the pure fit.',
               minimum=0.0, maximum=1.0, detector=True),
+    ParamSpec('shadow_point_ratio', 'double', 0.15,
+              'line/quadratic: a row whose cells within 0.6 m of its centre hold, per cell, fewer than this share '
+              'of the points of its cells 1.2 m or more from it (those with min_points_per_cell) lies in the shadow of a nearer, taller part of '
+              'the windrow; its centroid sees only what shows past that part, so the fit gives its point (its '
+              'residual is not kept). 0: off.',
+              minimum=0.0, maximum=1.0, detector=True),
     ParamSpec('ground_model', 'string', 'row_line',
               'Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the '
               "paper), row_line (a line fitted to the row's lower cells is subtracted: the ground's tilt under "
@@ -252,6 +258,7 @@ class DetectorSettings(_Settings):
     smoothing_window: int = SPECS['smoothing_window'].default
     centerline_fit: str = SPECS['centerline_fit'].default
     fit_residual_sigma: float = SPECS['fit_residual_sigma'].default
+    shadow_point_ratio: float = SPECS['shadow_point_ratio'].default
     ground_model: str = SPECS['ground_model'].default
     stereo_ground_model: str = SPECS['stereo_ground_model'].default
     stereo_sensors: tuple[str, ...] = tuple(SPECS['stereo_sensors'].default)

@@ -319,7 +319,9 @@ class WindrowCenterlineNode(Node):
         self.publish_guidance(self.follower.on_line(sensor.name, centerline, cloud.stamp, time.monotonic()), header)
         finished = time.perf_counter()
         stages['publish'] = (finished - core_done) * 1e3
-        sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages)
+        shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
+        sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
+                                    shadowed)
 
     def _reject(self, sensor: SensorState, reason: str, text: str) -> None:
         sensor.monitor.on_rejected(reason, text)
@@ -406,6 +408,7 @@ class WindrowCenterlineNode(Node):
             'fused_sensors': ', '.join(result.fused_sensors) if result else '',
             **{f'stale_{name}': why for name, why in stats.stale.items()},
             'frames': str(stats.frames), 'rows_used': str(stats.rows_used), 'rows_rejected_outliers': str(stats.rows_rejected),
+            'rows_in_shadow': str(stats.rows_in_shadow),
             'neighbour_rows': str(stats.neighbour_rows),
             'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
             'motion': (f'odometry {self.odometry_topic}' if self.follower.odometry_fresh(now)
