@@ -109,10 +109,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'smoothed away, real bends of the windrow kept; 0 is the pure fit.',
               minimum=0.0, maximum=1.0, detector=True),
     ParamSpec('shadow_point_ratio', 'double', 0.15,
-              'line/quadratic: a row whose cells within 0.6 m of its centre hold, per cell, fewer than this share '
-              'of the points of its cells 1.2 m or more from it (those with min_points_per_cell) lies in the shadow of a nearer, taller part of '
-              'the windrow; its centroid sees only what shows past that part, so the fit gives its point (its '
-              'residual is not kept). 0: off.',
+              'line/quadratic: a row whose cells within 0.6 m of its centre hold, per cell, fewer than this '
+              'share of the points of its cells 1.2 m or more from it (those with min_points_per_cell) lies in '
+              'the shadow of a nearer, taller part of the windrow; its centroid sees only what shows past that '
+              'part, so the fit gives its point (its residual is not kept). 0: off.',
               minimum=0.0, maximum=1.0, detector=True),
     ParamSpec('ground_model', 'string', 'row_line',
               'Height reference per row for LiDAR clouds (sensors not in stereo_sensors): none (raw z, the '
