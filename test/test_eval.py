@@ -11,9 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from windrow_centerline.eval_cli import params_file_values, parse_value
 from windrow_centerline.errors import SettingsError
-from windrow_centerline.evalbag import FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of, truth_summary
+from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of,
+                                        rows_summary, truth_summary)
+from windrow_centerline.settings_args import params_file_values, parse_value, sweep_combinations, values_from
 from windrow_centerline.evaluation import error_summary
 from windrow_centerline.params import DetectorSettings
 
@@ -174,6 +175,46 @@ def test_parse_value_types():
     assert parse_value('min_points_per_cell', '7') == 7
     with pytest.raises(SettingsError, match='takes a double'):
         parse_value('x_min', 'left')
+    # a string array's items are joined by + (a sweep's values are split at commas)
+    assert parse_value('stereo_sensors', 'zed+zed_rear') == ['zed', 'zed_rear']
+    assert parse_value('stereo_sensors', '') == []
+    assert DetectorSettings.from_values({'stereo_sensors': parse_value('stereo_sensors', 'a+b')}).stereo_sensors \
+        == ('a', 'b')
+
+
+def test_settings_from_the_command_line(tmp_path):
+    # --params, then each --set on top; a sweep's combinations on top of that, each checked whole
+    paper = Path(__file__).resolve().parents[1] / 'config' / 'windrow_centerline_paper.yaml'
+    values = values_from(paper, ['min_points_per_cell=3'])
+    assert values['centerline_fit'] == 'moving_average' and values['min_points_per_cell'] == 3
+    swept, combos = sweep_combinations(values, ['x_grid_resolution=0.2,0.4', 'use_median=true,false'])
+    assert swept == ['x_grid_resolution', 'use_median'] and len(combos) == 4
+    assert all(c['centerline_fit'] == 'moving_average' and c['min_points_per_cell'] == 3 for c in combos)
+    assert {(c['x_grid_resolution'], c['use_median']) for c in combos} == {(0.2, True), (0.2, False),
+                                                                           (0.4, True), (0.4, False)}
+    assert sweep_combinations({}, []) == ([], [{}])
+    with pytest.raises(SettingsError, match="--set takes NAME=VALUE, got 'x_min'"):
+        values_from(None, ['x_min'])
+    with pytest.raises(SettingsError, match='--sweep takes NAME=V1,V2'):
+        sweep_combinations({}, ['=1,2'])
+    with pytest.raises(SettingsError, match=r'x_min \(3.0\) must be less than x_max \(2.0\)'):
+        sweep_combinations({'x_max': 2.0}, ['x_min=1,3'])
+    with pytest.raises(SettingsError, match='cannot read params file'):
+        values_from(tmp_path / 'missing.yaml', [])
+
+
+def test_rows_in_shadow_are_counted_per_sensor():
+    # three Ouster clouds (one without a line) and one ZED cloud; 2 of the Ouster's 8 rows in shadow
+    lines = [FrameLine('ouster', 0.0, 0.0, line(0.0), np.arange(6), None, np.array([0, 1, 0, 0, 0, 1], bool)),
+             FrameLine('ouster', 0.1, 0.1, line(0.0, (4.5, 5.5)), np.arange(2), None, np.zeros(2, bool)),
+             FrameLine('ouster', 0.2, 0.2, np.empty((0, 3)), np.empty(0, np.int64), None, np.zeros(0, bool)),
+             frame(0.0, sensor='zed', recorded=0.01)]  # made without the flags: none counted
+    rows = rows_summary(lines)
+    assert rows['ouster'] == {'frames': 3, 'frames_with_line': 2, 'rows': 8, 'rows_in_shadow': 2}
+    assert rows['zed'] == {'frames': 1, 'frames_with_line': 1, 'rows': 6, 'rows_in_shadow': 0}
+    assert agreement_summary(lines)['rows'] == rows
+    # a band keeps each row's flag with it
+    assert int(np.count_nonzero(lines[0].in_band(8.0, 10.0).shadowed)) == 1
 
 
 def test_results_bag_has_clouds_lines_markers_and_scores(slices, tmp_path):

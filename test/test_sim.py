@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,3 +258,32 @@ def test_accuracy_pools_the_errors_of_all_seeds():
     assert ouster['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.04]))))
     assert ouster['max'] == pytest.approx(0.04) and ouster['points'] == 4
     assert ouster['frames_with_line'] == pytest.approx(3 / 4)
+
+
+def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
+    # The paper's params file scored as 'yours' next to the built-in paper candidate: the same
+    # frames and settings, so the same figures (and far from the defaults' on the 6 % slope).
+    from windrow_centerline.accuracy_cli import main  # noqa: PLC0415
+
+    paper_file = Path(__file__).resolve().parents[1] / 'config' / 'windrow_centerline_paper.yaml'
+    out = tmp_path / 'yours.json'
+    quick = ['--scenarios', 'slope', '--seeds', '2', '--frames', '2', '--seconds', '2', '--workers', '1']
+    assert main([*quick, '--candidates', 'paper', 'default', '--params', str(paper_file), '--json', str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert list(figures['settings']) == ['paper', 'default', 'yours']
+    assert figures['settings']['default'] == {} and figures['settings']['yours']['centerline_fit'] == 'moving_average'
+    slope = figures['scenarios']['slope']
+    assert slope['yours'] == slope['paper'] and slope['paper']['ouster']['rmse'] > 3 * slope['default']['ouster']['rmse']
+    # a sweep: one candidate per combination, named by its values; --set applies to all of them
+    assert main([*quick, '--candidates', 'none', '--set', 'ground_model=none', '--sweep', 'centerline_fit=moving_average,line',
+                 '--json', str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert list(figures['settings']) == ['centerline_fit=moving_average', 'centerline_fit=line']
+    assert figures['settings']['centerline_fit=line'] == {'centerline_fit': 'line', 'ground_model': 'none'}
+    capsys.readouterr()
+    assert main([*quick, '--candidates', 'none']) == 2
+    assert 'nothing to score' in capsys.readouterr().err
+    assert main([*quick, '--candidates', 'best']) == 2
+    assert 'unknown candidate best' in capsys.readouterr().err
+    assert main([*quick, '--set', 'x_grid_resolution=-1']) == 2
+    assert 'x_grid_resolution must be >=' in capsys.readouterr().err

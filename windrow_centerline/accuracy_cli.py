@@ -4,7 +4,8 @@ Renders each scenario's frames once per seed (both sensors) and scores every set
 the ground truth over the rows 4-10 m ahead: RMSE, p95, p99, max per sensor and how many centerline
 points are more than the 6 cm target off, the errors of all seeds pooled (each seed draws another
 windrow, drive and sensor noise). ``--observation perfect`` gives the settings the true surface
-instead of the sensors' clouds: the method's own error.
+instead of the sensors' clouds: the method's own error. Settings of one's own (``--params``,
+``--set``; ``--sweep`` for several) are scored next to the built-in ones on the same frames.
 """
 
 from __future__ import annotations
@@ -12,12 +13,15 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 import json
+from pathlib import Path
 import sys
 
 import numpy as np
 
+from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation import MAX_ERROR_TARGET, OBSERVATIONS, error_summary, scenario_frame_errors
 from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings_args import sweep_combinations, values_from
 from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
@@ -29,16 +33,16 @@ CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 
-def _one(job: tuple[str, float, int, int, str]) -> tuple[tuple[str, int], list]:
-    name, seconds, seed, frames, observation = job
-    return (name, seed), scenario_frame_errors(build(name, seconds, seed), list(CANDIDATES.values()),
+def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...]]) -> tuple[tuple[str, int], list]:
+    name, seconds, seed, frames, observation, candidates = job
+    return (name, seed), scenario_frame_errors(build(name, seconds, seed), list(candidates),
                                                np.linspace(0, seconds, frames), seed, observation=observation)
 
 
 def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
     """Per candidate, {sensor: error_summary} over the frames of all ``seeds`` of scenario ``name``."""
     out = []
-    for index in range(len(CANDIDATES)):
+    for index in range(len(results[name, seeds[0]])):
         per_sensor = {}
         for sensor in ('ouster', 'zed'):
             frames = [e for seed in seeds for e in results[name, seed][index][sensor]]
@@ -58,10 +62,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
                         help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
                              'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
+    parser.add_argument('--params', type=Path, help="node params file (YAML): its detector settings are scored as 'yours'")
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help="score the defaults (or --params) with this parameter changed, as 'yours' "
+                             '(a string array: items joined by +)')
+    parser.add_argument('--sweep', nargs='+', default=[], metavar='NAME=V1,V2',
+                        help='score every combination of these values (on top of --params / --set), each by its values')
+    parser.add_argument('--candidates', nargs='+', metavar='LABEL',
+                        help=f"which built-in settings to score too (default all: {' '.join(CANDIDATES)}; "
+                             "'none' for only your own)")
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
-    jobs = [(name, args.seconds, seed, args.frames, args.observation) for seed in args.seeds for name in args.scenarios]
+    try:
+        candidates = chosen_candidates(args)
+    except WindrowError as err:
+        print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
+        return 2
+    settings = tuple(candidates.values())
+    jobs = [(name, args.seconds, seed, args.frames, args.observation, settings)
+            for seed in args.seeds for name in args.scenarios]
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
     summaries = {name: pooled(results, name, args.seeds) for name in args.scenarios}
@@ -69,18 +89,47 @@ def main(argv: list[str] | None = None) -> int:
     print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}')
     bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
     print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {bound_cm} cm off / all')
-    print(f"{'scenario':11s} {'settings':10s} {'Ouster':>34s} {'ZED':>34s}")
+    width = max(10, *map(len, candidates))
+    print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
     for name in args.scenarios:
-        for label, summary in zip(CANDIDATES, summaries[name]):
+        for label, summary in zip(candidates, summaries[name]):
             cells = [' '.join(f'{summary[s][key] * 100:5.1f}' for key in ('rmse', 'p95', 'p99', 'max'))
                      + f" {summary[s]['over_bound']:5d}/{summary[s]['points']:<5d}" for s in ('ouster', 'zed')]
-            print(f'{name:11s} {label:10s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
+            print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
     if args.json:
         with open(args.json, 'w') as out:
             json.dump({'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
-                       'scenarios': {name: dict(zip(CANDIDATES, rows)) for name, rows in summaries.items()}},
+                       'settings': {label: _changed(value) for label, value in candidates.items()},
+                       'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()}},
                       out, indent=2)
     return 0
+
+
+def chosen_candidates(args: argparse.Namespace) -> dict[str, DetectorSettings]:
+    """Label -> settings: the built-in ones asked for, then 'yours' (--params / --set) or one per
+    --sweep combination (labelled by the swept values)."""
+    wanted = list(CANDIDATES) if args.candidates is None else [c for c in args.candidates if c != 'none']
+    unknown = [c for c in wanted if c not in CANDIDATES]
+    if unknown:
+        msg = f"unknown candidate {', '.join(unknown)} (one of: {', '.join(CANDIDATES)}, none)"
+        raise WindrowError(msg)
+    out = {label: CANDIDATES[label] for label in wanted}
+    base = values_from(args.params, args.set)
+    swept, combos = sweep_combinations(base, args.sweep)
+    if swept:
+        for values in combos:
+            out[' '.join(f'{k}={values[k]}' for k in swept)] = DetectorSettings.from_values(values)
+    elif base:
+        out['yours'] = DetectorSettings.from_values(base)
+    if not out:
+        msg = "nothing to score: --candidates none needs --params, --set or --sweep"
+        raise WindrowError(msg)
+    return out
+
+
+def _changed(settings: DetectorSettings) -> dict:
+    """The settings' values that differ from the defaults (what the JSON names a candidate by)."""
+    return {k: v for k, v in vars(settings).items() if getattr(IMPROVED, k) != v}
 
 
 if __name__ == '__main__':

@@ -16,12 +16,10 @@ import argparse
 from concurrent.futures import ProcessPoolExecutor
 import csv
 import io
-import itertools
 import json
 import math
 from pathlib import Path
 import sys
-from typing import Any
 
 import numpy as np
 
@@ -30,45 +28,7 @@ from windrow_centerline.errors import SettingsError, WindrowError
 from windrow_centerline.evalbag import SCORES, agreement_summary, bag_lines, truth_summary
 from windrow_centerline.evaluation import MAX_ERROR_TARGET
 from windrow_centerline.hil import write_atomically
-
-
-def parse_value(name: str, text: str) -> Any:
-    """A parameter value from text, typed by the parameter table."""
-    spec = params.SPECS.get(name)
-    if spec is None or not spec.detector:
-        known = ', '.join(s.name for s in params.PARAMETERS if s.detector)
-        msg = f"'{name}' is not a detector parameter (one of: {known})"
-        raise SettingsError(msg)
-    try:
-        if spec.type == 'double':
-            return float(text)
-        if spec.type == 'integer':
-            return int(text)
-        if spec.type == 'bool':
-            if text.lower() not in ('true', 'false', '1', '0'):
-                raise ValueError(text)
-            return text.lower() in ('true', '1')
-    except ValueError as err:
-        msg = f'{name} takes a {spec.type}, got {text!r}'
-        raise SettingsError(msg) from err
-    return text
-
-
-def params_file_values(path: Path) -> dict[str, Any]:
-    """Detector values from a ROS params file (windrow_centerline: or /**: ros__parameters)."""
-    import yaml  # noqa: PLC0415
-
-    try:
-        document = yaml.safe_load(path.read_text()) or {}
-    except (OSError, yaml.YAMLError) as err:
-        msg = f'cannot read params file {path}: {err}'
-        raise SettingsError(msg) from err
-    for key in (params.NODE_NAME, f'/{params.NODE_NAME}', '/**'):
-        section = document.get(key, {}).get('ros__parameters') if isinstance(document.get(key), dict) else None
-        if section is not None:
-            return {k: v for k, v in section.items() if k in params.SPECS and params.SPECS[k].detector}
-    msg = f'{path} has no {params.NODE_NAME}: ros__parameters section'
-    raise SettingsError(msg)
+from windrow_centerline.settings_args import sweep_combinations, values_from
 
 
 def _evaluate(job: tuple[str, dict, str | None, str]) -> dict:
@@ -94,6 +54,10 @@ def print_summary(result: dict) -> None:
         print(f'    {band}: {stats["mean"]:.3f} +- {stats["std"]:.3f}')
     for sensor, row in agreement['lateral_position'].items():
         print(f"  {sensor} lateral position {row['mean'] * 100:+.1f} +- {row['std'] * 100:.1f} cm")
+    for sensor, row in agreement['rows'].items():
+        share = row['rows_in_shadow'] / row['rows'] if row['rows'] else 0.0
+        print(f"  {sensor}: a line in {row['frames_with_line']} of {row['frames']} clouds, {row['rows']} rows, "
+              f"{row['rows_in_shadow']} of them in shadow ({share * 100:.1f} %)")
     for label in ('worst', 'best'):
         frames = ', '.join(f"{f['score']:.3f} at {f['time']:.2f} s" for f in agreement[label])
         print(f'  {label} 3: {frames}')
@@ -137,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     parser.add_argument('bags', nargs='+', type=Path)
     parser.add_argument('--params', type=Path, help='node params file (YAML) to take the detector settings from')
-    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE', help='override one parameter')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE', help='override one parameter (a string array: items joined by +)')
     parser.add_argument('--sweep', nargs='+', default=[], metavar='NAME=V1,V2', help='values to try (all combinations)')
     parser.add_argument('--score', choices=SCORES, default='paper',
                         help="paper: 1 - |mean lateral offset|; analyzer: 1 - mean ZED-to-nearest-Ouster distance")
@@ -151,22 +115,8 @@ def main(argv: list[str] | None = None) -> int:
                         help='write the clouds, centerlines, markers and scores as a bag (one input bag, no sweep)')
     args = parser.parse_args(argv)
     try:
-        base = params_file_values(args.params) if args.params else {}
-        for item in args.set:
-            name, sep, text = item.partition('=')
-            if not sep:
-                raise SettingsError(f'--set takes NAME=VALUE, got {item!r}')
-            base[name] = parse_value(name, text)
-        grid = []
-        for item in args.sweep:
-            name, sep, texts = item.partition('=')
-            if not sep:
-                raise SettingsError(f'--sweep takes NAME=V1,V2,..., got {item!r}')
-            grid.append([(name, parse_value(name, text)) for text in texts.split(',')])
-        combos = [dict(base, **dict(choice)) for choice in itertools.product(*grid)] if grid else [base]
-        for values in combos:
-            params.DetectorSettings.from_values(values)  # refuse a bad combination before any work
-        if args.out is not None and (len(args.bags) > 1 or grid):
+        swept, combos = sweep_combinations(values_from(args.params, args.set), args.sweep)
+        if args.out is not None and (len(args.bags) > 1 or swept):
             raise SettingsError('--out takes one bag and no --sweep')
         missing = [str(b) for b in args.bags if not b.exists()]
         if missing:
@@ -191,7 +141,6 @@ def main(argv: list[str] | None = None) -> int:
     else:
         ranking = rank(results, combos)
         print(f"\n{'rank':>4s}  {'ground-truth RMSE cm':>20s}  {'agreement':>9s}  settings")
-        swept = [choices[0][0] for choices in grid]
         for place, (_, rmse, score, values) in enumerate(ranking, 1):
             print(f'{place:4d}  {rmse * 100:20.2f}  {score:9.3f}  {json.dumps({k: values[k] for k in swept})}')
         best = ranking[0][3]

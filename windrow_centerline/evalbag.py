@@ -35,11 +35,13 @@ class FrameLine:
     line: np.ndarray  # (K, 3) in the target frame: x lateral, y forward
     rows: np.ndarray  # (K,) the grid row of each point: the sensors' points are paired by it
     truth: np.ndarray | None
+    shadowed: np.ndarray | None = None  # (K,) bool: the row lay in the shadow of a nearer part (the fit gave it)
 
     def in_band(self, low: float, high: float) -> FrameLine:
         """The points from ``low`` to ``high`` [m] ahead."""
         keep = (self.line[:, 1] >= low) & (self.line[:, 1] < high)
-        return replace(self, line=self.line[keep], rows=self.rows[keep])
+        return replace(self, line=self.line[keep], rows=self.rows[keep],
+                       shadowed=None if self.shadowed is None else self.shadowed[keep])
 
 
 def rig_for(bag_reader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
@@ -70,7 +72,7 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
             line = lender.detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings, sensor,
                                  cloud.stamp, with_ridge=False).centerline
             out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), line.rows,
-                                 truths.get(round(cloud.stamp, 6))))
+                                 truths.get(round(cloud.stamp, 6)), line.shadowed))
     return out
 
 
@@ -126,7 +128,7 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
     summary = {'score': score, 'frames': len(scored), **_stats([s for s, _, _ in scored]),
                'worst': [describe(item) for item in ranked[:extremes]],
                'best': [describe(item) for item in ranked[::-1][:extremes]],
-               'lateral_position': {}, 'bands': {}}
+               'lateral_position': {}, 'bands': {}, 'rows': rows_summary(lines)}
     for sensor in ('ouster', 'zed'):
         points = [f.line for f in lines if f.sensor == sensor and len(f.line)]
         lateral = np.concatenate([p[:, 0] for p in points]) if points else np.empty(0)
@@ -141,6 +143,17 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
         summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
     summary['series'] = [(item[1].recorded, item[0]) for item in scored]
     return summary
+
+
+def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
+    """Per sensor: frames, frames with a line, centerline rows and how many of them lay in shadow."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        frames = [f for f in lines if f.sensor == sensor]
+        out[sensor] = {'frames': len(frames), 'frames_with_line': sum(1 for f in frames if len(f.line)),
+                       'rows': sum(len(f.line) for f in frames),
+                       'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames if f.shadowed is not None)}
+    return out
 
 
 def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
