@@ -93,7 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
     for name in args.scenarios:
         for label, summary in zip(candidates, summaries[name]):
-            cells = [' '.join(f'{summary[s][key] * 100:5.1f}' for key in ('rmse', 'p95', 'p99', 'max'))
+            # the RMSE to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre
+            cells = [f"{summary[s]['rmse'] * 100:5.2f} "
+                     + ' '.join(f'{summary[s][key] * 100:5.1f}' for key in ('p95', 'p99', 'max'))
                      + f" {summary[s]['over_bound']:5d}/{summary[s]['points']:<5d}" for s in ('ouster', 'zed')]
             print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
     if args.json:
