@@ -159,6 +159,10 @@ def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
     assert int(by_model['none']['ouster_points_over_6cm']) > 0 and int(by_model['row_line']['ouster_points_over_6cm']) == 0
     assert float(by_model['row_line']['ouster_max_m']) < 0.06 < float(by_model['none']['ouster_max_m'])
     assert int(by_model['row_line']['ouster_points']) > 0
+    # every cloud of the slice has truth: a row is a point scored; none of a clean slope's rows in shadow
+    assert by_model['row_line']['ouster_rows'] == by_model['row_line']['ouster_points']
+    assert by_model['row_line']['ouster_rows_in_shadow'] == '0' and by_model['row_line']['zed_rows'] == \
+        by_model['row_line']['zed_points']
 
 
 def test_eval_command_errors(tmp_path, slices):

@@ -273,9 +273,11 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     assert list(figures['settings']) == ['paper', 'default', 'yours']
     assert figures['settings']['default'] == {} and figures['settings']['yours']['centerline_fit'] == 'moving_average'
     slope = figures['scenarios']['slope']
-    assert slope['yours'] == slope['paper'] and slope['paper']['ouster']['rmse'] > 3 * slope['default']['ouster']['rmse']
+    assert slope['yours'] == slope['paper']
+    assert slope['paper']['ouster']['rmse'] > 3 * slope['default']['ouster']['rmse']
     # a sweep: one candidate per combination, named by its values; --set applies to all of them
-    assert main([*quick, '--candidates', 'none', '--set', 'ground_model=none', '--sweep', 'centerline_fit=moving_average,line',
+    assert main([*quick, '--candidates', 'none', '--set', 'ground_model=none',
+                 '--sweep', 'centerline_fit=moving_average,line',
                  '--json', str(out)]) == 0
     figures = json.loads(out.read_text())
     assert list(figures['settings']) == ['centerline_fit=moving_average', 'centerline_fit=line']

@@ -62,7 +62,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
                         help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
                              'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
-    parser.add_argument('--params', type=Path, help="node params file (YAML): its detector settings are scored as 'yours'")
+    parser.add_argument('--params', type=Path,
+                        help="node params file (YAML): its detector settings are scored as 'yours'")
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
                         help="score the defaults (or --params) with this parameter changed, as 'yours' "
                              '(a string array: items joined by +)')

@@ -87,12 +87,15 @@ def csv_rows(results: list[dict]) -> str:
     tail = [(s, key) for s in sensors for key in ('p99', 'max', 'over_bound', 'points')]
     tail_names = {'p99': 'p99_m', 'max': 'max_m', 'over_bound': f'points_over_{bound_cm}cm', 'points': 'points'}
     writer.writerow(['bag', 'settings', 'pairs', 'score_mean', 'score_std', 'score_median', 'score_min', 'score_max',
-                     *(f'{s}_rmse_m' for s in sensors), *(f'{s}_{tail_names[key]}' for s, key in tail)])
+                     *(f'{s}_rmse_m' for s in sensors), *(f'{s}_{tail_names[key]}' for s, key in tail),
+                     *(f'{s}_{key}' for s in sensors for key in ('rows', 'rows_in_shadow'))])
     for result in results:
         a, truth = result['agreement'], result['truth']
         writer.writerow([result['bag'], json.dumps(result['values'], sort_keys=True), a['frames'],
                          *(f"{a[k]:.4f}" for k in ('mean', 'std', 'median', 'min', 'max')),
-                         *(_truth_cell(truth, s, 'rmse') for s in sensors), *(_truth_cell(truth, s, key) for s, key in tail)])
+                         *(_truth_cell(truth, s, 'rmse') for s in sensors),
+                         *(_truth_cell(truth, s, key) for s, key in tail),
+                         *(a['rows'].get(s, {}).get(key, 0) for s in sensors for key in ('rows', 'rows_in_shadow'))])
     return out.getvalue()
 
 
@@ -101,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     parser.add_argument('bags', nargs='+', type=Path)
     parser.add_argument('--params', type=Path, help='node params file (YAML) to take the detector settings from')
-    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE', help='override one parameter (a string array: items joined by +)')
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help='override one parameter (a string array: items joined by +)')
     parser.add_argument('--sweep', nargs='+', default=[], metavar='NAME=V1,V2', help='values to try (all combinations)')
     parser.add_argument('--score', choices=SCORES, default='paper',
                         help="paper: 1 - |mean lateral offset|; analyzer: 1 - mean ZED-to-nearest-Ouster distance")

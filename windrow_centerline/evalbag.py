@@ -152,7 +152,8 @@ def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
         frames = [f for f in lines if f.sensor == sensor]
         out[sensor] = {'frames': len(frames), 'frames_with_line': sum(1 for f in frames if len(f.line)),
                        'rows': sum(len(f.line) for f in frames),
-                       'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames if f.shadowed is not None)}
+                       'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames
+                                             if f.shadowed is not None)}
     return out
 
 
