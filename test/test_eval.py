@@ -205,6 +205,10 @@ def test_settings_from_the_command_line(tmp_path):
         sweep_combinations({'x_max': 2.0}, ['x_min=1,3'])
     with pytest.raises(SettingsError, match='cannot read params file'):
         values_from(tmp_path / 'missing.yaml', [])
+    listed = tmp_path / 'list.yaml'
+    listed.write_text('- x_min: 1.0\n')
+    with pytest.raises(SettingsError, match='is not a params file: its top level is a list'):
+        values_from(listed, [])
 
 
 def test_rows_in_shadow_are_counted_per_sensor():

@@ -20,6 +20,7 @@ import numpy as np
 
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation import MAX_ERROR_TARGET, OBSERVATIONS, error_summary, scenario_frame_errors
+from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.settings_args import sweep_combinations, values_from
 from windrow_centerline.sim.scenarios import NAMES, build
@@ -100,11 +101,10 @@ def main(argv: list[str] | None = None) -> int:
                      + f" {summary[s]['over_bound']:5d}/{summary[s]['points']:<5d}" for s in ('ouster', 'zed')]
             print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
     if args.json:
-        with open(args.json, 'w') as out:
-            json.dump({'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
-                       'settings': {label: _changed(value) for label, value in candidates.items()},
-                       'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()}},
-                      out, indent=2)
+        write_atomically(Path(args.json), json.dumps(
+            {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+             'settings': {label: _changed(value) for label, value in candidates.items()},
+             'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()}}, indent=2) + '\n')
     return 0
 
 

@@ -48,6 +48,9 @@ def params_file_values(path: Path) -> dict[str, Any]:
     except (OSError, yaml.YAMLError) as err:
         msg = f'cannot read params file {path}: {err}'
         raise SettingsError(msg) from err
+    if not isinstance(document, dict):
+        msg = f'{path} is not a params file: its top level is a {type(document).__name__}, not a mapping'
+        raise SettingsError(msg)
     for key in (params.NODE_NAME, f'/{params.NODE_NAME}', '/**'):
         section = document.get(key, {}).get('ros__parameters') if isinstance(document.get(key), dict) else None
         if section is not None:
