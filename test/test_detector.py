@@ -236,6 +236,29 @@ def test_rows_tilted_by_rough_ground_and_a_lent_ground():
     np.testing.assert_array_equal(alone.lateral_raw, shared.lateral_raw)
 
 
+def test_ground_seen_on_one_side_takes_the_rows_slope():
+    # The far row of a 1 % cross slope with its windrow hidden (no points within 0.9 m of the
+    # centre, nor beyond 1.6 m right) and its left ground dipping 6 % over the metre that shows:
+    # a line of its own through those cells runs down to the right (5 % net) and leaves the
+    # right-hand ground 0.19-0.21 m above it, a ridge over min_ridge_height at x = 1.2 m. Seen on
+    # one side only, the row takes the other rows' slope instead: no ridge, no point. (The ZED on
+    # the irregular windrow, seed 15: that row came out 1.40 m off.)
+    scene = RidgeScene(offset=0.0, width=1.6, cross_slope=0.01)
+    points = scene.lattice(0.05, 0.05)
+    far = (points[:, 1] >= 9.0) & (points[:, 1] < 10.0)
+    points = points[~(far & ((np.abs(points[:, 0]) < 0.9) | (points[:, 0] > 1.6)))]
+    far = (points[:, 1] >= 9.0) & (points[:, 1] < 10.0)
+    left = far & (points[:, 0] < 0.0)
+    points[left, 2] -= 0.06 * (points[left, 0] + 2.0)  # 0 at the grid's edge, -6.6 cm at x = -0.9
+    points[far & (points[:, 0] > 0.0), 2] += 0.02
+    line = run(points, DetectorSettings()).centerline
+    np.testing.assert_array_equal(line.rows, np.arange(5))
+    assert np.max(np.abs(line.lateral_raw)) < 0.01
+    # with ground both sides a row keeps its own slope (the rough-ground test above), and so do
+    # the near rows here: their lines follow the 1 % slope
+    np.testing.assert_allclose(run(points, DetectorSettings()).row_tilt[:5], 0.0, atol=1e-9)
+
+
 def test_ground_lender_lends_recent_lidar_rows_to_stereo_only():
     settings = DetectorSettings()
     lidar = run(RidgeScene(cross_slope=0.02).lattice(0.1, 0.1), settings)

@@ -37,6 +37,8 @@ _PREFILTER_SLACK = 1e-3
 # (windrows are 1-2 m wide): see shadowed_rows.
 _SHADOW_CREST = 0.6
 _SHADOW_GROUND = 1.2
+# A row's ground line needs ground cells this far apart [m] for a slope of its own (see _row_lines).
+_MIN_GROUND_SPAN = 1.5
 
 
 @dataclass(frozen=True)
@@ -211,7 +213,11 @@ def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) ->
 
 
 def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray) -> np.ndarray:
-    """Least-squares line across each row through its ``chosen`` cells (a constant with one)."""
+    """Least-squares line across each row through its ``chosen`` cells (a constant with one).
+
+    A row whose chosen cells span less than _MIN_GROUND_SPAN (the ground seen on one side of
+    the windrow only) takes the slope of the rows that span it, pooled: a slope from a metre of
+    ground is mostly noise, and extrapolated across the row it lifts the far side into a ridge."""
     weight = chosen.astype(np.float64)
     x = np.broadcast_to(cell_lateral, heights.shape)
     y = np.where(chosen, heights, 0.0)
@@ -220,9 +226,15 @@ def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray
     s2 = (weight * x * x).sum(axis=1)
     sy = y.sum(axis=1)
     sxy = (y * x).sum(axis=1)
-    det = s0 * s2 - s1 * s1
     with np.errstate(invalid='ignore', divide='ignore'):
-        slope = np.where(det > 1e-12, (s0 * sxy - s1 * sy) / det, 0.0)
+        sxx_centred = s2 - s1 * s1 / s0
+        sxy_centred = sxy - s1 * sy / s0
+        slope = np.where(sxx_centred > 1e-12, sxy_centred / sxx_centred, 0.0)
+        span = np.where(chosen, x, -np.inf).max(axis=1) - np.where(chosen, x, np.inf).min(axis=1)
+        wide = (s0 > 0) & (span >= _MIN_GROUND_SPAN)
+        if wide.any():
+            pooled = float(sxy_centred[wide].sum() / max(float(sxx_centred[wide].sum()), 1e-12))
+            slope = np.where(wide, slope, pooled)
         offset = np.where(s0 > 0, (sy - slope * s1) / s0, 0.0)
     return offset[:, None] + slope[:, None] * cell_lateral[None, :]
 
