@@ -213,11 +213,12 @@ def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) ->
 
 
 def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray) -> np.ndarray:
-    """Least-squares line across each row through its ``chosen`` cells (a constant with one).
+    """Least-squares line across each row through its ``chosen`` cells.
 
     A row whose chosen cells span less than _MIN_GROUND_SPAN (the ground seen on one side of
-    the windrow only) takes the slope of the rows that span it, pooled: a slope from a metre of
-    ground is mostly noise, and extrapolated across the row it lifts the far side into a ridge."""
+    the windrow only, or one cell) takes the slope of the rows that span it, pooled: a slope from
+    a metre of ground is mostly noise, and extrapolated across the row it lifts the far side into
+    a ridge. With no row that wide, such a row keeps its own slope (a single cell: a constant)."""
     weight = chosen.astype(np.float64)
     x = np.broadcast_to(cell_lateral, heights.shape)
     y = np.where(chosen, heights, 0.0)
