@@ -63,6 +63,8 @@ windrow_centerline:
     ridge_selection: all
     # How a row's ridge becomes its lateral centre: cells (the paper: cell centres weighted by cell height above the threshold) or points (its points weighted by their height above the threshold, each half-cell strip counting once, within a window symmetric about the centre: no cell quantization, and neither sampling density nor where the cells cut a flank pulls it).
     row_centroid: cells
+    # row_centroid points: tilt each ridge by the ground seen just outside its two edges. Uneven ground tilts under a windrow by more than the row's ground line shows, and a section leans by about 0.8 m per unit of the tilt missed (3 % on the simulated fields: 2.4 cm). false: the row's ground line only.
+    edge_ground_tilt: false
     # A row's ridge counts only if its highest cell is this far above the row's ground line [m]; flat or stubble fields then give no line. 0: every row counts (the paper).
     min_ridge_height: 0.0
     # Fewer rows with a ridge than this are no windrow (a bump in the ground is not a long ridge); 1: any row (the paper).

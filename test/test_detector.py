@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from reference_port import reference_centerline
-from windrow_centerline.detector import detect, moving_average, shadowed_rows
+from windrow_centerline.detector import build_grid, detect, ground_lines, moving_average, region_points, shadowed_rows
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.params import DetectorSettings
@@ -217,23 +217,65 @@ def test_rows_tilted_by_rough_ground_and_a_lent_ground():
     # under a windrow), a ridge on it. A parabolic section on ground of slope s leans by
     # s (W/2)^2 / 2H = 0.8 s: 2.4 cm at 3 %. row_line sees each row's tilt; one cross slope for
     # the grid cannot; lent the first cloud's row tilts (lidar_rows), it reads as row_line does.
+    # (The references alone: the ground beside the edges, edge_ground_tilt, would see it too.)
     tilts = np.array([0.03, -0.02, 0.01, -0.03, 0.02, 0.0])
     scene = RidgeScene(offset=0.3, width=1.6)
     points = scene.lattice(0.05, 0.05)
     row = np.floor(points[:, 1] - 4.0).astype(np.int64)
     tilted = (row >= 0) & (row < 6)
     points[tilted, 2] += tilts[row[tilted]] * points[tilted, 0]
-    own = run(points, DetectorSettings())
+    own = run(points, DetectorSettings(edge_ground_tilt=False))
     np.testing.assert_allclose(np.diff(own.row_tilt[:6]), np.diff(tilts), atol=1e-6)  # less the mean
     assert np.max(np.abs(own.centerline.lateral_raw - 0.3)) < 0.003
-    shared = run(points, DetectorSettings(ground_model='grid_slope')).centerline
+    shared = run(points, DetectorSettings(ground_model='grid_slope', edge_ground_tilt=False)).centerline
     assert np.max(np.abs(shared.lateral_raw - 0.3)) > 0.015
-    lent = detect(points.astype(np.float32), IDENTITY, DetectorSettings(ground_model='lidar_rows'),
+    lent = detect(points.astype(np.float32), IDENTITY, DetectorSettings(ground_model='lidar_rows', edge_ground_tilt=False),
                   lent_tilt=own.row_tilt).centerline
     assert np.max(np.abs(lent.lateral_raw - 0.3)) < 0.003
     # without a lender lidar_rows is grid_slope
-    alone = run(points, DetectorSettings(ground_model='lidar_rows')).centerline
+    alone = run(points, DetectorSettings(ground_model='lidar_rows', edge_ground_tilt=False)).centerline
     np.testing.assert_array_equal(alone.lateral_raw, shared.lateral_raw)
+    # and the ground beside the edges gives grid_slope each row's tilt back
+    edges = run(points, DetectorSettings(ground_model='grid_slope')).centerline
+    assert np.max(np.abs(edges.lateral_raw - 0.3)) < 0.003
+
+
+def test_ground_tilted_under_the_windrow_is_read_beside_its_edges():
+    # Rough ground tilts under a windrow by more than the row's ground line, fitted to the lower
+    # cells across the grid, takes in: here 5 % over the windrow and 0.5 m beyond its edges,
+    # sloping back further out. A parabolic section leans by (W/2)^2 / 2H = 0.8 m per unit of the
+    # tilt the line misses. The ground just outside the edges lies on the 5 %: tilted by it, the
+    # centre is found exactly.
+    centre = -0.4
+    scene = RidgeScene(offset=centre, width=1.6)
+    points = scene.lattice(0.05, 0.05)
+    across = points[:, 0] - centre
+    reach = scene.width / 2 + 0.5
+    points[:, 2] += 0.05 * np.where(np.abs(across) < reach, across,
+                                    np.sign(across) * np.maximum(2 * reach - np.abs(across), 0.0))
+    settings = DetectorSettings()
+    grid = build_grid(region_points(points.astype(np.float32), IDENTITY, settings), settings)
+    line = ground_lines(grid, settings)
+    missed = 0.05 - (line[:6, 1] - line[:6, 0]) / settings.x_grid_resolution
+    lean = missed * (scene.width / 2) ** 2 / (2 * scene.height)
+    assert np.min(lean) > 0.01
+    plain = run(points, DetectorSettings(edge_ground_tilt=False)).centerline
+    np.testing.assert_allclose(plain.lateral_raw - centre, lean, rtol=0.25)
+    edges = run(points, settings).centerline
+    assert np.max(np.abs(edges.lateral_raw - centre)) < 0.001
+
+
+def test_ridge_without_ground_beside_both_edges_keeps_its_line():
+    # The windrow's right edge at x = 1.8 m, 0.2 m inside the grid (x_max 2 m): too little ground
+    # shows beside it (a strip that may hold the last of the hay, then two of ground), so nothing
+    # tilts it and the centre is the one the row's line alone gives.
+    scene = RidgeScene(offset=1.0, width=1.6, cross_slope=0.02)
+    points = scene.lattice(0.05, 0.05)
+    points[:, 2] += 0.03 * np.clip(points[:, 0] - 0.5, 0.0, None)  # and a bend the line cannot follow
+    plain = run(points, DetectorSettings(edge_ground_tilt=False)).centerline
+    edges = run(points, DetectorSettings()).centerline
+    assert len(edges) == 6
+    np.testing.assert_array_equal(edges.lateral_raw, plain.lateral_raw)
 
 
 def test_ground_seen_on_one_side_takes_the_rows_slope():

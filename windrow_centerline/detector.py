@@ -9,8 +9,9 @@ smoothed with a shrinking moving average; the ridge points are the highest
 
 The defaults change what the figures showed to fall short: heights above a ground model,
 ridges per row (the one followed kept), each ridge's centre from its points in a symmetric
-window (``row_centroid: points``), and a robust fit of the row centres instead of the average,
-which also gives the rows hidden behind a nearer part of the windrow (``shadow_point_ratio``).
+window (``row_centroid: points``) tilted by the ground beside its edges (``edge_ground_tilt``),
+and a robust fit of the row centres instead of the average, which also gives the rows hidden
+behind a nearer part of the windrow (``shadow_point_ratio``).
 
 Index arithmetic is done in float64 like the reference (float32 points, double
 bounds), so cell membership matches it point for point.
@@ -39,6 +40,24 @@ _SHADOW_CREST = 0.6
 _SHADOW_GROUND = 1.2
 # A row's ground line needs ground cells this far apart [m] for a slope of its own (see _row_lines).
 _MIN_GROUND_SPAN = 1.5
+# The ground beside a ridge's edges (edge_ground_tilt, see _edge_tilts): strips [m] the edges are
+# looked for in; a strip this far [m] above the row threshold or more is still hay (stubble and
+# sensor noise stay within about 2 cm); strips of ground read each side.
+_EDGE_STRIP = 0.1
+_EDGE_LEVEL = 0.02
+_EDGE_BAND = 2
+# A side whose lowest strip lies more than this [m] below the row's ground line shows that the
+# line was lifted (a windrow wider than half the grid puts its flanks among the row's lower
+# cells): there the edge is looked for _EDGE_LEVEL above that side's lowest strip instead.
+_EDGE_LIFTED_LINE = 0.07
+# The two grounds at least this far apart [m] (windrows are 1-2 m wide: nearer, the "edges" are a
+# low spot inside one), and a tilt of at most this (ground beside a windrow is not steeper).
+_EDGE_MIN_WIDTH = 0.8
+_EDGE_MAX_TILT = 0.15
+# A section of width W and height H leans by about W^2 / (8 H) per unit of tilt; the windrows
+# measured lean by up to 2 m per unit (1.5 m wide, 0.2 m above the threshold). A tilt that moves
+# a centre further than this [m per unit] has found a row seen in part (measured: 3.9).
+_EDGE_MAX_LEAN = 2.5
 
 
 @dataclass(frozen=True)
@@ -319,6 +338,14 @@ def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
     return np.where(bridged, labels, -1)
 
 
+def _grown(labels: np.ndarray) -> np.ndarray:
+    """Labels with each unlabelled cell beside a labelled one given its label (left first)."""
+    grown = labels.copy()
+    grown[:, 1:] = np.where(grown[:, 1:] < 0, labels[:, :-1], grown[:, 1:])
+    grown[:, :-1] = np.where(grown[:, :-1] < 0, labels[:, 1:], grown[:, :-1])
+    return grown
+
+
 def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, reference: np.ndarray,
                      threshold: np.ndarray, cell_lateral: np.ndarray, start: np.ndarray,
                      settings: DetectorSettings, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
@@ -329,8 +356,10 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     threshold, shared with the other points of its strip (half a cell wide). The first pass
     takes the whole extent; each further pass only the points within a window about the last
     centre as wide as the extent allows on its nearer side, so the window is symmetric about the
-    centre: a symmetric section then gives its centre wherever the cells cut it. ``start``: the
-    cell-level centroids, kept for ridges without weight (forward: NaN for those).
+    centre: a symmetric section then gives its centre wherever the cells cut it. With
+    ``edge_ground_tilt`` the heights are then tilted by the ground just outside the ridge's
+    edges (see _edge_tilts, which also reads the next cell out) and the passes run again.
+    ``start``: the cell-level centroids, kept for ridges without weight (forward: NaN for those).
     """
     n_labels = start.size
     lateral, forward = start.copy(), np.full(n_labels, np.nan)
@@ -345,10 +374,7 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     extended = np.where(extended >= 0, extended, padded[rows, np.where(right < n_cells, right, -1)])
     # and one cell more either side: a flank whose cell mean fell below the threshold still has
     # points above it, and the window must not end where the cells happen to
-    grown = extended.copy()
-    grown[:, 1:] = np.where(grown[:, 1:] < 0, extended[:, :-1], grown[:, 1:])
-    grown[:, :-1] = np.where(grown[:, :-1] < 0, extended[:, 1:], grown[:, :-1])
-    extended = grown
+    extended = _grown(extended)
     flat = extended.ravel()
     on = flat >= 0
     half = settings.lateral_resolution / 2
@@ -358,9 +384,11 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     np.minimum.at(low, flat[on], column_lateral - half)
     np.maximum.at(high, flat[on], column_lateral + half)
 
+    # the points of the extent and, for the ground beside the edges, of one cell more
+    reach_labels = (_grown(extended) if settings.edge_ground_tilt else extended).ravel()
     point = np.flatnonzero(grid.cell_of_point >= 0)
     cell = grid.cell_of_point[point]
-    label = flat[cell]
+    label = reach_labels[cell]
     point, cell, label = point[label >= 0], cell[label >= 0], label[label >= 0]
     if label.size == 0:
         return lateral, forward
@@ -369,6 +397,10 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     # the reference is a straight line across each row: read it at the point, not the cell centre
     cross_slope = (reference[:, 1] - reference[:, 0]) / settings.lateral_resolution if n_cells > 1 else np.zeros(n_rows)
     relief = region.height[point] - reference[row, column] - cross_slope[row] * (x - cell_lateral[column])
+    beside = relief - threshold[row], x, label  # for _edge_tilts
+    in_extent = flat[cell] >= 0
+    point, row, x, label, relief = point[in_extent], row[in_extent], x[in_extent], label[in_extent], relief[in_extent]
+    point_forward = region.forward[point]
     # a strip counts once however densely the sensor sampled it (range, shadow): the sampling
     # pattern does not move the centre
     strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
@@ -376,42 +408,106 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     strip = np.clip(((x - settings.lateral_min) / strip_width).astype(np.int64), 0, n_strips - 1)
     key = label * n_strips + strip
     count = np.bincount(key, minlength=n_labels * n_strips)
-    weight = np.nan_to_num(np.maximum(relief - threshold[row], 0.0) / count[key], nan=0.0, posinf=0.0)
-    # a strip without points between two with points (the flank behind a nearer part of the
-    # windrow, a crest in shadow) counts with the height interpolated across the hole, at its
-    # centre; else the visible side alone would pull the centre over
-    with np.errstate(invalid='ignore', divide='ignore'):
-        strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
-    hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
     # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
     # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
     n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
     bin_key = label * n_bins + np.clip(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, n_bins - 1)
     size = n_labels * n_bins
-    seen_weight = np.bincount(bin_key, weights=weight, minlength=size)
-    seen_x = np.bincount(bin_key, weights=weight * x, minlength=size)
-    seen_y = np.bincount(bin_key, weights=weight * region.forward[point], minlength=size)
-    occupied = np.flatnonzero(seen_weight > 0)
-    bin_label = np.concatenate([occupied // n_bins, hole_label])
-    bin_weight = np.concatenate([seen_weight[occupied], hole_weight])
-    bin_wx = np.concatenate([seen_x[occupied], hole_weight * hole_x])
-    bin_seen = np.concatenate([seen_weight[occupied], np.zeros(hole_x.size)])  # forward: points seen only
-    bin_wy = np.concatenate([seen_y[occupied], np.zeros(hole_x.size)])
+
+    def centres(relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        weight = np.nan_to_num(np.maximum(relief - threshold[row], 0.0) / count[key], nan=0.0, posinf=0.0)
+        # a strip without points between two with points (the flank behind a nearer part of the
+        # windrow, a crest in shadow) counts with the height interpolated across the hole, at its
+        # centre; else the visible side alone would pull the centre over
+        with np.errstate(invalid='ignore', divide='ignore'):
+            strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
+        hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
+        seen_weight = np.bincount(bin_key, weights=weight, minlength=size)
+        seen_x = np.bincount(bin_key, weights=weight * x, minlength=size)
+        seen_y = np.bincount(bin_key, weights=weight * point_forward, minlength=size)
+        occupied = np.flatnonzero(seen_weight > 0)
+        bin_label = np.concatenate([occupied // n_bins, hole_label])
+        bin_weight = np.concatenate([seen_weight[occupied], hole_weight])
+        bin_wx = np.concatenate([seen_x[occupied], hole_weight * hole_x])
+        bin_seen = np.concatenate([seen_weight[occupied], np.zeros(hole_x.size)])  # forward: points seen only
+        bin_wy = np.concatenate([seen_y[occupied], np.zeros(hole_x.size)])
+        with np.errstate(invalid='ignore', divide='ignore'):
+            bin_x = bin_wx / bin_weight
+        centre, along = start.copy(), np.full(n_labels, np.nan)
+        reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
+        for _ in range(passes):
+            inside = np.abs(bin_x - centre[bin_label]) <= reach[bin_label]
+            total = np.bincount(bin_label, weights=np.where(inside, bin_weight, 0.0), minlength=n_labels)
+            has = total > 0
+            centre = np.where(has, np.bincount(bin_label, weights=np.where(inside, bin_wx, 0.0), minlength=n_labels)
+                              / np.where(has, total, 1.0), centre)
+            seen_total = np.bincount(bin_label, weights=np.where(inside, bin_seen, 0.0), minlength=n_labels)
+            has_seen = seen_total > 0
+            along = np.where(has_seen, np.bincount(bin_label, weights=np.where(inside, bin_wy, 0.0), minlength=n_labels)
+                             / np.where(has_seen, seen_total, 1.0), along)
+            reach = np.minimum(centre - low, high - centre)
+        return centre, along
+
+    lateral, forward = centres(relief)
+    if not settings.edge_ground_tilt:
+        return lateral, forward
+    tilt = _edge_tilts(*beside, lateral, settings)
+    if not np.any(tilt != 0.0):
+        return lateral, forward
+    tilted, tilted_forward = centres(relief - tilt[label] * (x - lateral[label]))
+    # a centre the tilt moves further than a windrow's section leans (_EDGE_MAX_LEAN) is not a
+    # whole section seen (a low, flat or half-hidden row): it keeps the untilted centre
+    leans = np.abs(tilted - lateral) <= _EDGE_MAX_LEAN * np.abs(tilt) + 1e-3
+    return np.where(leans, tilted, lateral), np.where(leans, tilted_forward, forward)
+
+
+def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np.ndarray,
+                settings: DetectorSettings) -> np.ndarray:
+    """Per ridge label, the cross slope of the ground just outside its two edges, against the
+    row's ground line; 0 where that ground does not show on both sides.
+
+    ``relief``: the points' heights above the ground line and the row threshold. Walking out
+    from the centre in _EDGE_STRIP strips, an edge is the first strip whose mean is below
+    _EDGE_LEVEL (above that side's lowest strip where the line was lifted, _EDGE_LIFTED_LINE;
+    empty strips are walked through: shadow); the ground is the _EDGE_BAND strips after the next
+    one, each with points. The slope runs between the two grounds' mean points."""
+    n_labels = centre.size
+    n_fine = int(np.ceil((settings.lateral_max - settings.lateral_min) / _EDGE_STRIP)) + 1
+    fine = np.clip(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
+    key = label * n_fine + fine
+    count = np.bincount(key, minlength=n_labels * n_fine)
     with np.errstate(invalid='ignore', divide='ignore'):
-        bin_x = bin_wx / bin_weight
-    reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
-    for _ in range(passes):
-        inside = np.abs(bin_x - lateral[bin_label]) <= reach[bin_label]
-        total = np.bincount(bin_label, weights=np.where(inside, bin_weight, 0.0), minlength=n_labels)
-        has = total > 0
-        lateral = np.where(has, np.bincount(bin_label, weights=np.where(inside, bin_wx, 0.0), minlength=n_labels)
-                           / np.where(has, total, 1.0), lateral)
-        seen_total = np.bincount(bin_label, weights=np.where(inside, bin_seen, 0.0), minlength=n_labels)
-        has_seen = seen_total > 0
-        forward = np.where(has_seen, np.bincount(bin_label, weights=np.where(inside, bin_wy, 0.0), minlength=n_labels)
-                           / np.where(has_seen, seen_total, 1.0), forward)
-        reach = np.minimum(lateral - low, high - lateral)
-    return lateral, forward
+        mean = (np.bincount(key, weights=relief, minlength=n_labels * n_fine) / count).reshape(n_labels, n_fine)
+    ridges = np.arange(n_labels)
+    centre_strip = np.clip(((centre - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
+    on_left = np.arange(n_fine)[None, :] < centre_strip[:, None]
+    known = np.where(np.isnan(mean), np.inf, mean)
+    lowest = np.where(on_left, np.where(on_left, known, np.inf).min(axis=1)[:, None],
+                      np.where(on_left, np.inf, known).min(axis=1)[:, None])
+    floor = np.where(lowest < -_EDGE_LIFTED_LINE, lowest, 0.0)
+    low = mean < floor + _EDGE_LEVEL
+    left, right = _nearest_marked(low)  # NaN (no points) is not below
+    # the strip after the edge may still hold the last of the hay: the ground starts one further out
+    edge_left, edge_right = left[ridges, centre_strip][label], right[ridges, centre_strip][label]
+    left_ground = (fine <= edge_left - 1) & (fine > edge_left - 1 - _EDGE_BAND) & (edge_left >= 0)
+    right_ground = (fine >= edge_right + 1) & (fine < edge_right + 1 + _EDGE_BAND) & (edge_right < n_fine)
+
+    def mean_point(ground: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per label: whether its ground has points in every strip, their mean lateral and height."""
+        strips = np.zeros((n_labels, n_fine), dtype=bool)
+        strips[label[ground], fine[ground]] = True
+        n = np.bincount(label[ground], minlength=n_labels)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            lateral = np.bincount(label[ground], weights=x[ground], minlength=n_labels) / n
+            height = np.bincount(label[ground], weights=relief[ground], minlength=n_labels) / n
+        return strips.sum(axis=1) == _EDGE_BAND, lateral, height
+
+    left_ok, left_x, left_z = mean_point(left_ground)
+    right_ok, right_x, right_z = mean_point(right_ground)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        tilt = (right_z - left_z) / (right_x - left_x)
+    usable = left_ok & right_ok & (right_x - left_x >= _EDGE_MIN_WIDTH) & (np.abs(tilt) <= _EDGE_MAX_TILT)
+    return np.where(usable, tilt, 0.0)
 
 
 def _interpolated_holes(strip_relief: np.ndarray, threshold: np.ndarray, label: np.ndarray, row: np.ndarray,

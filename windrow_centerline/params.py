@@ -137,6 +137,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
               'each half-cell strip counting once, within a window symmetric about the centre: no cell '
               'quantization, and neither sampling density nor where the cells cut a flank pulls it).',
               choices=('points', 'cells'), detector=True),
+    ParamSpec('edge_ground_tilt', 'bool', True,
+              'row_centroid points: tilt each ridge by the ground seen just outside its two edges. Uneven '
+              "ground tilts under a windrow by more than the row's ground line shows, and a section leans by "
+              'about 0.8 m per unit of the tilt missed (3 % on the simulated fields: 2.4 cm). false: the '
+              "row's ground line only.", detector=True),
     ParamSpec('min_ridge_height', 'double', 0.15,
               "A row's ridge counts only if its highest cell is this far above the row's ground line [m]; "
               'flat or stubble fields then give no line. 0: every row counts (the paper).',
@@ -198,7 +203,7 @@ SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
     'centerline_fit': 'moving_average', 'ground_model': 'none', 'stereo_ground_model': 'none', 'ridge_selection': 'all',
-    'min_ridge_height': 0.0, 'min_line_rows': 1, 'row_centroid': 'cells',
+    'min_ridge_height': 0.0, 'min_line_rows': 1, 'row_centroid': 'cells', 'edge_ground_tilt': False,
 }
 MAX_GRID_CELLS = 1_000_000
 
@@ -264,6 +269,7 @@ class DetectorSettings(_Settings):
     stereo_sensors: tuple[str, ...] = tuple(SPECS['stereo_sensors'].default)
     ridge_selection: str = SPECS['ridge_selection'].default
     row_centroid: str = SPECS['row_centroid'].default
+    edge_ground_tilt: bool = SPECS['edge_ground_tilt'].default
     min_ridge_height: float = SPECS['min_ridge_height'].default
     min_line_rows: int = SPECS['min_line_rows'].default
     ridge_keep_percent: float = SPECS['ridge_keep_percent'].default
