@@ -473,34 +473,33 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
     one, each with points. The slope runs between the two grounds' mean points."""
     n_labels = centre.size
     n_fine = int(np.ceil((settings.lateral_max - settings.lateral_min) / _EDGE_STRIP)) + 1
-    fine = np.clip(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
-    key = label * n_fine + fine
-    count = np.bincount(key, minlength=n_labels * n_fine)
+    key = label * n_fine + np.clip(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
+    shape = (n_labels, n_fine)
+    count = np.bincount(key, minlength=n_labels * n_fine).reshape(shape)
+    relief_sum = np.bincount(key, weights=relief, minlength=n_labels * n_fine).reshape(shape)
+    lateral_sum = np.bincount(key, weights=x, minlength=n_labels * n_fine).reshape(shape)
     with np.errstate(invalid='ignore', divide='ignore'):
-        mean = (np.bincount(key, weights=relief, minlength=n_labels * n_fine) / count).reshape(n_labels, n_fine)
-    ridges = np.arange(n_labels)
-    centre_strip = np.clip(((centre - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
-    on_left = np.arange(n_fine)[None, :] < centre_strip[:, None]
-    known = np.where(np.isnan(mean), np.inf, mean)
-    lowest = np.where(on_left, np.where(on_left, known, np.inf).min(axis=1)[:, None],
-                      np.where(on_left, np.inf, known).min(axis=1)[:, None])
+        mean = relief_sum / count  # NaN where a strip has no points
+    strip = np.arange(n_fine)[None, :]
+    centre_strip = np.clip(((centre - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)[:, None]
+    on_left = strip < centre_strip
+    known = np.where(count > 0, mean, np.inf)
+    lowest = np.where(on_left, np.where(on_left, known, np.inf).min(axis=1, keepdims=True),
+                      np.where(on_left, np.inf, known).min(axis=1, keepdims=True))
     floor = np.where(lowest < -_EDGE_LIFTED_LINE, lowest, 0.0)
-    low = mean < floor + _EDGE_LEVEL
-    left, right = _nearest_marked(low)  # NaN (no points) is not below
+    left, right = _nearest_marked(mean < floor + _EDGE_LEVEL)  # NaN (no points) is not below
+    ridges = np.arange(n_labels)[:, None]
     # the strip after the edge may still hold the last of the hay: the ground starts one further out
-    edge_left, edge_right = left[ridges, centre_strip][label], right[ridges, centre_strip][label]
-    left_ground = (fine <= edge_left - 1) & (fine > edge_left - 1 - _EDGE_BAND) & (edge_left >= 0)
-    right_ground = (fine >= edge_right + 1) & (fine < edge_right + 1 + _EDGE_BAND) & (edge_right < n_fine)
+    left_edge, right_edge = left[ridges, centre_strip], right[ridges, centre_strip]
+    left_ground = (strip <= left_edge - 1) & (strip > left_edge - 1 - _EDGE_BAND) & (left_edge >= 0)
+    right_ground = (strip >= right_edge + 1) & (strip < right_edge + 1 + _EDGE_BAND)
 
     def mean_point(ground: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per label: whether its ground has points in every strip, their mean lateral and height."""
-        strips = np.zeros((n_labels, n_fine), dtype=bool)
-        strips[label[ground], fine[ground]] = True
-        n = np.bincount(label[ground], minlength=n_labels)
+        n = np.where(ground, count, 0).sum(axis=1)
         with np.errstate(invalid='ignore', divide='ignore'):
-            lateral = np.bincount(label[ground], weights=x[ground], minlength=n_labels) / n
-            height = np.bincount(label[ground], weights=relief[ground], minlength=n_labels) / n
-        return strips.sum(axis=1) == _EDGE_BAND, lateral, height
+            return ((ground & (count > 0)).sum(axis=1) == _EDGE_BAND,
+                    np.where(ground, lateral_sum, 0.0).sum(axis=1) / n, np.where(ground, relief_sum, 0.0).sum(axis=1) / n)
 
     left_ok, left_x, left_z = mean_point(left_ground)
     right_ok, right_x, right_z = mean_point(right_ground)
