@@ -215,20 +215,28 @@ def test_accepted_parameter_change_applies_to_the_next_cloud(node):
 
 def test_stereo_cloud_is_lent_the_lidar_ground(node):
     # A field with rough ground (the simulator's): the ZED cloud stamped 50 ms after the Ouster's
-    # gets the Ouster's row tilts (stereo_ground_model lidar_rows); one 1 s later does not.
+    # gets the Ouster's row tilts (stereo_ground_model lidar_rows); one 1 s later does not. With
+    # edge_ground_tilt off: the ground beside the windrow's edges, which both read, leaves the
+    # lent tilts under 2 mm to move on this frame.
     probe, _ = node
+    settings = DetectorSettings(edge_ground_tilt=False)
     scenario = build('straight', 2.0, seed=4)
     ouster = sensor_frame(scenario, 'ouster', 1.0)
     zed = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(100_000))
-    lidar = expected('ouster', *ouster)
-    lent, alone = expected('zed', *zed, lent_by=lidar).centerline.xyz(), expected('zed', *zed).centerline.xyz()
+    lidar = expected('ouster', *ouster, settings)
+    lent = expected('zed', *zed, settings, lent_by=lidar).centerline.xyz()
+    alone = expected('zed', *zed, settings).centerline.xyz()
     assert np.max(np.abs(lent[:, 0] - alone[:, 0])) > 0.002  # the lent tilts move the rows
-    base = float(next(STAMPS))
-    send(probe, 'ouster', *ouster, seconds=base)
-    _, path = send(probe, 'zed', *zed, seconds=base + 0.05)
-    np.testing.assert_allclose(path_xyz(path), lent, atol=1e-9)
-    _, path = send(probe, 'zed', *zed, seconds=base + 1.0)
-    np.testing.assert_allclose(path_xyz(path), alone, atol=1e-9)
+    assert all(r.successful for r in probe.set_parameters({'edge_ground_tilt': False}))
+    try:
+        base = float(next(STAMPS))
+        send(probe, 'ouster', *ouster, seconds=base)
+        _, path = send(probe, 'zed', *zed, seconds=base + 0.05)
+        np.testing.assert_allclose(path_xyz(path), lent, atol=1e-9)
+        _, path = send(probe, 'zed', *zed, seconds=base + 1.0)
+        np.testing.assert_allclose(path_xyz(path), alone, atol=1e-9)
+    finally:
+        assert all(r.successful for r in probe.set_parameters({'edge_ground_tilt': True}))
 
 
 def test_full_size_clouds_cross_processes(node):
