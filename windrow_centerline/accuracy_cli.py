@@ -27,10 +27,11 @@ from windrow_centerline.sim.scenarios import NAMES, build
 
 PAPER = DetectorSettings.paper()
 IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo lidar_rows
-# the defaults with one thing changed: the cell centroid; one ground model for both sensors
+# the defaults with one thing changed: the cell centroid; one ground model for both sensors; no edge tilt
 CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
               'grid_slope': DetectorSettings(ground_model='grid_slope', stereo_ground_model='grid_slope'),
-              'row_line': DetectorSettings(stereo_ground_model='row_line'), 'default': IMPROVED}
+              'row_line': DetectorSettings(stereo_ground_model='row_line'),
+              'no_edge_tilt': DetectorSettings(edge_ground_tilt=False), 'default': IMPROVED}
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
     parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2, 3, 4],
                         help='one run per seed, errors pooled (default 0-4: a quick check on easier scenes than '
-                             "average; the README's held-out figures: 10-59, 18 minutes here)")
+                             "average; the README's held-out figures: 30-59, 10 minutes here)")
     parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
                         help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
                              'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
