@@ -481,11 +481,14 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
     with np.errstate(invalid='ignore', divide='ignore'):
         mean = relief_sum / count  # NaN where a strip has no points
     strip = np.arange(n_fine)[None, :]
-    centre_strip = np.clip(((centre - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)[:, None]
+    # (a ridge without weight has no centre: its NaN reads as the grid's side, and no ground is found)
+    centre_strip = np.clip(((np.nan_to_num(centre, nan=settings.lateral_min) - settings.lateral_min)
+                            / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)[:, None]
     on_left = strip < centre_strip
     known = np.where(count > 0, mean, np.inf)
-    lowest = np.where(on_left, np.where(on_left, known, np.inf).min(axis=1, keepdims=True),
-                      np.where(on_left, np.inf, known).min(axis=1, keepdims=True))
+    lowest_left = np.where(on_left, known, np.inf).min(axis=1, keepdims=True)
+    lowest_right = np.where(on_left, np.inf, known).min(axis=1, keepdims=True)
+    lowest = np.where(on_left, lowest_left, lowest_right)
     floor = np.where(lowest < -_EDGE_LIFTED_LINE, lowest, 0.0)
     left, right = _nearest_marked(mean < floor + _EDGE_LEVEL)  # NaN (no points) is not below
     ridges = np.arange(n_labels)[:, None]
