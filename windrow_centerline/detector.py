@@ -397,7 +397,7 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     # the reference is a straight line across each row: read it at the point, not the cell centre
     cross_slope = (reference[:, 1] - reference[:, 0]) / settings.lateral_resolution if n_cells > 1 else np.zeros(n_rows)
     relief = region.height[point] - reference[row, column] - cross_slope[row] * (x - cell_lateral[column])
-    beside = relief - threshold[row], x, label  # for _edge_tilts
+    beside = relief, row, x, label  # with the next cell out, for _edge_tilts
     in_extent = flat[cell] >= 0
     point, row, x, label, relief = point[in_extent], row[in_extent], x[in_extent], label[in_extent], relief[in_extent]
     point_forward = region.forward[point]
@@ -451,7 +451,8 @@ def _point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray,
     lateral, forward = centres(relief)
     if not settings.edge_ground_tilt:
         return lateral, forward
-    tilt = _edge_tilts(*beside, lateral, settings)
+    beside_relief, beside_row, beside_x, beside_label = beside
+    tilt = _edge_tilts(beside_relief - threshold[beside_row], beside_x, beside_label, lateral, settings)
     if not np.any(tilt != 0.0):
         return lateral, forward
     tilted, tilted_forward = centres(relief - tilt[label] * (x - lateral[label]))
