@@ -233,8 +233,9 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
 
     out = tmp_path / 'perfect.json'
     assert main(['--observation', 'perfect', '--scenarios', 'slope', '--seeds', '2', '--frames', '3',
-                 '--seconds', '3', '--workers', '1', '--json', str(out)]) == 0
-    assert 'seen by the true surface' in capsys.readouterr().out
+                 '--seconds', '3', '--workers', '1', '--bands', '--json', str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert 'seen by the true surface' in printed and printed.count('8-10 m') == 6  # each candidate's bands
     figures = json.loads(out.read_text())
     assert figures['observation'] == 'perfect'
     slope = figures['scenarios']['slope']
@@ -242,6 +243,10 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     # the paper's lean puts rows over the 6 cm bound, the defaults' none
     assert slope['paper']['ouster']['over_bound'] > 0 and slope['default']['ouster']['over_bound'] == 0
     assert slope['default']['zed']['rmse'] == pytest.approx(slope['default']['ouster']['rmse'], abs=0.002)
+    # every row point lies in one of the three bands (4-10 m), and the defaults hold in each
+    bands = slope['default']['ouster']['bands']
+    assert sum(band['points'] for band in bands.values()) == slope['default']['ouster']['points']
+    assert all(band['points'] > 0 and band['rmse'] < 0.015 for band in bands.values())
 
 
 def test_accuracy_pools_the_errors_of_all_seeds():
@@ -249,7 +254,12 @@ def test_accuracy_pools_the_errors_of_all_seeds():
     # four frames' rows, not the mean of the two seeds' RMSEs; the max is the largest of them.
     from windrow_centerline.accuracy_cli import CANDIDATES, pooled  # noqa: PLC0415
 
-    frames = {0: [np.array([0.01, -0.01]), np.array([np.nan, 0.02])], 1: [np.array([0.04]), np.array([])]}
+    # Per distance band, the points lying in it (how far ahead each is) and the frames with one.
+    from windrow_centerline.evaluation import FrameErrors  # noqa: PLC0415
+
+    frames = {0: FrameErrors([np.array([0.01, -0.01]), np.array([np.nan, 0.02])],
+                             [np.array([4.5, 7.0]), np.array([5.0, 9.0])]),
+              1: FrameErrors([np.array([0.04]), np.array([])], [np.array([8.5]), np.array([])])}
     results = {('straight', seed): [{'ouster': per_frame, 'zed': per_frame} for _ in CANDIDATES]
                for seed, per_frame in frames.items()}
     summary = pooled(results, 'straight', [0, 1])
@@ -258,6 +268,14 @@ def test_accuracy_pools_the_errors_of_all_seeds():
     assert ouster['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.04]))))
     assert ouster['max'] == pytest.approx(0.04) and ouster['points'] == 4
     assert ouster['frames_with_line'] == pytest.approx(3 / 4)
+    bands = ouster['bands']
+    assert list(bands) == ['4-6 m', '6-8 m', '8-10 m']
+    assert [bands[b]['points'] for b in bands] == [1, 1, 2]
+    assert bands['4-6 m']['rmse'] == pytest.approx(0.01) and bands['6-8 m']['bias'] == pytest.approx(-0.01)
+    assert bands['8-10 m']['rmse'] == pytest.approx(np.sqrt((0.02**2 + 0.04**2) / 2))
+    assert bands['8-10 m']['frames_with_line'] == pytest.approx(2 / 4)
+    # the seeds' frames are pooled, not moved: the inputs are as they were
+    assert len(frames[0].errors) == 2 and len(frames[1].forward) == 2
 
 
 def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):

@@ -19,7 +19,8 @@ import sys
 import numpy as np
 
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation import MAX_ERROR_TARGET, OBSERVATIONS, error_summary, scenario_frame_errors
+from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBSERVATIONS, FrameErrors,
+                                          scenario_frame_errors)
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.settings_args import sweep_combinations, values_from
@@ -42,15 +43,25 @@ def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...]]) ->
 
 
 def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
-    """Per candidate, {sensor: error_summary} over the frames of all ``seeds`` of scenario ``name``."""
+    """Per candidate, {sensor: FrameErrors.summary} over the frames of all ``seeds`` of scenario
+    ``name`` (with 'bands': per distance band)."""
     out = []
     for index in range(len(results[name, seeds[0]])):
         per_sensor = {}
         for sensor in ('ouster', 'zed'):
-            frames = [e for seed in seeds for e in results[name, seed][index][sensor]]
-            per_sensor[sensor] = error_summary(frames, len(frames))
+            frames = FrameErrors()
+            for seed in seeds:
+                frames.extend(results[name, seed][index][sensor])
+            per_sensor[sensor] = frames.summary(len(frames.errors))
         out.append(per_sensor)
     return out
+
+
+def _figures(summary: dict) -> str:
+    """RMSE (to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre),
+    p95, p99, max cm and the points over the bound / all."""
+    return (f"{summary['rmse'] * 100:5.2f} " + ' '.join(f'{summary[key] * 100:5.1f}' for key in ('p95', 'p99', 'max'))
+            + f" {summary['over_bound']:5d}/{summary['points']:<5d}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -74,6 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--candidates', nargs='+', metavar='LABEL',
                         help=f"which built-in settings to score too (default all: {' '.join(CANDIDATES)}; "
                              "'none' for only your own)")
+    parser.add_argument('--bands', action='store_true',
+                        help='also print the figures per distance band ('
+                             + ', '.join(f'{low:g}-{high:g} m' for low, high in DISTANCE_BANDS) + '; the JSON always has them)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
@@ -96,11 +110,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
     for name in args.scenarios:
         for label, summary in zip(candidates, summaries[name]):
-            # the RMSE to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre
-            cells = [f"{summary[s]['rmse'] * 100:5.2f} "
-                     + ' '.join(f'{summary[s][key] * 100:5.1f}' for key in ('p95', 'p99', 'max'))
-                     + f" {summary[s]['over_bound']:5d}/{summary[s]['points']:<5d}" for s in ('ouster', 'zed')]
+            cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
             print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
+            if args.bands:
+                for band in summary['ouster']['bands']:
+                    cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
+                    print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
     if args.json:
         write_atomically(Path(args.json), json.dumps(
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,

@@ -16,14 +16,13 @@ from windrow_centerline.bagwrite import TRUTH_TOPIC
 from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.cloud import xyz_view
 from windrow_centerline.detector import Centerline
-from windrow_centerline.evaluation import error_summary, lateral_errors
+from windrow_centerline.evaluation import DISTANCE_BANDS, banded_summaries, error_summary, lateral_errors
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings, sensor_for_topic
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
 PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
-BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
 SCORES = ('paper', 'analyzer')
 
 
@@ -134,7 +133,7 @@ def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: in
         lateral = np.concatenate([p[:, 0] for p in points]) if points else np.empty(0)
         summary['lateral_position'][sensor] = {'mean': float(lateral.mean()) if lateral.size else float('nan'),
                                                'std': float(lateral.std()) if lateral.size else float('nan')}
-    for low, high in BANDS:
+    for low, high in DISTANCE_BANDS:
         band_scores = []
         for _, ouster, zed in scored:
             value = paper_score_of(ouster.in_band(low, high), zed.in_band(low, high))
@@ -165,13 +164,8 @@ def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
         if not frames:
             continue
         errors = [lateral_errors(f.line, f.truth) for f in frames]
-        row = error_summary(errors, len(frames))
-        row['bands'] = {}
-        for low, high in BANDS:
-            banded = [e[(f.line[:, 1] >= low) & (f.line[:, 1] < high)] if len(f.line) else e
-                      for e, f in zip(errors, frames)]
-            row['bands'][f'{low:g}-{high:g} m'] = error_summary(banded, len(frames))
-        out[sensor] = row
+        forward = [f.line.reshape(-1, 3)[:, 1] for f in frames]
+        out[sensor] = {**error_summary(errors, len(frames)), 'bands': banded_summaries(errors, forward, len(frames))}
     return out
 
 

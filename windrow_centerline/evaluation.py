@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+
 import numpy as np
 
 from windrow_centerline.sim.truth import lateral_at
@@ -10,6 +12,8 @@ from windrow_centerline.sim.truth import lateral_at
 OBSERVATIONS = ('sensors', 'perfect')
 # The accuracy target's bound: no centerline point further off while a windrow is in view [m].
 MAX_ERROR_TARGET = 0.06
+# The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
+DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
 
 
 def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -44,10 +48,40 @@ def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_E
     }
 
 
+def banded_summaries(per_frame: list[np.ndarray], forward: list[np.ndarray], frames: int,
+                     bands: tuple[tuple[float, float], ...] = DISTANCE_BANDS) -> dict[str, dict[str, float]]:
+    """error_summary per distance band ('4-6 m': ...) of the points whose ``forward`` position
+    (one array per frame, as ``per_frame``) lies in [low, high)."""
+    return {f'{low:g}-{high:g} m': error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)],
+                                                 frames) for low, high in bands}
+
+
+@dataclass
+class FrameErrors:
+    """One sensor's centerline errors per frame, and how far ahead each point lies."""
+
+    errors: list[np.ndarray] = field(default_factory=list)
+    forward: list[np.ndarray] = field(default_factory=list)
+
+    def add(self, line: np.ndarray, truth: np.ndarray) -> None:
+        """Score one frame's centerline (K, 3; x lateral, y forward) against the truth."""
+        line = np.asarray(line, dtype=np.float64).reshape(-1, 3)
+        self.errors.append(lateral_errors(line, truth))
+        self.forward.append(line[:, 1].copy())
+
+    def extend(self, other: FrameErrors) -> None:
+        self.errors.extend(other.errors)
+        self.forward.extend(other.forward)
+
+    def summary(self, frames: int) -> dict:
+        """error_summary over all points, with 'bands': the same per DISTANCE_BANDS."""
+        return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames)}
+
+
 def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
-                          observation: str = 'sensors') -> list[dict[str, list[np.ndarray]]]:
+                          observation: str = 'sensors') -> list[dict[str, FrameErrors]]:
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
-    one {sensor: lateral errors per frame} per settings. Frames are rendered once and shared.
+    one {sensor: FrameErrors} per settings. Frames are rendered once and shared.
 
     ``observation``: ``sensors`` renders each sensor's cloud; ``perfect`` gives both sensors'
     settings the true surface sampled densely (SurfaceSampler): the method's own error."""
@@ -66,7 +100,7 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_pa
     tree = load_urdf(urdf_path or config_file(DEFAULT_URDF))
     raster = scenario.raster() if observation == 'sensors' else None
     rng = np.random.default_rng(seed)
-    errors = [{'ouster': [], 'zed': []} for _ in settings_list]
+    errors = [{'ouster': FrameErrors(), 'zed': FrameErrors()} for _ in settings_list]
     lenders = [GroundLender() for _ in settings_list]
     for t in times:
         vehicle = scenario.drive.vehicle_to_world(float(t), scenario.surface)
@@ -81,12 +115,12 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_pa
                 points = xyz_view(*model.capture(scenario.surface, raster, vehicle @ mount, rng))
             for index, settings in enumerate(settings_list):
                 line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False).centerline
-                errors[index][sensor].append(lateral_errors(line.xyz(), truth))
+                errors[index][sensor].add(line.xyz(), truth)
     return errors
 
 
 def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
                     observation: str = 'sensors') -> list[dict[str, dict]]:
-    """As scenario_frame_errors, summarised: one {sensor: error_summary} per settings."""
+    """As scenario_frame_errors, summarised: one {sensor: FrameErrors.summary} per settings."""
     errors = scenario_frame_errors(scenario, settings_list, times, seed, urdf_path, observation)
-    return [{sensor: error_summary(per_frame, len(times)) for sensor, per_frame in e.items()} for e in errors]
+    return [{sensor: frames.summary(len(times)) for sensor, frames in e.items()} for e in errors]
