@@ -15,7 +15,7 @@ from windrow_centerline.errors import SettingsError
 from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of,
                                         rows_summary, truth_summary)
 from windrow_centerline.settings_args import params_file_values, parse_value, sweep_combinations, values_from
-from windrow_centerline.evaluation import error_summary
+from windrow_centerline.evaluation import error_summary, target_verdict
 from windrow_centerline.params import DetectorSettings
 
 
@@ -239,3 +239,17 @@ def test_results_bag_has_clouds_lines_markers_and_scores(slices, tmp_path):
     assert counts['/windrow_centerline/agreement'] == 19
     again = eval_command(slices['real']['path'], '--out', tmp_path / 'results.mcap')
     assert again.returncode == 2 and 'exists already' in again.stderr
+
+
+def test_target_verdict_by_hand():
+    # RMSE 1.9 / 2.5 cm and one point over 6 cm in the second; a scenario without a line misses both
+    figures = {'straight': {'rmse': 0.019, 'points': 100, 'over_bound': 0},
+               'irregular': {'rmse': 0.025, 'points': 100, 'over_bound': 1},
+               'end': {'rmse': float('nan'), 'points': 0, 'over_bound': 0}}
+    lidar = target_verdict(figures, stereo=False)
+    assert lidar['rmse_bound'] == pytest.approx(0.02) and lidar['scenarios'] == 3
+    assert lidar['rmse_met'] == ['straight'] and lidar['max_met'] == ['straight']
+    assert list(lidar['rmse_missed']) == ['irregular', 'end'] and lidar['rmse_missed']['irregular'] == pytest.approx(0.025)
+    assert lidar['max_missed'] == {'irregular': 1, 'end': 0}
+    stereo = target_verdict(figures, stereo=True)  # 3 cm: the 2.5 cm RMSE meets it
+    assert stereo['rmse_met'] == ['straight', 'irregular'] and list(stereo['rmse_missed']) == ['end']

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -243,6 +244,14 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     # the paper's lean puts rows over the 6 cm bound, the defaults' none
     assert slope['paper']['ouster']['over_bound'] > 0 and slope['default']['ouster']['over_bound'] == 0
     assert slope['default']['zed']['rmse'] == pytest.approx(slope['default']['ouster']['rmse'], abs=0.002)
+    # the verdict against the targets follows the figures: the paper's lean misses both on the slope
+    paper_verdict, default_verdict = figures['targets']['paper']['ouster'], figures['targets']['default']['ouster']
+    assert paper_verdict['rmse_missed'] == {'slope': pytest.approx(slope['paper']['ouster']['rmse'])}
+    assert paper_verdict['max_missed'] == {'slope': slope['paper']['ouster']['over_bound']}
+    assert default_verdict['rmse_met'] == default_verdict['max_met'] == ['slope']
+    assert figures['targets']['default']['zed']['rmse_bound'] == pytest.approx(0.03)
+    assert re.search(r'\n  paper +ouster RMSE 0 \(slope \d+\.\d\d cm\) max 0 \(slope \d+ points\)', printed)
+    assert re.search(r'\n  default +ouster RMSE 1 max 1; zed RMSE 1 max 1\n', printed)
     # every row point lies in one of the three bands (4-10 m), and the defaults hold in each
     bands = slope['default']['ouster']['bands']
     assert sum(band['points'] for band in bands.values()) == slope['default']['ouster']['points']

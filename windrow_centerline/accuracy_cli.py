@@ -19,8 +19,8 @@ import sys
 import numpy as np
 
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBSERVATIONS, FrameErrors,
-                                          scenario_frame_errors)
+from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBSERVATIONS, RMSE_TARGETS, FrameErrors,
+                                          scenario_frame_errors, target_verdict)
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.settings_args import sweep_combinations, values_from
@@ -116,12 +116,30 @@ def main(argv: list[str] | None = None) -> int:
                 for band in summary['ouster']['bands']:
                     cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
                     print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
+                                               sensor in settings[index].stereo_sensors)
+                        for sensor in ('ouster', 'zed')}
+                for index, label in enumerate(candidates)}
+    print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
+          f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}:')
+    for label, per_sensor in verdicts.items():
+        print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
     if args.json:
         write_atomically(Path(args.json), json.dumps(
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
              'settings': {label: _changed(value) for label, value in candidates.items()},
-             'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()}}, indent=2) + '\n')
+             'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
+             'targets': verdicts}, indent=2) + '\n')
     return 0
+
+
+def _verdict_text(sensor: str, verdict: dict) -> str:
+    """'ouster RMSE 5 (irregular 2.23 cm) max 3 (yawed 1 point, ...)': how many scenarios met each
+    target, and by how much the others missed."""
+    rmse = ', '.join(f'{n} {100 * v:.2f} cm' for n, v in verdict['rmse_missed'].items())
+    over = ', '.join(f"{n} {v} point{'s' if v != 1 else ''}" for n, v in verdict['max_missed'].items())
+    return (f"{sensor} RMSE {len(verdict['rmse_met'])}" + (f' ({rmse})' if rmse else '')
+            + f" max {len(verdict['max_met'])}" + (f' ({over})' if over else ''))
 
 
 def chosen_candidates(args: argparse.Namespace) -> dict[str, DetectorSettings]:

@@ -12,6 +12,8 @@ from windrow_centerline.sim.truth import lateral_at
 OBSERVATIONS = ('sensors', 'perfect')
 # The accuracy target's bound: no centerline point further off while a windrow is in view [m].
 MAX_ERROR_TARGET = 0.06
+# The RMSE targets [m] over 4-10 m ahead: a LiDAR's and a stereo camera's.
+RMSE_TARGETS = {'lidar': 0.02, 'stereo': 0.03}
 # The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
 DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
 
@@ -46,6 +48,19 @@ def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_E
         'over_bound': int(np.count_nonzero(np.abs(values) > bound)),
         'frames_with_line': with_line / frames if frames else float('nan'),
     }
+
+
+def target_verdict(per_scenario: dict[str, dict[str, float]], stereo: bool) -> dict:
+    """One sensor's error_summary per scenario against the targets: the RMSE bound (stereo or
+    LiDAR) and the 6 cm bound, the scenarios that meet each, and those that miss with their
+    figure (RMSE [m]; points over the bound). A scenario without points misses both."""
+    rmse_bound = RMSE_TARGETS['stereo' if stereo else 'lidar']
+    seen = {n: f for n, f in per_scenario.items() if f['points']}
+    return {'rmse_bound': rmse_bound, 'max_bound': MAX_ERROR_TARGET, 'scenarios': len(per_scenario),
+            'rmse_met': [n for n, f in seen.items() if f['rmse'] <= rmse_bound],
+            'max_met': [n for n, f in seen.items() if f['over_bound'] == 0],
+            'rmse_missed': {n: f['rmse'] for n, f in per_scenario.items() if n not in seen or f['rmse'] > rmse_bound},
+            'max_missed': {n: f['over_bound'] for n, f in per_scenario.items() if n not in seen or f['over_bound'] > 0}}
 
 
 def banded_summaries(per_frame: list[np.ndarray], forward: list[np.ndarray], frames: int,
