@@ -249,7 +249,8 @@ def test_target_verdict_by_hand():
     lidar = target_verdict(figures, stereo=False)
     assert lidar['rmse_bound'] == pytest.approx(0.02) and lidar['scenarios'] == 3
     assert lidar['rmse_met'] == ['straight'] and lidar['max_met'] == ['straight']
-    assert list(lidar['rmse_missed']) == ['irregular', 'end'] and lidar['rmse_missed']['irregular'] == pytest.approx(0.025)
+    assert list(lidar['rmse_missed']) == ['irregular', 'end']
+    assert lidar['rmse_missed']['irregular'] == pytest.approx(0.025)
     assert lidar['max_missed'] == {'irregular': 1, 'end': 0}
     stereo = target_verdict(figures, stereo=True)  # 3 cm: the 2.5 cm RMSE meets it
     assert stereo['rmse_met'] == ['straight', 'irregular'] and list(stereo['rmse_missed']) == ['end']

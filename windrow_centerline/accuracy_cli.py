@@ -85,9 +85,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--candidates', nargs='+', metavar='LABEL',
                         help=f"which built-in settings to score too (default all: {' '.join(CANDIDATES)}; "
                              "'none' for only your own)")
+    bands = ', '.join(f'{low:g}-{high:g} m' for low, high in DISTANCE_BANDS)
     parser.add_argument('--bands', action='store_true',
-                        help='also print the figures per distance band ('
-                             + ', '.join(f'{low:g}-{high:g} m' for low, high in DISTANCE_BANDS) + '; the JSON always has them)')
+                        help=f'also print the figures per distance band ({bands}; the JSON always has them)')
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)

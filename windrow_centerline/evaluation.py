@@ -85,11 +85,13 @@ class FrameErrors:
         self.forward.append(line[:, 1].copy())
 
     def extend(self, other: FrameErrors) -> None:
+        """Pool another run's frames after these (``other`` is left as it is)."""
         self.errors.extend(other.errors)
         self.forward.extend(other.forward)
 
     def summary(self, frames: int) -> dict:
-        """error_summary over all points, with 'bands': the same per DISTANCE_BANDS."""
+        """error_summary over all points of ``frames`` frames, with 'bands': the same per
+        DISTANCE_BANDS."""
         return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames)}
 
 
