@@ -293,12 +293,13 @@ def test_ground_seen_on_one_side_takes_the_rows_slope():
     left = far & (points[:, 0] < 0.0)
     points[left, 2] -= 0.06 * (points[left, 0] + 2.0)  # 0 at the grid's edge, -6.6 cm at x = -0.9
     points[far & (points[:, 0] > 0.0), 2] += 0.02
-    line = run(points, DetectorSettings()).centerline
+    detection = run(points, DetectorSettings())
+    line = detection.centerline
     np.testing.assert_array_equal(line.rows, np.arange(5))
     assert np.max(np.abs(line.lateral_raw)) < 0.01
     # with ground both sides a row keeps its own slope (the rough-ground test above), and so do
     # the near rows here: their lines follow the 1 % slope
-    np.testing.assert_allclose(run(points, DetectorSettings()).row_tilt[:5], 0.0, atol=1e-9)
+    np.testing.assert_allclose(detection.row_tilt[:5], 0.0, atol=1e-9)
 
 
 def test_ground_lender_lends_recent_lidar_rows_to_stereo_only():
