@@ -10,12 +10,15 @@ import numpy as np
 import pytest
 
 from reference_port import reference_centerline
-from windrow_centerline.detector import build_grid, detect, ground_lines, moving_average, region_points, shadowed_rows
+from windrow_centerline.cloud import xyz_view
+from windrow_centerline.detector import detect, shadowed_rows
+from windrow_centerline.fit import moving_average
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.grid import build_grid, region_points
+from windrow_centerline.ground import ground_lines
 from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.synthetic import RidgeScene, into_sensor, ouster_cloud, to_vehicle_axes
-from windrow_centerline.cloud import xyz_view
 
 IDENTITY = RigidTransform.identity()
 DEFAULT = DetectorSettings.paper()

@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.centerline import Centerline
+from windrow_centerline.detector import detect
 from windrow_centerline.fusion import fuse, row_sigmas
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import DETECTED, LOST, UNCERTAIN, Follower, WindrowState, lookahead

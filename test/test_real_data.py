@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from windrow_centerline.agreement import paper_score
-from windrow_centerline.detector import region_points
+from windrow_centerline.grid import region_points
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.pcd import read_pcd

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from windrow_centerline.detector import Centerline
+from windrow_centerline.centerline import Centerline
 
 
 def common_rows(a: Centerline, b: Centerline) -> tuple[np.ndarray, np.ndarray]:

@@ -14,8 +14,8 @@ import numpy as np
 from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.bagwrite import TRUTH_TOPIC
 from windrow_centerline.cdr import parse_pointcloud2
+from windrow_centerline.centerline import Centerline
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import Centerline
 from windrow_centerline.evaluation import DISTANCE_BANDS, banded_summaries, error_summary, lateral_errors
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings, sensor_for_topic

@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from windrow_centerline.detector import Centerline
+from windrow_centerline.centerline import Centerline
 
 # A row of this many ridge points and a crest this high has row_sigma; fewer or lower, more.
 _FULL_ROW_POINTS = 30.0

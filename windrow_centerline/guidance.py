@@ -17,7 +17,7 @@ from typing import Sequence
 
 import numpy as np
 
-from windrow_centerline.detector import Centerline
+from windrow_centerline.centerline import Centerline
 from windrow_centerline.fusion import FusedLine, fuse, row_sigmas
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.tracking import LineTracker

@@ -13,10 +13,10 @@ from sensor_msgs.msg import PointCloud2, PointField
 from std_msgs.msg import ColorRGBA, Header
 from visualization_msgs.msg import Marker
 
+from windrow_centerline.centerline import Centerline
 from windrow_centerline.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout, encode_xyz
-from windrow_centerline.detector import Centerline
-from windrow_centerline.guidance import Guidance
 from windrow_centerline.geometry import yaw_quaternion
+from windrow_centerline.guidance import Guidance
 
 # One colour per sensor, in the order of the `sensors` parameter.
 SENSOR_COLOURS = ((0.0, 1.0, 1.0), (1.0, 0.55, 0.0), (0.6, 1.0, 0.2), (1.0, 0.2, 0.8))

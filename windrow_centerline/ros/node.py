@@ -40,8 +40,9 @@ from visualization_msgs.msg import MarkerArray
 from windrow_centerline import params
 from windrow_centerline.agreement import paper_score
 from windrow_centerline.cdr import parse_pointcloud2
+from windrow_centerline.centerline import Centerline
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import Centerline, detect
+from windrow_centerline.detector import detect
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import DETECTED, LOST, Follower, FollowResult
