@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import subprocess
@@ -63,6 +64,19 @@ def send(probe, sensor, layout, data, frame_id=None, seconds=None):
     probe.publish_cloud(sensor, layout, data, frame_id or FRAMES[sensor], seconds)
     assert probe.spin_until(lambda: bool(probe.answers(sensor, seconds)), ANSWER_TIMEOUT), f'no answer to {sensor}'
     return seconds, probe.answers(sensor, seconds)[0]
+
+
+@contextlib.contextmanager
+def parameters_changed(probe, changes: dict, restore: dict):
+    """The node's parameters set to ``changes`` for the block, then to ``restore``; a failed
+    restore fails the test only when the block passed (it must not hide the block's failure)."""
+    results = probe.set_parameters(changes)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    try:
+        yield
+    finally:
+        results = probe.set_parameters(restore)
+    assert all(r.successful for r in results), [r.reason for r in results]
 
 
 def path_xyz(path) -> np.ndarray:
@@ -202,15 +216,12 @@ def test_accepted_parameter_change_applies_to_the_next_cloud(node):
     changed = DetectorSettings(x_grid_resolution=0.2, y_grid_resolution=0.5)
     assert not np.allclose(expected('ouster', layout, data).centerline.lateral[:3],
                            expected('ouster', layout, data, changed).centerline.lateral[:3])
-    results = probe.set_parameters({'x_grid_resolution': 0.2, 'y_grid_resolution': 0.5})
-    assert all(r.successful for r in results)
-    try:
+    with parameters_changed(probe, {'x_grid_resolution': 0.2, 'y_grid_resolution': 0.5},
+                            {'x_grid_resolution': 0.4, 'y_grid_resolution': 1.0}):
         _, path = send(probe, 'ouster', layout, data)
         np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data, changed).centerline.xyz(),
                                    atol=1e-9)
         assert len(path.poses) == 12
-    finally:
-        assert all(r.successful for r in probe.set_parameters({'x_grid_resolution': 0.4, 'y_grid_resolution': 1.0}))
 
 
 def test_stereo_cloud_is_lent_the_lidar_ground(node):
@@ -227,16 +238,13 @@ def test_stereo_cloud_is_lent_the_lidar_ground(node):
     lent = expected('zed', *zed, settings, lent_by=lidar).centerline.xyz()
     alone = expected('zed', *zed, settings).centerline.xyz()
     assert np.max(np.abs(lent[:, 0] - alone[:, 0])) > 0.002  # the lent tilts move the rows
-    assert all(r.successful for r in probe.set_parameters({'edge_ground_tilt': False}))
-    try:
+    with parameters_changed(probe, {'edge_ground_tilt': False}, {'edge_ground_tilt': True}):
         base = float(next(STAMPS))
         send(probe, 'ouster', *ouster, seconds=base)
         _, path = send(probe, 'zed', *zed, seconds=base + 0.05)
         np.testing.assert_allclose(path_xyz(path), lent, atol=1e-9)
         _, path = send(probe, 'zed', *zed, seconds=base + 1.0)
         np.testing.assert_allclose(path_xyz(path), alone, atol=1e-9)
-    finally:
-        assert all(r.successful for r in probe.set_parameters({'edge_ground_tilt': True}))
 
 
 def test_full_size_clouds_cross_processes(node):
