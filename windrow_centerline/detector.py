@@ -29,7 +29,7 @@ from windrow_centerline.centroid import point_centroids
 from windrow_centerline.fit import fit_line
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.grid import HeightGrid, RegionPoints, build_grid, cell_centres, nearest_marked, region_points
-from windrow_centerline.ground import cell_weights, ground_lines, row_ground, row_tilts
+from windrow_centerline.ground import ground_lines, height_reference, row_tilts
 from windrow_centerline.params import DetectorSettings
 
 # A row's cells this near its centre [m] are the windrow's crest, this far or further its ground
@@ -81,6 +81,22 @@ def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
     return np.where(bridged, labels, -1)
 
 
+def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row, the ``percentile`` of its usable cells' ``relief`` (heights above the reference),
+    the cells above it and their weights (relief - threshold); rows without usable cells have
+    an infinite threshold and no cell above it."""
+    heights = np.where(usable, relief, np.inf)
+    n_usable = usable.sum(axis=1)
+    ranked = np.sort(heights, axis=1)
+    pick = np.minimum((n_usable * percentile).astype(np.int64), n_usable - 1)
+    threshold = np.take_along_axis(ranked, np.maximum(pick, 0)[:, None], axis=1)[:, 0]
+    above = usable & (n_usable > 0)[:, None] & (heights > threshold[:, None])
+    with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
+        weights = np.where(above, heights - threshold[:, None], 0.0)
+    return threshold, above, weights
+
+
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                   prior: np.ndarray | None = None, region: RegionPoints | None = None,
                   ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None) -> Centerline:
@@ -102,25 +118,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     if ground_line is None:
         ground_line = ground_lines(grid, settings)
     above_ground = grid.heights - ground_line
-    reference = np.zeros_like(grid.heights)  # ground_model none: heights as they are
-    if settings.ground_model == 'row_line':
-        reference = ground_line
-    elif settings.ground_model in ('grid_slope', 'lidar_rows'):
-        reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weights(grid, settings))
-        if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
-            # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per
-            # row does not matter: the threshold is per row)
-            reference = reference + np.nan_to_num(lent_tilt)[:, None] * cell_lateral[None, :]
-    relief = grid.heights - reference
-    heights = np.where(usable, relief, np.inf)
-    n_usable = usable.sum(axis=1)
-    rows_with_cells = n_usable > 0
-    ranked = np.sort(heights, axis=1)
-    pick = np.minimum((n_usable * settings.height_threshold_percentile).astype(np.int64), n_usable - 1)
-    threshold = np.take_along_axis(ranked, np.maximum(pick, 0)[:, None], axis=1)[:, 0]
-    above = usable & rows_with_cells[:, None] & (heights > threshold[:, None])
-    with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
-        weights = np.where(above, heights - threshold[:, None], 0.0)
+    reference = height_reference(grid, ground_line, settings, lent_tilt)
+    threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
 
     cut_off = None
     if settings.ridge_selection == 'all':

@@ -117,3 +117,23 @@ def row_tilts(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSetti
         return np.full(slope.shape, np.nan)
     mean = float((weight * slope).sum() / weight.sum())
     return np.where(lined, slope - mean, np.nan)
+
+
+def height_reference(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSettings,
+                     lent_tilt: np.ndarray | None = None) -> np.ndarray:
+    """What a cell's height is taken above, as ``settings.ground_model`` says, (rows, cells):
+    none: 0 (heights as they are, the paper); row_line: ``ground_line`` (ground_lines);
+    grid_slope: one cross slope for the grid; lidar_rows: that slope with each row tilted by
+    ``lent_tilt`` (a LiDAR cloud's row_tilts; grid_slope without it)."""
+    if settings.ground_model == 'row_line':
+        return ground_line
+    if settings.ground_model not in ('grid_slope', 'lidar_rows'):
+        return np.zeros_like(grid.heights)
+    usable = grid.counts >= settings.min_points_per_cell
+    cell_lateral = cell_centres(settings)
+    reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weights(grid, settings))
+    if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
+        # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per row
+        # does not matter: the threshold is per row)
+        reference = reference + np.nan_to_num(lent_tilt)[:, None] * cell_lateral[None, :]
+    return reference
