@@ -127,6 +127,7 @@ def test_simulated_slice_truth_error(slices):
         better = truth_summary(bag_lines(bag, settings))
         assert better['ouster']['frames_with_line'] == 1.0 and better['zed']['frames_with_line'] == 1.0
         assert better['ouster']['rmse'] <= 0.02 and better['zed']['rmse'] <= 0.03, better  # the targets
+        assert better['ouster']['max'] <= 0.06 and better['zed']['max'] <= 0.06, better  # (measured: 3.0 / 2.7 cm)
         assert better['ouster']['rmse'] < paper['ouster']['rmse'] and better['zed']['rmse'] < paper['zed']['rmse']
 
 
