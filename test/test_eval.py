@@ -15,7 +15,8 @@ from windrow_centerline.errors import SettingsError
 from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of,
                                         rows_summary, truth_summary)
 from windrow_centerline.settings_args import params_file_values, parse_value, sweep_combinations, values_from
-from windrow_centerline.evaluation import error_summary, target_verdict
+from windrow_centerline.evaluation import (error_summary, rmse_difference, rmse_spread, seed_squares,
+                                          target_verdict)
 from windrow_centerline.params import DetectorSettings
 
 
@@ -255,3 +256,22 @@ def test_target_verdict_by_hand():
     assert lidar['max_missed'] == {'irregular': 1, 'end': 0}
     stereo = target_verdict(figures, stereo=True)  # 3 cm: the 2.5 cm RMSE meets it
     assert stereo['rmse_met'] == ['straight', 'irregular'] and list(stereo['rmse_missed']) == ['end']
+    assert lidar['rmse_spread'] == {}  # the summaries have none: nothing to show
+
+
+def test_seed_spread_by_hand():
+    # Two seeds: drawn again with replacement a draw holds seed 0 twice, seed 1 twice or one each,
+    # so the middle 90 % of the RMSE runs from seed 0's alone to seed 1's alone.
+    squares = seed_squares([[np.array([0.01, -0.01]), np.array([np.nan, 0.02])], [np.array([0.04]), np.array([])]])
+    np.testing.assert_allclose(squares, [[6e-4, 3], [16e-4, 1]])
+    low, high = rmse_spread(squares)
+    assert low == pytest.approx(np.sqrt(6e-4 / 3)) and high == pytest.approx(0.04)
+    assert all(np.isnan(rmse_spread(squares[:1])))  # one seed: nothing to draw from
+    # paired: a 2 / 4 cm candidate against a 1 / 1 cm reference, one point per seed; the draws
+    # give 1 cm (seed 0 twice), sqrt(10) - 1 cm (one each) and 3 cm (seed 1 twice)
+    candidate, reference = np.array([[4e-4, 1], [16e-4, 1]]), np.array([[1e-4, 1], [1e-4, 1]])
+    compared = rmse_difference(candidate, reference)
+    assert compared['difference'] == pytest.approx(np.sqrt(10e-4) - 0.01)
+    assert compared['spread'] == pytest.approx([0.01, 0.03])
+    same = rmse_difference(reference, reference)
+    assert same['difference'] == 0.0 and same['spread'] == [0.0, 0.0]

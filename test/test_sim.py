@@ -283,6 +283,8 @@ def test_accuracy_pools_the_errors_of_all_seeds():
     assert bands['4-6 m']['rmse'] == pytest.approx(0.01) and bands['6-8 m']['bias'] == pytest.approx(-0.01)
     assert bands['8-10 m']['rmse'] == pytest.approx(np.sqrt((0.02**2 + 0.04**2) / 2))
     assert bands['8-10 m']['frames_with_line'] == pytest.approx(2 / 4)
+    # how far the RMSE moves over the seeds drawn again: from seed 0's alone to seed 1's alone
+    assert ouster['rmse_spread'] == pytest.approx([np.sqrt((0.01**2 * 2 + 0.02**2) / 3), 0.04])
     # the seeds' frames are pooled, not moved: the inputs are as they were
     assert len(frames[0].errors) == 2 and len(frames[1].forward) == 2
 
@@ -309,7 +311,22 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     figures = json.loads(out.read_text())
     assert list(figures['settings']) == ['centerline_fit=moving_average', 'centerline_fit=line']
     assert figures['settings']['centerline_fit=line'] == {'centerline_fit': 'line', 'ground_model': 'none'}
+    # your settings equal to the defaults: no difference to them, over any draw of the seeds
     capsys.readouterr()
+    two_seeds = ['--scenarios', 'slope', '--seeds', '2', '3', '--frames', '2', '--seconds', '2', '--workers', '1']
+    assert main([*two_seeds, '--candidates', 'paper', 'default', '--set', 'fit_residual_sigma=0.02',
+                 '--json', str(out)]) == 0
+    printed = capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert figures['against_default']['yours']['ouster']['slope'] == {'difference': 0.0, 'spread': [0.0, 0.0]}
+    paper = figures['against_default']['paper']['zed']['slope']
+    slope = figures['scenarios']['slope']
+    assert paper['difference'] == pytest.approx(slope['paper']['zed']['rmse'] - slope['default']['zed']['rmse'])
+    assert 0 < paper['spread'][0] <= paper['difference'] <= paper['spread'][1]
+    assert re.search(r'\n  yours +ouster slope \+0\.00 \[\+0\.00, \+0\.00\]; zed slope \+0\.00', printed)
+    low, high = slope['paper']['ouster']['rmse_spread']
+    assert low <= slope['paper']['ouster']['rmse'] <= high
+    assert f"ouster RMSE 0 (slope {100 * slope['paper']['ouster']['rmse']:.2f} cm [{100 * low:.2f}, " in printed
     assert main([*quick, '--candidates', 'none']) == 2
     assert 'nothing to score' in capsys.readouterr().err
     assert main([*quick, '--candidates', 'best']) == 2

@@ -19,8 +19,9 @@ import sys
 import numpy as np
 
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBSERVATIONS, RMSE_TARGETS, FrameErrors,
-                                          scenario_frame_errors, target_verdict)
+from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBSERVATIONS, RMSE_TARGETS,
+                                          SEED_SPREAD_LEVEL, FrameErrors, rmse_difference, rmse_spread,
+                                          scenario_frame_errors, seed_squares, target_verdict)
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.settings_args import sweep_combinations, values_from
@@ -44,7 +45,8 @@ def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...]]) ->
 
 def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
     """Per candidate, {sensor: FrameErrors.summary} over the frames of all ``seeds`` of scenario
-    ``name`` (with 'bands': per distance band)."""
+    ``name`` (with 'bands': per distance band; 'rmse_spread': how far the RMSE moves over the
+    seeds drawn again)."""
     out = []
     for index in range(len(results[name, seeds[0]])):
         per_sensor = {}
@@ -52,9 +54,29 @@ def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) ->
             frames = FrameErrors()
             for seed in seeds:
                 frames.extend(results[name, seed][index][sensor])
-            per_sensor[sensor] = frames.summary(len(frames.errors))
+            per_sensor[sensor] = {**frames.summary(len(frames.errors)),
+                                  'rmse_spread': rmse_spread(squares_of(results, name, seeds, index, sensor))}
         out.append(per_sensor)
     return out
+
+
+def squares_of(results: dict[tuple[str, int], list], name: str, seeds: list[int], index: int,
+               sensor: str) -> np.ndarray:
+    """seed_squares of candidate ``index``'s ``sensor`` errors on scenario ``name``, one row per seed."""
+    return seed_squares([results[name, seed][index][sensor].errors for seed in seeds])
+
+
+def against_default(results: dict[tuple[str, int], list], names: list[str], seeds: list[int],
+                    labels: list[str]) -> dict[str, dict[str, dict[str, dict]]]:
+    """Per candidate but 'default' (which must be among ``labels``), sensor and scenario: its
+    RMSE minus the defaults' on the same frames, with the spread of that over the seeds drawn
+    again for both (rmse_difference)."""
+    reference = labels.index('default')
+    return {label: {sensor: {name: rmse_difference(squares_of(results, name, seeds, index, sensor),
+                                                   squares_of(results, name, seeds, reference, sensor))
+                             for name in names}
+                    for sensor in ('ouster', 'zed')}
+            for index, label in enumerate(labels) if index != reference}
 
 
 def _figures(summary: dict) -> str:
@@ -120,23 +142,46 @@ def main(argv: list[str] | None = None) -> int:
                                                sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}
                 for index, label in enumerate(candidates)}
+    level = f'{100 * SEED_SPREAD_LEVEL:g} %'
+    spread = f'; in brackets the middle {level} over the seeds drawn again' if len(args.seeds) > 1 else ''
     print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
-          f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}:')
+          f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}{spread}:')
     for label, per_sensor in verdicts.items():
         print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
+    compared = {}
+    if 'default' in candidates and len(candidates) > 1:
+        compared = against_default(results, args.scenarios, args.seeds, list(candidates))
+        print(f'RMSE against the defaults on the same frames, cm (in brackets the middle {level} over the '
+              f'seeds drawn again{"" if len(args.seeds) > 1 else ": one seed, none"}):')
+        for label, per_sensor in compared.items():
+            print(f'  {label:{width}s} ' + '; '.join(
+                f'{sensor} ' + ', '.join(f'{name} {_difference_text(d)}' for name, d in per_scenario.items())
+                for sensor, per_scenario in per_sensor.items()))
     if args.json:
         write_atomically(Path(args.json), json.dumps(
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
              'settings': {label: _changed(value) for label, value in candidates.items()},
              'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
-             'targets': verdicts}, indent=2) + '\n')
+             'targets': verdicts, 'against_default': compared}, indent=2) + '\n')
     return 0
 
 
+def _difference_text(difference: dict) -> str:
+    """'+0.12 [+0.05, +0.20]' cm; without a spread (one seed) the difference alone."""
+    low, high = difference['spread']
+    text = f"{100 * difference['difference']:+.2f}"
+    return text if np.isnan(low) else f'{text} [{100 * low:+.2f}, {100 * high:+.2f}]'
+
+
 def _verdict_text(sensor: str, verdict: dict) -> str:
-    """'ouster RMSE 5 (irregular 2.23 cm) max 3 (yawed 1 point, ...)': how many scenarios met each
-    target, and by how much the others missed."""
-    rmse = ', '.join(f'{n} {100 * v:.2f} cm' for n, v in verdict['rmse_missed'].items())
+    """'ouster RMSE 5 (irregular 2.23 cm [2.08, 2.36]) max 3 (yawed 1 point, ...)': how many
+    scenarios met each target, and by how much the others missed (in brackets: rmse_spread)."""
+    def missed(name: str, rmse: float) -> str:
+        low, high = verdict['rmse_spread'].get(name, [float('nan')] * 2)
+        spread = '' if np.isnan(low) else f' [{100 * low:.2f}, {100 * high:.2f}]'
+        return f'{name} {100 * rmse:.2f} cm{spread}'
+
+    rmse = ', '.join(missed(n, v) for n, v in verdict['rmse_missed'].items())
     over = ', '.join(f"{n} {v} point{'s' if v != 1 else ''}" for n, v in verdict['max_missed'].items())
     return (f"{sensor} RMSE {len(verdict['rmse_met'])}" + (f' ({rmse})' if rmse else '')
             + f" max {len(verdict['max_met'])}" + (f' ({over})' if over else ''))

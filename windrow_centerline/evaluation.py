@@ -16,6 +16,10 @@ MAX_ERROR_TARGET = 0.06
 RMSE_TARGETS = {'lidar': 0.02, 'stereo': 0.03}
 # The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
 DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
+# How far an RMSE over seeds could move with other seeds: the middle share of it over the seeds
+# drawn again with replacement (bootstrap), so many times, from a fixed draw (the same every run).
+SEED_SPREAD_LEVEL = 0.9
+SEED_SPREAD_DRAWS = 2000
 
 
 def lateral_errors(line: np.ndarray, truth: np.ndarray) -> np.ndarray:
@@ -53,13 +57,15 @@ def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_E
 def target_verdict(per_scenario: dict[str, dict[str, float]], stereo: bool) -> dict:
     """One sensor's error_summary per scenario against the targets: the RMSE bound (stereo or
     LiDAR) and the 6 cm bound, the scenarios that meet each, and those that miss with their
-    figure (RMSE [m]; points over the bound). A scenario without points misses both."""
+    figure (RMSE [m]; points over the bound), and each scenario's 'rmse_spread' if its summary
+    has one (over the seeds drawn again). A scenario without points misses both."""
     rmse_bound = RMSE_TARGETS['stereo' if stereo else 'lidar']
     seen = {n: f for n, f in per_scenario.items() if f['points']}
     return {'rmse_bound': rmse_bound, 'max_bound': MAX_ERROR_TARGET, 'scenarios': len(per_scenario),
             'rmse_met': [n for n, f in seen.items() if f['rmse'] <= rmse_bound],
             'max_met': [n for n, f in seen.items() if f['over_bound'] == 0],
             'rmse_missed': {n: f['rmse'] for n, f in per_scenario.items() if n not in seen or f['rmse'] > rmse_bound},
+            'rmse_spread': {n: f['rmse_spread'] for n, f in per_scenario.items() if 'rmse_spread' in f},
             'max_missed': {n: f['over_bound'] for n, f in per_scenario.items() if n not in seen or f['over_bound'] > 0}}
 
 
@@ -69,6 +75,56 @@ def banded_summaries(per_frame: list[np.ndarray], forward: list[np.ndarray], fra
     (one array per frame, as ``per_frame``) lies in [low, high)."""
     return {f'{low:g}-{high:g} m': error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)],
                                                  frames) for low, high in bands}
+
+
+def seed_squares(per_seed: list[list[np.ndarray]]) -> np.ndarray:
+    """(seeds, 2): the sum of squares and the count of each seed's finite errors (its frames)."""
+    out = np.zeros((len(per_seed), 2))
+    for index, frames in enumerate(per_seed):
+        for errors in frames:
+            finite = errors[np.isfinite(errors)]
+            out[index] += (float(np.sum(finite**2)), finite.size)
+    return out
+
+
+def _resampled_rmse(squares: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """The pooled RMSE of each row of seed indices in ``draws``; NaN for a draw without points."""
+    total = squares[draws].sum(axis=1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        return np.sqrt(total[:, 0] / total[:, 1])
+
+
+def _seed_draws(n_seeds: int) -> np.ndarray:
+    return np.random.default_rng(0).integers(0, n_seeds, (SEED_SPREAD_DRAWS, n_seeds))
+
+
+def _middle(values: np.ndarray) -> list[float]:
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return [float('nan'), float('nan')]
+    tail = 50 * (1 - SEED_SPREAD_LEVEL)
+    return [float(v) for v in np.percentile(values, [tail, 100 - tail])]
+
+
+def rmse_spread(squares: np.ndarray) -> list[float]:
+    """[low, high]: the middle SEED_SPREAD_LEVEL of the pooled RMSE over the seeds drawn again
+    (``squares``: seed_squares); NaN with fewer than two seeds (nothing to draw from)."""
+    if squares.shape[0] < 2:
+        return [float('nan'), float('nan')]
+    return _middle(_resampled_rmse(squares, _seed_draws(squares.shape[0])))
+
+
+def rmse_difference(squares: np.ndarray, reference: np.ndarray) -> dict:
+    """RMSE of ``squares`` minus that of ``reference`` (the same seeds, as seed_squares), and
+    [low, high], the middle SEED_SPREAD_LEVEL of that difference with the same seeds drawn again
+    for both (paired: what both share, the scenes, does not count as spread)."""
+    every_seed = np.arange(squares.shape[0])[None, :]
+    difference = float((_resampled_rmse(squares, every_seed) - _resampled_rmse(reference, every_seed))[0])
+    if squares.shape[0] < 2:
+        return {'difference': difference, 'spread': [float('nan'), float('nan')]}
+    draws = _seed_draws(squares.shape[0])
+    return {'difference': difference, 'spread': _middle(_resampled_rmse(squares, draws)
+                                                        - _resampled_rmse(reference, draws))}
 
 
 @dataclass
