@@ -16,8 +16,8 @@ MAX_ERROR_TARGET = 0.06
 RMSE_TARGETS = {'lidar': 0.02, 'stereo': 0.03}
 # The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
 DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
-# How far an RMSE over seeds could move with other seeds: the middle share of it over the seeds
-# drawn again with replacement (bootstrap), so many times, from a fixed draw (the same every run).
+# How far an RMSE pooled over seeds could move with other seeds: its middle SEED_SPREAD_LEVEL over
+# SEED_SPREAD_DRAWS draws of the seeds again with replacement (bootstrap), the same draws every run.
 SEED_SPREAD_LEVEL = 0.9
 SEED_SPREAD_DRAWS = 2000
 
