@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import os
 from pathlib import Path
 import shutil
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -25,6 +25,8 @@ from windrow_centerline.urdf import UrdfTree
 
 # The dataset was recorded with ROS 2 Humble: its message definitions go into the bag.
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
+# A message of TYPESTORE: its classes are made at run time from the definitions.
+Message = Any
 FORMATS = {'db3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 BAG_VERSION = 8  # the oldest rosbag2 metadata version rosbags writes (Humble itself writes 5)
 
@@ -52,16 +54,16 @@ SENSOR_QOS = {OUSTER_TOPIC: qos(False, 10), ZED_TOPIC: qos(True, 1)}
 LATCHED = qos(True, 1, transient_local=True)
 
 
-def ros_time(seconds: float):
+def ros_time(seconds: float) -> Message:
     sec = int(np.floor(seconds))
     return TYPESTORE.types['builtin_interfaces/msg/Time'](sec=sec, nanosec=int(round((seconds - sec) * 1e9)) % 1_000_000_000)
 
 
-def header(seconds: float, frame_id: str):
+def header(seconds: float, frame_id: str) -> Message:
     return TYPESTORE.types['std_msgs/msg/Header'](stamp=ros_time(seconds), frame_id=frame_id)
 
 
-def cloud_msg(layout: CloudLayout, data: bytes, seconds: float, frame_id: str):
+def cloud_msg(layout: CloudLayout, data: bytes, seconds: float, frame_id: str) -> Message:
     types = TYPESTORE.types
     fields = [types['sensor_msgs/msg/PointField'](name=f.name, offset=f.offset, datatype=f.datatype, count=f.count)
               for f in layout.fields]
@@ -71,7 +73,7 @@ def cloud_msg(layout: CloudLayout, data: bytes, seconds: float, frame_id: str):
         data=np.frombuffer(data, dtype=np.uint8), is_dense=False)
 
 
-def path_msg(points: np.ndarray, seconds: float, frame_id: str):
+def path_msg(points: np.ndarray, seconds: float, frame_id: str) -> Message:
     types = TYPESTORE.types
     poses = []
     for x, y, z in np.asarray(points, dtype=np.float64).tolist():
@@ -82,7 +84,7 @@ def path_msg(points: np.ndarray, seconds: float, frame_id: str):
     return types['nav_msgs/msg/Path'](header=header(seconds, frame_id), poses=poses)
 
 
-def tf_static_msg(tree: UrdfTree, seconds: float):
+def tf_static_msg(tree: UrdfTree, seconds: float) -> Message:
     """Every joint of the URDF as a static transform (parent -> child), as robot_state_publisher."""
     types = TYPESTORE.types
     transforms = []
@@ -108,12 +110,12 @@ def _quaternion(rotation: np.ndarray) -> tuple[float, float, float, float]:
             float(cr * cp * sy - sr * sp * cy), float(cr * cp * cy + sr * sp * sy))
 
 
-def float64_msg(value: float):
+def float64_msg(value: float) -> Message:
     return TYPESTORE.types['std_msgs/msg/Float64'](data=float(value))
 
 
 def line_marker_msg(points: np.ndarray, seconds: float, frame_id: str, ns: str, rgb: tuple[float, float, float],
-                    lifetime: float = 0.5):
+                    lifetime: float = 0.5) -> Message:
     """A visualization_msgs/Marker line strip (Humble's definition, every field set)."""
     types = TYPESTORE.types
     marker = types['visualization_msgs/msg/Marker']
@@ -137,7 +139,7 @@ def line_marker_msg(points: np.ndarray, seconds: float, frame_id: str, ns: str, 
         mesh_use_embedded_materials=False)
 
 
-def string_msg(text: str):
+def string_msg(text: str) -> Message:
     return TYPESTORE.types['std_msgs/msg/String'](data=text)
 
 
@@ -152,7 +154,7 @@ class BagOutput:
         self.connections[topic] = self.writer.add_connection(
             topic, msgtype, typestore=TYPESTORE, offered_qos_profiles=[offered])
 
-    def write(self, topic: str, recorded_ns: int, message) -> None:
+    def write(self, topic: str, recorded_ns: int, message: Message) -> None:
         connection = self.connections[topic]
         self.writer.write(connection, recorded_ns, TYPESTORE.serialize_cdr(message, connection.msgtype))
 

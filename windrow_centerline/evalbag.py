@@ -10,6 +10,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
+from rosbags.highlevel import AnyReader
 
 from windrow_centerline.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.bagwrite import TRUTH_TOPIC
@@ -43,7 +44,7 @@ class FrameLine:
                        shadowed=None if self.shadowed is None else self.shadowed[keep])
 
 
-def rig_for(bag_reader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
+def rig_for(bag_reader: AnyReader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
     """The extrinsics: the given URDF, else the bag's /robot_description, else the packaged rig."""
     if urdf_path is not None:
         return load_urdf(urdf_path), str(urdf_path)

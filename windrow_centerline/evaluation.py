@@ -3,10 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from windrow_centerline.sim.truth import lateral_at
+
+if TYPE_CHECKING:  # imported where used: the simulator is not needed to score lines
+    from windrow_centerline.params import DetectorSettings
+    from windrow_centerline.sim.scenarios import Scenario
 
 # How the accuracy evaluation observes a scenario: its sensor models, or the true surface itself.
 OBSERVATIONS = ('sensors', 'perfect')
@@ -151,7 +157,8 @@ class FrameErrors:
         return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames)}
 
 
-def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
+def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings], times: Sequence[float],
+                          seed: int = 0, urdf_path: str | Path | None = None,
                           observation: str = 'sensors') -> list[dict[str, FrameErrors]]:
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
     one {sensor: FrameErrors} per settings. Frames are rendered once and shared.
@@ -192,7 +199,8 @@ def scenario_frame_errors(scenario, settings_list, times, seed: int = 0, urdf_pa
     return errors
 
 
-def scenario_errors(scenario, settings_list, times, seed: int = 0, urdf_path=None,
+def scenario_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings], times: Sequence[float],
+                    seed: int = 0, urdf_path: str | Path | None = None,
                     observation: str = 'sensors') -> list[dict[str, dict]]:
     """As scenario_frame_errors, summarised: one {sensor: FrameErrors.summary} per settings."""
     errors = scenario_frame_errors(scenario, settings_list, times, seed, urdf_path, observation)

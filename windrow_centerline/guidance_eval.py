@@ -22,6 +22,7 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance import LOST, Follower
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES, DetectorSettings, GuidanceSettings, sensor_for_topic
+from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.truth import lateral_at
 
 
@@ -120,7 +121,7 @@ def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'ba
                         mounts[cloud.frame_id], truths.get(round(cloud.stamp, 6)))
 
 
-def drive_motion(scenario, t: float, step: float = 0.01) -> tuple[float, float]:
+def drive_motion(scenario: Scenario, t: float, step: float = 0.01) -> tuple[float, float]:
     """(forward speed, yaw rate) of the simulated tractor at ``t``, as odometry would give them."""
     before = scenario.drive.vehicle_to_world(t - step, scenario.surface)
     after = scenario.drive.vehicle_to_world(t + step, scenario.surface)
@@ -132,7 +133,7 @@ def drive_motion(scenario, t: float, step: float = 0.01) -> tuple[float, float]:
     return speed, yaw_rate
 
 
-def scenario_frames(scenario, rates: dict[str, float], seed: int = 0, ouster_columns: int = 512,
+def scenario_frames(scenario: Scenario, rates: dict[str, float], seed: int = 0, ouster_columns: int = 512,
                     off: dict[str, float] | None = None, odometry: bool = False) -> Iterator[Frame]:
     """A simulated drive rendered frame by frame (sensor rates in Hz; ``off``: sensor -> time it
     stops; ``odometry``: each frame carries the tractor's true speed and yaw rate)."""

@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Mapping
+from types import ModuleType
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
+
+if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
+    from matplotlib.figure import Figure
 
 SENSOR_COLOURS = {'ouster': '#00b7c7', 'zed': '#ff8c00'}
 
@@ -96,7 +100,7 @@ def evaluation_figures(folder: Path, result: dict) -> None:
     _save(figure, folder / 'lateral_histogram.png', plt)
 
 
-def _save(figure, path: Path, plt) -> None:
+def _save(figure: Figure, path: Path, plt: ModuleType) -> None:
     partial = path.with_name(f'.{path.name}.partial.png')
     figure.tight_layout()
     figure.savefig(partial, dpi=100)

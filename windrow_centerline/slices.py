@@ -12,6 +12,7 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 import os
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 from windrow_centerline.sim.truth import truth_in_vehicle
-from windrow_centerline.urdf import parse_urdf
+from windrow_centerline.urdf import UrdfTree, parse_urdf
 
 # 2025-08-01 10:00 UTC, a summer morning: the clock of the simulated drives.
 EPOCH = 1_754_042_400.0
@@ -86,7 +87,7 @@ def frame_jobs(seconds: float, options: SliceOptions) -> list[FrameJob]:
 
 def write_scenario_slice(destination: Path, scenario: Scenario, seed: int = 0, fmt: str = 'mcap',
                          urdf_path: Path | None = None, options: SliceOptions = SliceOptions(),
-                         progress=None) -> dict:
+                         progress: Callable[[int, int], None] | None = None) -> dict:
     """Simulate ``scenario`` and write it as a bag at ``destination``; returns a summary."""
     urdf_path = Path(urdf_path) if urdf_path is not None else config_file(DEFAULT_URDF)
     urdf_text = urdf_path.read_text()
@@ -120,7 +121,7 @@ def write_scenario_slice(destination: Path, scenario: Scenario, seed: int = 0, f
             'format': fmt, 'frames': counts}
 
 
-def _statics(bag: bagwrite.BagOutput, tree, urdf_text: str) -> None:
+def _statics(bag: bagwrite.BagOutput, tree: UrdfTree, urdf_text: str) -> None:
     """/robot_description and /tf_static, latched, recorded at the start; sensor connections."""
     bag.add('/robot_description', 'std_msgs/msg/String', bagwrite.LATCHED)
     bag.add('/tf_static', 'tf2_msgs/msg/TFMessage', bagwrite.LATCHED)

@@ -13,6 +13,7 @@ import argparse
 from pathlib import Path
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -23,6 +24,9 @@ from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation import MAX_ERROR_TARGET, error_summary, lateral_errors
 from windrow_centerline.hil import table, write_report
 from windrow_centerline.resources import DEFAULT_URDF, config_file
+
+if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
+    from windrow_centerline.ros.replay import Recorder
 
 SAMPLE = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
 # Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
@@ -70,7 +74,7 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
     return load_urdf(urdf).transform('base_link', message.header.frame_id).apply(points)
 
 
-def guidance_figures(recorder, truths: dict) -> dict:
+def guidance_figures(recorder: Recorder, truths: dict) -> dict:
     """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
     from windrow_centerline.guidance_eval import lookahead_errors  # noqa: PLC0415
     from windrow_centerline.params import SPECS  # noqa: PLC0415

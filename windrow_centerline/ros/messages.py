@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Mapping
 
-from builtin_interfaces.msg import Duration
+from builtin_interfaces.msg import Duration, Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, Pose, PoseStamped
 from nav_msgs.msg import Path
@@ -22,7 +22,7 @@ from windrow_centerline.guidance import Guidance
 SENSOR_COLOURS = ((0.0, 1.0, 1.0), (1.0, 0.55, 0.0), (0.6, 1.0, 0.2), (1.0, 0.2, 0.8))
 
 
-def output_header(stamp, frame_id: str) -> Header:
+def output_header(stamp: Time, frame_id: str) -> Header:
     return Header(stamp=stamp, frame_id=frame_id)
 
 

@@ -16,7 +16,7 @@ import traceback
 from typing import Any
 
 from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
@@ -34,7 +34,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy, QoSHistoryPolicy, QoSDurabilityPolicy
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64, String
+from std_msgs.msg import Float64, Header, String
 from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import params
@@ -336,7 +336,7 @@ class WindrowCenterlineNode(Node):
             self.state_pub.publish(String(data=state))
             self.published_state = state
 
-    def publish_guidance(self, result: FollowResult, header) -> None:
+    def publish_guidance(self, result: FollowResult, header: Header) -> None:
         """Fused and tracked lines, the look-ahead target and errors (not while lost), the state."""
         self.last_result = result
         axis = self.settings.forward_axis
@@ -399,7 +399,7 @@ class WindrowCenterlineNode(Node):
         self.urdf_reloads += 1
         self.get_logger().info(f'urdf_file {self.urdf_file} changed: extrinsics reloaded')
 
-    def guidance_status(self, now: float):
+    def guidance_status(self, now: float) -> DiagnosticStatus:
         state = self.follower.check_inputs(now)
         self.publish_state(state)
         windrow, stats, result = self.follower.windrow, self.follower.stats, self.last_result

@@ -17,6 +17,7 @@ import queue
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -50,11 +51,19 @@ class ReplayOptions:
     progress: bool = True
     warmup: float = 0.0  # [s] of the bag played first, stamps shifted back, not timed
 
+if TYPE_CHECKING:  # rclpy and the message packages are imported where used
+    from rclpy.qos import QoSProfile
+    from rosbags.interfaces import Connection
+    from rosgraph_msgs.msg import Clock
+
+# A message as rclpy hands it to a subscription callback (classes generated per package).
+RosMessage = Any
+
 # Warm-up clouds carry stamps this far in the past, so that no answer is taken for a timed one.
 WARMUP_STAMP_SHIFT = -3600.0
 
 
-def message_class(msgtype: str):
+def message_class(msgtype: str) -> type | None:
     """The rclpy class of 'pkg/msg/Name', or None where this environment lacks the package."""
     package, _, name = msgtype.split('/')
     try:
@@ -63,7 +72,8 @@ def message_class(msgtype: str):
         return None
 
 
-def qos_from_bag(connection, fallback):
+def qos_from_bag(connection: Connection, fallback: QoSProfile) -> QoSProfile:
+    """The QoS the bag's recorder saw offered on ``connection`` (its first profile), else ``fallback``."""
     from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
 
     offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
@@ -80,7 +90,7 @@ def qos_from_bag(connection, fallback):
     )
 
 
-def _stamp_of(message) -> float:
+def _stamp_of(message: RosMessage) -> float:
     return round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
 
 
@@ -127,7 +137,7 @@ class Recorder:
         except Exception:  # noqa: BLE001 - shutdown while spinning
             pass
 
-    def _on_path(self, sensor: str, message) -> None:
+    def _on_path(self, sensor: str, message: RosMessage) -> None:
         received = time.perf_counter()
         stamp = _stamp_of(message)
         line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
@@ -138,17 +148,17 @@ class Recorder:
                 times.lines[stamp] = line.reshape(-1, 3)
             self.answer.notify_all()
 
-    def _on_guidance(self, message) -> None:
+    def _on_guidance(self, message: RosMessage) -> None:
         p, q = message.pose.position, message.pose.orientation
         with self.lock:
             self.guidance[_stamp_of(message)] = (p.x, p.y, 2.0 * float(np.arctan2(q.z, q.w)))
 
-    def _on_fused(self, message) -> None:
+    def _on_fused(self, message: RosMessage) -> None:
         line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
         with self.lock:
             self.fused[_stamp_of(message)] = line.reshape(-1, 3)
 
-    def _on_diagnostics(self, message) -> None:
+    def _on_diagnostics(self, message: RosMessage) -> None:
         for status in message.status:
             prefix = f'{self.node_name}: '
             sensor = status.name[len(prefix):] if status.name.startswith(prefix) else None
@@ -332,7 +342,7 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         node.destroy_node()
 
 
-def _clock(nanoseconds: int):
+def _clock(nanoseconds: int) -> Clock:
     from builtin_interfaces.msg import Time  # noqa: PLC0415
     from rosgraph_msgs.msg import Clock  # noqa: PLC0415
 
@@ -364,7 +374,7 @@ def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_nam
     return summarize(used, result['seconds']), recorder
 
 
-def sweep_rates(args, options: ReplayOptions, stop: threading.Event) -> int:
+def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:
     from dataclasses import replace  # noqa: PLC0415
 
     results = {}

@@ -14,12 +14,16 @@ from pathlib import Path
 import sys
 import threading
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from windrow_centerline.dds import apply_loopback_environment, loopback_environment
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.resources import DEFAULT_URDF, config_file
+
+if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
+    from windrow_centerline.ros.replay import Recorder
 
 
 def resident_kib(pid: int) -> int:
@@ -29,7 +33,7 @@ def resident_kib(pid: int) -> int:
     return 0
 
 
-def per_minute(recorder, start: float) -> list[dict]:
+def per_minute(recorder: Recorder, start: float) -> list[dict]:
     """Latency p99 and drops of the clouds sent in each minute since ``start``."""
     minutes: dict[int, dict] = {}
     for times in recorder.times.values():

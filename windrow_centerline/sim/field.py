@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -209,7 +210,8 @@ class HeightRaster:
         lo = t_enter[active]
         hi = np.minimum(t_exit[active], max_range)
 
-        def above(t: np.ndarray, rows: np.ndarray, lookup) -> np.ndarray:
+        def above(t: np.ndarray, rows: np.ndarray,
+                  lookup: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
             x = origin[0] + t * d[rows, 0]
             y = origin[1] + t * d[rows, 1]
             return height0 + t * rate[rows] - lookup(x, y)
