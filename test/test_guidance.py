@@ -195,3 +195,38 @@ def test_odometry_is_used_while_fresh_then_the_assumed_speed():
     follower.on_odometry(1.5, 0.2, received=10.0)
     assert follower.motion(10.5) == (1.5, 0.2)
     assert follower.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted
+
+
+@pytest.mark.parametrize('jump', [3600.0, -60.0])
+def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
+    # A replay's warm-up then its timed run (stamps an hour apart), or a bag looped (a minute
+    # back); a wide grid with a neighbouring windrow 3.5 m left. Carried across the jump at the
+    # vehicle's speed the track would be kilometres off, and the ridge nearest it the neighbour:
+    # instead the windrow is lost at the jump, found again nearest the vehicle, and followed.
+    scenario = build('two-windrows', 3.0, seed=8)
+    frames = list(scenario_frames(scenario, {'ouster': 10.0, 'zed': 15.0}, seed=8))
+    first = frames[0].stamp
+    frames = [f if f.stamp - first < 1.0 else replace(f, stamp=f.stamp + jump) for f in frames]
+    records = follow(frames, DetectorSettings(x_min=-6.0, x_max=6.0), GuidanceSettings())
+    at_jump = next(k for k, r in enumerate(records) if abs(r.stamp - first) >= 1.0)
+    assert records[at_jump - 1].state == DETECTED and records[at_jump].state == LOST
+    # confirm_frames (3) frames later it is detected again, and on the followed windrow throughout
+    assert records[at_jump + 2].state == DETECTED
+    errors = np.array([r.lateral - r.truth for r in records if np.isfinite(r.lateral)])
+    assert errors.size > 60 and np.max(np.abs(errors)) < 0.1
+
+
+def test_the_prior_is_not_carried_across_a_jump_of_the_stamps():
+    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings(lost_timeout=1.0))
+    for k in range(5):
+        follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
+    np.testing.assert_allclose(follower.prior(0.5, 0.5), 0.1, atol=0.01)
+    assert not follower.jumped(1.4) and follower.jumped(1.41) and follower.jumped(-0.61)
+    assert follower.prior(3600.0, 1.0) is None  # carried an hour at 2.8 m/s it would be kilometres off
+    changes = follower.windrow.changes
+    result = follower.on_line('ouster', line(0.1), 3600.0, 1.0)
+    # lost at the jump (one change of state), and this frame the first of confirm_frames again
+    assert result.state == LOST and follower.windrow.changes == changes + 1
+    assert follower.windrow.reason == 'confirming: 1 of 3 frames'
+    # the track starts anew from this frame, where the frame puts it
+    np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=0.01)

@@ -26,6 +26,9 @@ DETECTED, UNCERTAIN, LOST = 'detected', 'uncertain', 'lost'
 STATES = (DETECTED, UNCERTAIN, LOST)
 # Odometry older than this [s] is not used for prediction (vehicle_speed is, again).
 ODOMETRY_MAX_AGE = 1.0
+# Frames stamped further than lost_timeout, and at least this [s], from the last one (either way)
+# start anew: see Follower.jumped.
+MIN_STAMP_JUMP = 0.5
 
 
 @dataclass(frozen=True)
@@ -173,10 +176,18 @@ class Follower:
             return self.odometry[0], self.odometry[1]
         return self.settings.vehicle_speed, 0.0
 
+    def jumped(self, stamp: float) -> bool:
+        """Whether ``stamp`` lies further than lost_timeout (and MIN_STAMP_JUMP) from the last
+        frame's, forward or back: a replay started again or looped, a recording resumed, a clock
+        set. Nothing was seen in between; carried across the gap at the vehicle's speed the line
+        would be kilometres off, and the ridge nearest it could be a neighbouring windrow."""
+        limit = max(self.settings.lost_timeout, MIN_STAMP_JUMP)
+        return self.stamp is not None and abs(stamp - self.stamp) > limit
+
     def prior(self, stamp: float, received: float) -> np.ndarray | None:
         """The followed line's lateral position at each grid row centre at ``stamp``, for the
-        detector to keep the right ridge; None while no track."""
-        if not self.tracker.started or self.windrow.state == LOST:
+        detector to keep the right ridge; None while no track or across a jump of the stamps."""
+        if not self.tracker.started or self.windrow.state == LOST or self.jumped(stamp):
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
         return self.tracker.lateral_at(self.detector.row_centres, state)
@@ -206,12 +217,17 @@ class Follower:
 
         Its rows are gated against the predicted track; the inliers replace the sensor's latest
         line; the fresh sensors' lines are fused row by row, and the fused rows update the track.
-        A row in shadow is left out: its centroid is only what showed past a nearer part.
+        A row in shadow is left out: its centroid is only what showed past a nearer part. A
+        frame stamped far from the last (``jumped``) loses the windrow and starts a new track.
         Updating with the fused rows rather than with each sensor in turn keeps the sensors'
         small mutual offsets from zig-zagging the track; as each line takes part in about as many
         updates as there are fresh sensors, its variance is counted that many times.
         """
         s = self.settings
+        if self.jumped(stamp):  # a new start: the windrow is found again, the track begun anew
+            self.windrow.on_silence(f'stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
+            self.tracker.reset()
+            self.stamp = None
         sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
         speed, yaw_rate = self.motion(received)
         if self.stamp is not None and stamp > self.stamp:
