@@ -97,6 +97,47 @@ def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
     return threshold, above, weights
 
 
+def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarray, usable: np.ndarray,
+                  settings: DetectorSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(labels, above, weights, cut_off) of the cells above the row thresholds: ridge_selection
+    all (the paper) labels each row's cells as one ridge; nearest labels each run of them
+    (_ridge_runs), keeps of ``above`` and ``weights`` only the cells that stand out of the
+    ground and their flanks, and marks in ``cut_off`` the ridge cells at the grid's sides (all:
+    None)."""
+    if settings.ridge_selection == 'all':
+        return np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None
+    # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
+    # of it and one flank cell either side, not the stubble above the row's median next to it.
+    core = above & (np.nan_to_num(above_ground, nan=-np.inf) >= settings.min_ridge_height / 2)
+    flank = np.zeros_like(core)
+    flank[:, 1:] |= core[:, :-1]
+    flank[:, :-1] |= core[:, 1:]
+    above = above & (core | flank)
+    weights = np.where(above, weights, 0.0)
+    # a ridge still 60 % of its crest high at the grid's side is cut off there: its centroid
+    # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
+    edge = np.zeros_like(core)
+    edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
+    return _ridge_runs(above, usable), above, weights, above & edge
+
+
+def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.ndarray, prior: np.ndarray | None,
+                    n_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of the ``kept`` ridges, per row that has one: (rows, the ridge nearest ``prior`` (NaN or
+    None: the vehicle's centre), how many ridges the row has, the lateral of the nearest other
+    one or NaN)."""
+    rows_of_kept = ridge_row[kept]
+    wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
+    distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
+    order = np.lexsort((distance, rows_of_kept))
+    rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
+    neighbour = np.full(rows.size, np.nan)
+    has_second = ridges > 1
+    neighbour[has_second] = ridge_lateral[kept[order[first[has_second] + 1]]]
+    return rows, kept[order[first]], ridges, neighbour
+
+
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                   prior: np.ndarray | None = None, region: RegionPoints | None = None,
                   ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None) -> Centerline:
@@ -121,24 +162,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     reference = height_reference(grid, ground_line, settings, lent_tilt)
     threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
 
-    cut_off = None
-    if settings.ridge_selection == 'all':
-        labels = np.where(above, np.arange(n_rows)[:, None], -1)
-    else:
-        # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
-        # of it and one flank cell either side, not the stubble above the row's median next to it.
-        core = above & (np.nan_to_num(above_ground, nan=-np.inf) >= settings.min_ridge_height / 2)
-        flank = np.zeros_like(core)
-        flank[:, 1:] |= core[:, :-1]
-        flank[:, :-1] |= core[:, 1:]
-        above &= core | flank
-        weights = np.where(above, weights, 0.0)
-        labels = _ridge_runs(above, usable)
-        # a ridge still 60 % of its crest high at the grid's side is cut off there: its centroid
-        # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
-        edge = np.zeros_like(core)
-        edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
-        cut_off = above & edge
+    labels, above, weights, cut_off = _ridge_labels(above, weights, above_ground, usable, settings)
     inside = labels >= 0
     label = labels[inside]
     n_labels = int(label.max()) + 1 if label.size else 0
@@ -170,20 +194,9 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                                                        ridge_lateral, settings)
         ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
 
-    kept = np.flatnonzero(keep)
-    rows_of_kept = ridge_row[kept]
-    wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
-    distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
-    order = np.lexsort((distance, rows_of_kept))
-    rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    rows, chosen, ridges, neighbour = _nearest_ridges(np.flatnonzero(keep), ridge_row, ridge_lateral, prior, n_rows)
     if rows.size < settings.min_line_rows:
         return Centerline.empty(settings.forward_axis)
-    chosen = kept[order[first]]
-    # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
-    neighbour = np.full(rows.size, np.nan)
-    second = first + 1
-    has_second = ridges > 1
-    neighbour[has_second] = ridge_lateral[kept[order[second[has_second]]]]
     lateral = ridge_lateral[chosen]
     # a row's points are not spread evenly along it (rings, range, shadow): its centre is read
     # where they lie, not at the row's middle (the paper's cells keep the middle)
