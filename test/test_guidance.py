@@ -230,3 +230,15 @@ def test_the_prior_is_not_carried_across_a_jump_of_the_stamps():
     assert follower.windrow.reason == 'confirming: 1 of 3 frames'
     # the track starts anew from this frame, where the frame puts it
     np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=0.01)
+
+
+def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
+    # The ZED stamped a steady 5 s behind the Ouster (its clock not synchronised): its lines are
+    # stale (left out of the fusion), but the track is not restarted on each of its frames.
+    follower = Follower(['ouster', 'zed'], DetectorSettings(), GuidanceSettings(stale_after=0.3))
+    for k in range(10):
+        follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
+        result = follower.on_line('zed', line(0.1), 0.1 * k - 5.0, 0.1 * k + 0.05)
+    assert not follower.jumped(0.95 - 5.0, 'zed') and follower.jumped(0.95 - 5.0)
+    assert result.state == DETECTED and follower.windrow.changes == 1
+    assert result.fused_sensors == ('ouster',) and 'behind' in follower.stats.stale['zed']

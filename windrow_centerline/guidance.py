@@ -139,7 +139,8 @@ class Follower:
         self.latest: dict[str, SensorLine] = {}
         self.odometry: tuple[float, float, float] | None = None  # (speed, yaw rate, received)
         self.odometer = 0.0
-        self.stamp: float | None = None
+        self.stamp: float | None = None  # the newest stamp of any sensor
+        self.sensor_stamps: dict[str, float] = {}  # each sensor's last stamp
         self.stats = FollowerStats()
         self.detector = detector
         self.settings = settings
@@ -176,18 +177,24 @@ class Follower:
             return self.odometry[0], self.odometry[1]
         return self.settings.vehicle_speed, 0.0
 
-    def jumped(self, stamp: float) -> bool:
-        """Whether ``stamp`` lies further than lost_timeout (and MIN_STAMP_JUMP) from the last
-        frame's, forward or back: a replay started again or looped, a recording resumed, a clock
-        set. Nothing was seen in between; carried across the gap at the vehicle's speed the line
-        would be kilometres off, and the ridge nearest it could be a neighbouring windrow."""
+    def jumped(self, stamp: float, sensor: str | None = None) -> bool:
+        """Whether ``stamp`` lies further than lost_timeout (and MIN_STAMP_JUMP) from the newest
+        stamp, forward or back, and (given ``sensor``) from that sensor's own last one: a replay
+        started again or looped, a recording resumed, a clock set. Nothing was seen in between;
+        carried across the gap at the vehicle's speed the line would be kilometres off, and the
+        ridge nearest it could be a neighbouring windrow. (A sensor whose clock runs steadily
+        off the others' has not jumped: its lines are left out as stale, see fresh_sensors.)"""
         limit = max(self.settings.lost_timeout, MIN_STAMP_JUMP)
-        return self.stamp is not None and abs(stamp - self.stamp) > limit
+        if self.stamp is None or abs(stamp - self.stamp) <= limit:
+            return False
+        own = self.sensor_stamps.get(sensor) if sensor is not None else None
+        return sensor is None or (own is not None and abs(stamp - own) > limit)
 
-    def prior(self, stamp: float, received: float) -> np.ndarray | None:
+    def prior(self, stamp: float, received: float, sensor: str | None = None) -> np.ndarray | None:
         """The followed line's lateral position at each grid row centre at ``stamp``, for the
-        detector to keep the right ridge; None while no track or across a jump of the stamps."""
-        if not self.tracker.started or self.windrow.state == LOST or self.jumped(stamp):
+        detector to keep the right ridge of ``sensor``'s cloud; None while no track or across a
+        jump of the stamps."""
+        if not self.tracker.started or self.windrow.state == LOST or self.jumped(stamp, sensor):
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
         return self.tracker.lateral_at(self.detector.row_centres, state)
@@ -224,10 +231,11 @@ class Follower:
         updates as there are fresh sensors, its variance is counted that many times.
         """
         s = self.settings
-        if self.jumped(stamp):  # a new start: the windrow is found again, the track begun anew
-            self.windrow.on_silence(f'stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
+        if self.jumped(stamp, sensor):  # a new start: the windrow is found again, the track begun anew
+            self.windrow.on_silence(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
             self.tracker.reset()
             self.stamp = None
+        self.sensor_stamps[sensor] = stamp
         sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
         speed, yaw_rate = self.motion(received)
         if self.stamp is not None and stamp > self.stamp:

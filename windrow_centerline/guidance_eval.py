@@ -87,7 +87,7 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
     for frame in frames:
         if frame.motion is not None:
             follower.on_odometry(*frame.motion, frame.stamp)
-        prior = follower.prior(frame.stamp, frame.stamp)
+        prior = follower.prior(frame.stamp, frame.stamp, frame.sensor)
         line: Centerline = lender.detect(frame.points, frame.mount, detector, frame.sensor, frame.stamp,
                                          with_ridge=False, prior=prior).centerline
         result = follower.on_line(frame.sensor, line, frame.stamp, frame.stamp)

@@ -289,7 +289,7 @@ class WindrowCenterlineNode(Node):
             # Ridge points and markers cost a few ms a cloud: only made when someone listens.
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
             # the followed line tells the detector which ridge is ours when there are several
-            prior = self.follower.prior(cloud.stamp, time.monotonic())
+            prior = self.follower.prior(cloud.stamp, time.monotonic(), sensor.name)
             detection = self.lender.detect(points, transform, base, sensor.name, cloud.stamp, timings=stages,
                                            with_ridge=want_ridge, prior=prior)
             if settings.ground_model == 'lidar_rows':
