@@ -242,3 +242,21 @@ def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
     assert not follower.jumped(0.95 - 5.0, 'zed') and follower.jumped(0.95 - 5.0)
     assert result.state == DETECTED and follower.windrow.changes == 1
     assert result.fused_sensors == ('ouster',) and 'behind' in follower.stats.stale['zed']
+    assert result.guidance is None  # its frames move neither the track nor the state
+    assert follower.on_line('ouster', line(0.1), 1.0, 1.05).guidance.lateral == pytest.approx(0.1, abs=0.01)
+
+
+def test_guidance_with_a_stereo_clock_five_seconds_behind_is_the_lidars_alone():
+    # The curve with the ZED's stamps 5 s behind (its clock not synchronised): the guidance on
+    # the Ouster's frames is what the Ouster alone gives, not lost on every other frame.
+    scenario = build('curve', 4.0, seed=7)
+    frames = list(scenario_frames(scenario, {'ouster': 10.0, 'zed': 15.0}, seed=7))
+    behind = [replace(f, stamp=f.stamp - 5.0) if f.sensor == 'zed' else f for f in frames]
+
+    def ouster_errors(frames: list) -> np.ndarray:
+        records = [r for r in follow(frames, DetectorSettings(), GuidanceSettings()) if r.sensor == 'ouster']
+        return np.array([r.lateral - r.truth for r in records if np.isfinite(r.truth)])
+
+    alone, with_zed_behind = ouster_errors([f for f in frames if f.sensor == 'ouster']), ouster_errors(behind)
+    assert np.isnan(alone).sum() <= 3 and alone.size >= 38  # the first frames, confirming
+    np.testing.assert_allclose(with_zed_behind, alone, atol=1e-9)

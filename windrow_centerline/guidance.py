@@ -225,7 +225,9 @@ class Follower:
         Its rows are gated against the predicted track; the inliers replace the sensor's latest
         line; the fresh sensors' lines are fused row by row, and the fused rows update the track.
         A row in shadow is left out: its centroid is only what showed past a nearer part. A
-        frame stamped far from the last (``jumped``) loses the windrow and starts a new track.
+        frame stamped far from the last (``jumped``) loses the windrow and starts a new track; a
+        sensor stamped steadily behind the others (stale, see fresh_sensors) moves neither the
+        track nor the state, and its frames give no guidance.
         Updating with the fused rows rather than with each sensor in turn keeps the sensors'
         small mutual offsets from zig-zagging the track; as each line takes part in about as many
         updates as there are fresh sensors, its variance is counted that many times.
@@ -234,6 +236,7 @@ class Follower:
         if self.jumped(stamp, sensor):  # a new start: the windrow is found again, the track begun anew
             self.windrow.on_silence(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
             self.tracker.reset()
+            self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale
             self.stamp = None
         self.sensor_stamps[sensor] = stamp
         sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
@@ -250,6 +253,11 @@ class Follower:
         self.latest[sensor] = SensorLine(line.take(used), sigma[used], stamp, received)
         fresh = self.fresh_sensors(received)
         fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
+        if sensor not in fresh:
+            # stamped further behind the newest than stale_after (its clock runs off the
+            # others'): its line is kept, but neither the track nor the state moves on its time
+            self._count(line, used, in_shadow)
+            return FollowResult(fused, tuple(fresh), self.windrow.state, None)
 
         seen = int(used.sum()) >= s.min_rows
         if seen or (self.tracker.started and len(fused)):
