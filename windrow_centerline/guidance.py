@@ -140,7 +140,6 @@ class Follower:
         self.odometry: tuple[float, float, float] | None = None  # (speed, yaw rate, received)
         self.odometer = 0.0
         self.stamp: float | None = None  # the newest stamp of any sensor
-        self.sensor_stamps: dict[str, float] = {}  # each sensor's last stamp
         self.stats = FollowerStats()
         self.detector = detector
         self.settings = settings
@@ -187,8 +186,10 @@ class Follower:
         limit = max(self.settings.lost_timeout, MIN_STAMP_JUMP)
         if self.stamp is None or abs(stamp - self.stamp) <= limit:
             return False
-        own = self.sensor_stamps.get(sensor) if sensor is not None else None
-        return sensor is None or (own is not None and abs(stamp - own) > limit)
+        if sensor is None:
+            return True
+        own = self.latest.get(sensor)  # its last line (none yet, or none since a jump: no own jump)
+        return own is not None and abs(stamp - own.stamp) > limit
 
     def prior(self, stamp: float, received: float, sensor: str | None = None) -> np.ndarray | None:
         """The followed line's lateral position at each grid row centre at ``stamp``, for the
@@ -238,7 +239,6 @@ class Follower:
             self.tracker.reset()
             self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale
             self.stamp = None
-        self.sensor_stamps[sensor] = stamp
         sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
         speed, yaw_rate = self.motion(received)
         if self.stamp is not None and stamp > self.stamp:
