@@ -258,6 +258,32 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     assert all(band['points'] > 0 and band['rmse'] < 0.015 for band in bands.values())
 
 
+def test_accuracy_command_pools_the_scenario_set(tmp_path, capsys):
+    # The targets are set on the scenario set: besides each scenario, its frames as one sample.
+    # Its RMSE is the scenarios' pooled by their points (not the mean of their RMSEs), its points
+    # over 6 cm their sum; the paper's lean on the slope weighs in by its own points only.
+    from windrow_centerline.accuracy_cli import main  # noqa: PLC0415
+
+    out = tmp_path / 'set.json'
+    assert main(['--observation', 'perfect', '--scenarios', 'straight', 'slope', '--seeds', '2', '--frames', '2',
+                 '--seconds', '2', '--workers', '1', '--candidates', 'paper', 'default', '--json', str(out)]) == 0
+    printed = capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    for label in ('paper', 'default'):
+        for sensor in ('ouster', 'zed'):
+            parts = [figures['scenarios'][name][label][sensor] for name in ('straight', 'slope')]
+            whole = figures['set'][label][sensor]
+            assert whole['points'] == sum(p['points'] for p in parts) > 0
+            assert whole['over_bound'] == sum(p['over_bound'] for p in parts)
+            assert whole['rmse'] == pytest.approx(np.sqrt(sum(p['points'] * p['rmse'] ** 2 for p in parts)
+                                                          / whole['points']))
+            assert whole['max'] == pytest.approx(max(p['max'] for p in parts))
+    paper = figures['set']['paper']['ouster']
+    assert re.search(r'\nall 2 +paper ', printed)
+    assert (f"  paper      ouster {100 * paper['rmse']:.2f} cm, {paper['over_bound']} of {paper['points']} "
+            f"({100 * paper['over_bound'] / paper['points']:.2f} %)") in printed
+
+
 def test_accuracy_pools_the_errors_of_all_seeds():
     # Two seeds of one scenario, every candidate with the same errors: the pooled RMSE is over all
     # four frames' rows, not the mean of the two seeds' RMSEs; the max is the largest of them.
@@ -271,7 +297,7 @@ def test_accuracy_pools_the_errors_of_all_seeds():
               1: FrameErrors([np.array([0.04]), np.array([])], [np.array([8.5]), np.array([])])}
     results = {('straight', seed): [{'ouster': per_frame, 'zed': per_frame} for _ in CANDIDATES]
                for seed, per_frame in frames.items()}
-    summary = pooled(results, 'straight', [0, 1])
+    summary = pooled(results, ['straight'], [0, 1])
     assert len(summary) == len(CANDIDATES)
     ouster = summary[0]['ouster']
     assert ouster['rmse'] == pytest.approx(np.sqrt(np.mean(np.square([0.01, 0.01, 0.02, 0.04]))))

@@ -15,6 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 import json
 from pathlib import Path
 import sys
+from typing import Sequence
 
 import numpy as np
 
@@ -43,27 +44,29 @@ def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...]]) ->
                                                np.linspace(0, seconds, frames), seed, observation=observation)
 
 
-def pooled(results: dict[tuple[str, int], list], name: str, seeds: list[int]) -> list[dict[str, dict]]:
-    """Per candidate, {sensor: FrameErrors.summary} over the frames of all ``seeds`` of scenario
-    ``name`` (with 'bands': per distance band; 'rmse_spread': how far the RMSE moves over the
-    seeds drawn again)."""
+def pooled(results: dict[tuple[str, int], list], names: Sequence[str], seeds: list[int]) -> list[dict[str, dict]]:
+    """Per candidate, {sensor: FrameErrors.summary} over the frames of all ``seeds`` of the
+    scenarios ``names`` (with 'bands': per distance band; 'rmse_spread': how far the RMSE moves
+    over the seeds drawn again)."""
     out = []
-    for index in range(len(results[name, seeds[0]])):
+    for index in range(len(results[names[0], seeds[0]])):
         per_sensor = {}
         for sensor in ('ouster', 'zed'):
             frames = FrameErrors()
             for seed in seeds:
-                frames.extend(results[name, seed][index][sensor])
+                for name in names:
+                    frames.extend(results[name, seed][index][sensor])
             per_sensor[sensor] = {**frames.summary(len(frames.errors)),
-                                  'rmse_spread': rmse_spread(squares_of(results, name, seeds, index, sensor))}
+                                  'rmse_spread': rmse_spread(squares_of(results, names, seeds, index, sensor))}
         out.append(per_sensor)
     return out
 
 
-def squares_of(results: dict[tuple[str, int], list], name: str, seeds: list[int], index: int,
+def squares_of(results: dict[tuple[str, int], list], names: Sequence[str], seeds: list[int], index: int,
                sensor: str) -> np.ndarray:
-    """seed_squares of candidate ``index``'s ``sensor`` errors on scenario ``name``, one row per seed."""
-    return seed_squares([results[name, seed][index][sensor].errors for seed in seeds])
+    """seed_squares of candidate ``index``'s ``sensor`` errors on the scenarios ``names``, one row
+    per seed (a seed's scenarios drawn again together)."""
+    return seed_squares([[e for name in names for e in results[name, seed][index][sensor].errors] for seed in seeds])
 
 
 def against_default(results: dict[tuple[str, int], list], names: list[str], seeds: list[int],
@@ -72,8 +75,8 @@ def against_default(results: dict[tuple[str, int], list], names: list[str], seed
     RMSE minus the defaults' on the same frames, with the spread of that over the seeds drawn
     again for both (rmse_difference)."""
     reference = labels.index('default')
-    return {label: {sensor: {name: rmse_difference(squares_of(results, name, seeds, index, sensor),
-                                                   squares_of(results, name, seeds, reference, sensor))
+    return {label: {sensor: {name: rmse_difference(squares_of(results, [name], seeds, index, sensor),
+                                                   squares_of(results, [name], seeds, reference, sensor))
                              for name in names}
                     for sensor in ('ouster', 'zed')}
             for index, label in enumerate(labels) if index != reference}
@@ -123,7 +126,9 @@ def main(argv: list[str] | None = None) -> int:
             for seed in args.seeds for name in args.scenarios]
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
-    summaries = {name: pooled(results, name, args.seeds) for name in args.scenarios}
+    summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
+    # the targets are set on the scenario set: its frames as one sample, too
+    whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []
     seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
     print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}')
     bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
@@ -138,6 +143,9 @@ def main(argv: list[str] | None = None) -> int:
                 for band in summary['ouster']['bands']:
                     cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
                     print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    for label, summary in zip(candidates, whole):
+        cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
+        print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
     verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
                                                sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}
@@ -148,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
           f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}{spread}:')
     for label, per_sensor in verdicts.items():
         print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
+    if whole:
+        print(f'the {len(args.scenarios)} scenarios as one set (RMSE, points over {bound_cm} cm{spread}):')
+        for label, summary in zip(candidates, whole):
+            print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
     compared = {}
     if 'default' in candidates and len(candidates) > 1:
         compared = against_default(results, args.scenarios, args.seeds, list(candidates))
@@ -162,8 +174,18 @@ def main(argv: list[str] | None = None) -> int:
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
              'settings': {label: _changed(value) for label, value in candidates.items()},
              'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
-             'targets': verdicts, 'against_default': compared}, indent=2) + '\n')
+             'set': dict(zip(candidates, whole)), 'targets': verdicts, 'against_default': compared},
+            indent=2) + '\n')
     return 0
+
+
+def _set_text(sensor: str, summary: dict) -> str:
+    """'ouster 1.34 cm [1.29, 1.40], 29 of 10779 (0.27 %)': a whole set's RMSE and points over the bound."""
+    low, high = summary['rmse_spread']
+    spread = '' if np.isnan(low) else f' [{100 * low:.2f}, {100 * high:.2f}]'
+    share = 100 * summary['over_bound'] / summary['points'] if summary['points'] else float('nan')
+    over = f"{summary['over_bound']} of {summary['points']} ({share:.2f} %)"
+    return f"{sensor} {100 * summary['rmse']:.2f} cm{spread}, {over}"
 
 
 def _difference_text(difference: dict) -> str:
