@@ -3,8 +3,9 @@
 Renders each scenario's frames once per seed (both sensors) and scores every settings against
 the ground truth over the rows 4-10 m ahead: RMSE, p95, p99, max per sensor and how many centerline
 points are more than the 6 cm target off, the errors of all seeds pooled (each seed draws another
-windrow, drive and sensor noise). ``--observation perfect`` gives the settings the true surface
-instead of the sensors' clouds: the method's own error. Settings of one's own (``--params``,
+windrow, drive and sensor noise), per scenario and for the scenarios as one set.
+``--observation perfect`` gives the settings the true surface instead of the sensors' clouds:
+the method's own error. Settings of one's own (``--params``,
 ``--set``; ``--sweep`` for several) are scored next to the built-in ones on the same frames.
 """
 
@@ -180,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _set_text(sensor: str, summary: dict) -> str:
-    """'ouster 1.34 cm [1.29, 1.40], 29 of 10779 (0.27 %)': a whole set's RMSE and points over the bound."""
+    """'ouster 1.34 cm [1.27, 1.41], 29 of 10778 (0.27 %)': a whole set's RMSE and points over the bound."""
     low, high = summary['rmse_spread']
     spread = '' if np.isnan(low) else f' [{100 * low:.2f}, {100 * high:.2f}]'
     share = 100 * summary['over_bound'] / summary['points'] if summary['points'] else float('nan')
