@@ -65,6 +65,8 @@ windrow_centerline:
     row_centroid: cells
     # row_centroid points: tilt each ridge by the ground seen just outside its two edges. Uneven ground tilts under a windrow by more than the row's ground line shows, and a section leans by about 0.8 m per unit of the tilt missed (3 % on the simulated fields: 2.4 cm). false: the row's ground line only.
     edge_ground_tilt: false
+    # On a grid wider than this [m], a second pass takes only the points within half of it of the first pass's line: each row's ground line, threshold and centroid then come from the ground beside the windrow, not from uneven ground metres away (a 12 m grid in one pass: lateral RMSE 2.2 / 3.1 cm on the simulated scenarios, LiDAR / stereo, against 1.3 / 1.6 cm with it, as on the 4 m grid). 0: one pass over the whole grid (the paper).
+    line_window: 0.0
     # A row's ridge counts only if its highest cell is this far above the row's ground line [m]; flat or stubble fields then give no line. 0: every row counts (the paper).
     min_ridge_height: 0.0
     # Fewer rows with a ridge than this are no windrow (a bump in the ground is not a long ridge); 1: any row (the paper).

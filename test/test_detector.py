@@ -281,6 +281,24 @@ def test_ridge_without_ground_beside_both_edges_keeps_its_line():
     np.testing.assert_array_equal(edges.lateral_raw, plain.lateral_raw)
 
 
+def test_wide_grid_takes_each_rows_ground_beside_the_windrow():
+    # Flat ground under a windrow at x = 0.3 m, and the field falling away 8 % into a ditch from
+    # 2.5 m right of the vehicle. The default 4 m grid does not reach the ditch: the centre is
+    # exact. On a 12 m grid one pass puts the ditch among each row's lowest cells, its ground
+    # line tilts down to the right and the line lands 0.36 m off; the second pass, over the points
+    # within line_window / 2 of that line, sees what the 4 m grid sees and gives its centre.
+    points = RidgeScene(offset=0.3, width=1.6, lateral_span=(-7.0, 7.0)).lattice(0.05, 0.05)
+    points[:, 2] -= 0.08 * np.clip(points[:, 0] - 2.5, 0.0, None)
+    narrow = run(points, DetectorSettings()).centerline
+    np.testing.assert_allclose(narrow.lateral, 0.3, atol=1e-3)
+    one_pass = run(points, DetectorSettings(x_min=-6.0, x_max=6.0, line_window=0.0)).centerline
+    assert len(one_pass) == 6 and np.min(np.abs(one_pass.lateral - 0.3)) > 0.2
+    wide = run(points, DetectorSettings(x_min=-6.0, x_max=6.0)).centerline
+    np.testing.assert_array_equal(wide.rows, narrow.rows)
+    np.testing.assert_allclose(wide.lateral, narrow.lateral, atol=1e-3)
+    np.testing.assert_allclose(wide.forward, narrow.forward, atol=1e-3)
+
+
 def test_ground_seen_on_one_side_takes_the_rows_slope():
     # The far row of a 1 % cross slope with its windrow hidden (no points within 0.9 m of the
     # centre, nor beyond 1.6 m right) and its left ground dipping 6 % over the metre that shows:

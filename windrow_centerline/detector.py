@@ -13,12 +13,13 @@ The defaults change what the figures showed to fall short: heights above a groun
 symmetric window (``row_centroid: points``) tilted by the ground beside its edges
 (``edge_ground_tilt``; centroid.py), and a robust fit of the row centres instead of the
 average, which also gives the rows hidden behind a nearer part of the windrow
-(``shadow_point_ratio``).
+(``shadow_point_ratio``); on a grid wider than ``line_window``, a second pass over the points near
+the first pass's line.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import time
 from typing import MutableMapping
 
@@ -305,10 +306,40 @@ def detect(
     clock.lap('transform')
     grid = build_grid(region, settings)
     clock.lap('grid')
+    points_in_grid = grid.points_in_grid
     ground_line = ground_lines(grid, settings)
     centerline = fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+    if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
+        first = centerline
+        region = points_near_line(region, first, settings.line_window / 2)
+        grid = build_grid(region, settings)
+        ground_line = ground_lines(grid, settings)
+        centerline = with_neighbours(
+            fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings), first)
     tilt = row_tilts(grid, ground_line, settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
-    return Detection(centerline, ridge, grid.points_in_grid, tilt)
+    return Detection(centerline, ridge, points_in_grid, tilt)
+
+
+def points_near_line(region: RegionPoints, line: Centerline, half_width: float) -> RegionPoints:
+    """The points within ``half_width`` (laterally) of ``line``, straight between its points and
+    level beyond its ends: on a wide grid, the windrow with the ground beside it. Each row's
+    ground line and threshold then come from there: ground metres away, on an uneven field,
+    lies higher or lower and tilts otherwise than the ground under the windrow."""
+    centre = np.interp(region.forward, line.forward, line.lateral)
+    keep = np.abs(region.lateral - centre) <= half_width
+    return RegionPoints(region.points[keep], region.lateral[keep], region.forward[keep], region.height[keep])
+
+
+def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
+    """``line`` (a pass near ``first``) with the ridges and neighbours each row had in ``first``,
+    which saw the whole grid: a neighbouring windrow lies outside the second pass's points."""
+    if first.ridges is None or first.neighbour is None:
+        return line
+    index = np.searchsorted(first.rows, line.rows)
+    found = (index < first.rows.size) & (first.rows[np.minimum(index, first.rows.size - 1)] == line.rows)
+    ridges = np.where(found, first.ridges[np.minimum(index, first.rows.size - 1)], line.ridges)
+    neighbour = np.where(found, first.neighbour[np.minimum(index, first.rows.size - 1)], line.neighbour)
+    return replace(line, ridges=ridges, neighbour=neighbour)
