@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from reference_port import reference_centerline
+from windrow_centerline.centerline import Centerline
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import detect, shadowed_rows
+from windrow_centerline.detector import detect, shadowed_rows, with_neighbours
 from windrow_centerline.fit import moving_average
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.grid import build_grid, region_points
@@ -297,6 +298,22 @@ def test_wide_grid_takes_each_rows_ground_beside_the_windrow():
     np.testing.assert_array_equal(wide.rows, narrow.rows)
     np.testing.assert_allclose(wide.lateral, narrow.lateral, atol=1e-3)
     np.testing.assert_allclose(wide.forward, narrow.forward, atol=1e-3)
+
+
+def test_second_pass_keeps_the_neighbours_the_first_saw_per_row():
+    # The second pass sees no neighbour (its points stop 2 m from the line): each of its rows
+    # takes the ridges and neighbour the first pass found in that row; a row the first pass did
+    # not have keeps its own.
+    def line(rows, ridges, neighbour):
+        zero = np.zeros(len(rows))
+        return Centerline(np.array(rows), zero + 5.0, zero, zero, zero, 'y', zero, zero, zero, np.array(ridges),
+                          np.array(neighbour, dtype=np.float64), np.zeros(len(rows), dtype=bool))
+
+    first = line([0, 2, 3], [2, 2, 1], [-3.4, -3.5, np.nan])
+    kept = with_neighbours(line([0, 1, 3, 4], [1, 1, 1, 1], [np.nan] * 4), first)
+    np.testing.assert_array_equal(kept.ridges, [2, 1, 1, 1])
+    np.testing.assert_array_equal(kept.neighbour, [-3.4, np.nan, np.nan, np.nan])
+    np.testing.assert_array_equal(kept.rows, [0, 1, 3, 4])
 
 
 def test_ground_seen_on_one_side_takes_the_rows_slope():

@@ -309,6 +309,8 @@ def detect(
     points_in_grid = grid.points_in_grid
     ground_line = ground_lines(grid, settings)
     centerline = fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+    # a grid wider than line_window: again, over the points near that line (each row's ground
+    # from beside the windrow, see points_near_line)
     if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
         first = centerline
         region = points_near_line(region, first, settings.line_window / 2)
@@ -336,10 +338,9 @@ def points_near_line(region: RegionPoints, line: Centerline, half_width: float) 
 def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
     """``line`` (a pass near ``first``) with the ridges and neighbours each row had in ``first``,
     which saw the whole grid: a neighbouring windrow lies outside the second pass's points."""
-    if first.ridges is None or first.neighbour is None:
+    if len(first) == 0 or any(v is None for v in (first.ridges, first.neighbour, line.ridges, line.neighbour)):
         return line
-    index = np.searchsorted(first.rows, line.rows)
-    found = (index < first.rows.size) & (first.rows[np.minimum(index, first.rows.size - 1)] == line.rows)
-    ridges = np.where(found, first.ridges[np.minimum(index, first.rows.size - 1)], line.ridges)
-    neighbour = np.where(found, first.neighbour[np.minimum(index, first.rows.size - 1)], line.neighbour)
-    return replace(line, ridges=ridges, neighbour=neighbour)
+    at = np.minimum(np.searchsorted(first.rows, line.rows), len(first) - 1)
+    found = first.rows[at] == line.rows
+    return replace(line, ridges=np.where(found, first.ridges[at], line.ridges),
+                   neighbour=np.where(found, first.neighbour[at], line.neighbour))
