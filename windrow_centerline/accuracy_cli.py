@@ -182,29 +182,30 @@ def main(argv: list[str] | None = None) -> int:
 
 def _set_text(sensor: str, summary: dict) -> str:
     """'ouster 1.34 cm [1.27, 1.41], 29 of 10778 (0.27 %)': a whole set's RMSE and points over the bound."""
-    low, high = summary['rmse_spread']
-    spread = '' if np.isnan(low) else f' [{100 * low:.2f}, {100 * high:.2f}]'
     share = 100 * summary['over_bound'] / summary['points'] if summary['points'] else float('nan')
     over = f"{summary['over_bound']} of {summary['points']} ({share:.2f} %)"
-    return f"{sensor} {100 * summary['rmse']:.2f} cm{spread}, {over}"
+    return f"{sensor} {100 * summary['rmse']:.2f} cm{_bracket(summary['rmse_spread'])}, {over}"
+
+
+def _bracket(spread: list[float], signed: bool = False) -> str:
+    """' [2.08, 2.36]' (cm, from [low, high] m), or '' where there is no spread (one seed)."""
+    low, high = spread
+    if np.isnan(low):
+        return ''
+    sign = '+' if signed else ''
+    return f' [{100 * low:{sign}.2f}, {100 * high:{sign}.2f}]'
 
 
 def _difference_text(difference: dict) -> str:
     """'+0.12 [+0.05, +0.20]' cm; without a spread (one seed) the difference alone."""
-    low, high = difference['spread']
-    text = f"{100 * difference['difference']:+.2f}"
-    return text if np.isnan(low) else f'{text} [{100 * low:+.2f}, {100 * high:+.2f}]'
+    return f"{100 * difference['difference']:+.2f}{_bracket(difference['spread'], signed=True)}"
 
 
 def _verdict_text(sensor: str, verdict: dict) -> str:
     """'ouster RMSE 5 (irregular 2.23 cm [2.08, 2.36]) max 3 (yawed 1 point, ...)': how many
     scenarios met each target, and by how much the others missed (in brackets: rmse_spread)."""
-    def missed(name: str, rmse: float) -> str:
-        low, high = verdict['rmse_spread'].get(name, [float('nan')] * 2)
-        spread = '' if np.isnan(low) else f' [{100 * low:.2f}, {100 * high:.2f}]'
-        return f'{name} {100 * rmse:.2f} cm{spread}'
-
-    rmse = ', '.join(missed(n, v) for n, v in verdict['rmse_missed'].items())
+    rmse = ', '.join(f"{n} {100 * v:.2f} cm{_bracket(verdict['rmse_spread'].get(n, [float('nan')] * 2))}"
+                     for n, v in verdict['rmse_missed'].items())
     over = ', '.join(f"{n} {v} point{'s' if v != 1 else ''}" for n, v in verdict['max_missed'].items())
     return (f"{sensor} RMSE {len(verdict['rmse_met'])}" + (f' ({rmse})' if rmse else '')
             + f" max {len(verdict['max_met'])}" + (f' ({over})' if over else ''))

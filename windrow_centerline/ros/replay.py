@@ -35,6 +35,11 @@ from windrow_centerline.dds import apply_loopback_environment
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.hil import SensorTimes, summarize, table, write_atomically, write_report
 
+if TYPE_CHECKING:  # rclpy and the message packages are imported where used
+    from rclpy.qos import QoSProfile
+    from rosbags.interfaces import Connection
+    from rosgraph_msgs.msg import Clock
+
 STATIC_TOPICS = ('/robot_description', '/tf_static')
 
 
@@ -51,10 +56,6 @@ class ReplayOptions:
     progress: bool = True
     warmup: float = 0.0  # [s] of the bag played first, stamps shifted back, not timed
 
-if TYPE_CHECKING:  # rclpy and the message packages are imported where used
-    from rclpy.qos import QoSProfile
-    from rosbags.interfaces import Connection
-    from rosgraph_msgs.msg import Clock
 
 # A message as rclpy hands it to a subscription callback (classes generated per package).
 RosMessage = Any
