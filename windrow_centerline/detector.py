@@ -307,17 +307,20 @@ def detect(
     grid = build_grid(region, settings)
     clock.lap('grid')
     points_in_grid = grid.points_in_grid
-    ground_line = ground_lines(grid, settings)
-    centerline = fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+
+    def line_of(grid: HeightGrid, region: RegionPoints) -> tuple[np.ndarray, Centerline]:
+        ground_line = ground_lines(grid, settings)
+        return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+
+    ground_line, centerline = line_of(grid, region)
     # a grid wider than line_window: again, over the points near that line (each row's ground
     # from beside the windrow, see points_near_line)
     if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
         first = centerline
         region = points_near_line(region, first, settings.line_window / 2)
         grid = build_grid(region, settings)
-        ground_line = ground_lines(grid, settings)
-        centerline = with_neighbours(
-            fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings), first)
+        ground_line, centerline = line_of(grid, region)
+        centerline = with_neighbours(centerline, first)
     tilt = row_tilts(grid, ground_line, settings)
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
