@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+from dataclasses import replace
 import json
 from pathlib import Path
 import subprocess
@@ -12,8 +13,8 @@ import numpy as np
 import pytest
 
 from windrow_centerline.errors import SettingsError
-from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of,
-                                        rows_summary, truth_summary)
+from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, crest_variation,
+                                        paper_score_of, rows_summary, section_summary, truth_summary)
 from windrow_centerline.settings_args import params_file_values, parse_value, sweep_combinations, values_from
 from windrow_centerline.evaluation import (error_summary, rmse_difference, rmse_spread, seed_squares,
                                           target_verdict)
@@ -133,8 +134,67 @@ def test_simulated_slice_truth_error(slices):
 
 
 def test_real_frames_reach_the_papers_score(slices):
-    summary = agreement_summary(bag_lines(Path(slices['real']['path']), DetectorSettings()))
+    lines = bag_lines(Path(slices['real']['path']), DetectorSettings())
+    summary = agreement_summary(lines)
     assert summary['frames'] == 19 and summary['mean'] >= 0.97  # the paper: 0.965 +- 0.021
+    # the real windrow, about 0.4 m high (the frames' README), is as regular along the row as the
+    # simulator's regular windrows (8 % section variation; they read 6-8 %): measured 3.8 / 2.3 %.
+    # The ZED reads the crest lower: its stereo smoothing rounds it off.
+    section = section_summary(lines)
+    assert section['ouster']['crest_height'] == pytest.approx(0.41, abs=0.03), section
+    assert section['zed']['crest_height'] == pytest.approx(0.36, abs=0.03), section
+    assert section['ouster']['crest_variation'] < 0.06 and section['zed']['crest_variation'] < 0.06, section
+
+
+def test_crest_variation_by_hand():
+    forward = np.array(ROWS)
+    # no trend (symmetric about the middle): RMS about the mean 0.018856 of mean 0.41333
+    assert crest_variation(forward, np.array([0.44, 0.4, 0.4, 0.4, 0.4, 0.44])) == pytest.approx(0.045620, rel=1e-4)
+    # a crest falling steadily with range is no variation; an alternating one about its trend is
+    falling = 0.5 - 0.02 * forward
+    assert crest_variation(forward, falling) == pytest.approx(0.0, abs=1e-12)
+    zigzag = falling + 0.01 * np.array([1, -1, 1, -1, 1, -1])
+    trend = np.polyval(np.polyfit(forward, zigzag, 1), forward)
+    assert crest_variation(forward, zigzag) == pytest.approx(np.sqrt(np.mean((zigzag - trend) ** 2)) / zigzag.mean())
+    assert 0.025 < crest_variation(forward, zigzag) < 0.03  # about 0.01 / 0.36
+    # rows without a crest do not count; under four rows with one there is no figure
+    assert crest_variation(forward, np.array([0.44, np.nan, 0.4, 0.4, 0.4, 0.44])) is not None
+    assert crest_variation(forward[:3], np.array([0.4, 0.5, 0.4])) is None
+    assert crest_variation(forward, np.array([0.4, np.nan, np.nan, np.nan, 0.4, 0.4])) is None
+
+
+def test_section_summary_by_hand():
+    regular = np.array([0.44, 0.4, 0.4, 0.4, 0.4, 0.44])
+    lines = [replace(frame(0.0, stamp=t), crest=regular * scale) for t, scale in ((0.0, 1.0), (0.1, 1.5), (0.2, 0.5))]
+    lines += [replace(frame(0.0, forward=(4.5, 5.5), stamp=0.3), crest=np.array([0.4, 0.4])),  # too few rows
+              frame(0.0, stamp=0.4),  # made without crests (a version before them)
+              replace(frame(0.0, sensor='zed'), crest=np.array([0.3, 0.3, 0.3, 0.36, 0.3, 0.3]))]
+    section = section_summary(lines)
+    # the variation is a share of the crest, so scaling a frame's crests leaves it as it was
+    assert section['ouster']['frames'] == 3 and section['ouster']['crest_height'] == pytest.approx(0.41333, abs=1e-5)
+    assert section['ouster']['crest_variation'] == pytest.approx(0.045620, rel=1e-4)
+    assert section['ouster']['crest_variation_p10_p90'] == pytest.approx([0.045620] * 2, rel=1e-4)
+    assert section['zed']['frames'] == 1 and section['zed']['crest_height'] == pytest.approx(0.31)
+    assert section_summary([frame(0.0)]) == {}
+    # a band keeps each row's crest with it
+    assert lines[0].in_band(8.0, 10.0).crest == pytest.approx([0.4, 0.44])
+
+
+def test_section_tells_an_irregular_windrow_from_a_regular_one(slices, tmp_path):
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
+
+    # The same seed's windrow, its section varying 8 % RMS (straight) and 25 % (irregular), the
+    # crest read per 1 m row over 4-10 m: measured 8.3 / 7.8 % and 26.2 / 25.3 % (Ouster / ZED),
+    # seeds 3-7 gave 6-8 % and 15-32 %. Bounds: within half the scenario's figure of it.
+    regular = section_summary(bag_lines(Path(slices['db3']['path']), DetectorSettings()))
+    bag = tmp_path / 'irregular'
+    write_scenario_slice(bag, build('irregular', 1.2, 3), 3, 'db3', options=SliceOptions(ouster_columns=512))
+    irregular = section_summary(bag_lines(bag, DetectorSettings()))
+    for sensor in ('ouster', 'zed'):
+        assert 0.04 < regular[sensor]['crest_variation'] < 0.12, regular
+        assert 0.125 < irregular[sensor]['crest_variation'] < 0.375, irregular
+        assert irregular[sensor]['crest_height'] == pytest.approx(regular[sensor]['crest_height'], rel=0.15)
 
 
 def eval_command(*args):
@@ -165,6 +225,11 @@ def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
     assert by_model['row_line']['ouster_rows'] == by_model['row_line']['ouster_points']
     assert by_model['row_line']['ouster_rows_in_shadow'] == '0' and by_model['row_line']['zed_rows'] == \
         by_model['row_line']['zed_points']
+    # the windrow's crest as drawn, less up to the stubble's 4 cm the ground line rides on; its variation a share
+    drawn = build('slope', 0.8, 2).followed.height
+    for sensor in ('ouster', 'zed'):
+        assert drawn - 0.07 < float(by_model['row_line'][f'{sensor}_crest_m']) < drawn + 0.01
+        assert 0.0 < float(by_model['row_line'][f'{sensor}_crest_variation']) < 0.25
 
 
 def test_eval_command_errors(tmp_path, slices):

@@ -25,7 +25,7 @@ import numpy as np
 
 from windrow_centerline import params
 from windrow_centerline.errors import SettingsError, WindrowError
-from windrow_centerline.evalbag import SCORES, agreement_summary, bag_lines, truth_summary
+from windrow_centerline.evalbag import SCORES, agreement_summary, bag_lines, section_summary, truth_summary
 from windrow_centerline.evaluation import MAX_ERROR_TARGET
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.settings_args import sweep_combinations, values_from
@@ -35,7 +35,7 @@ def _evaluate(job: tuple[str, dict, str | None, str]) -> dict:
     bag, values, urdf, score = job
     lines = bag_lines(Path(bag), params.DetectorSettings.from_values(values), Path(urdf) if urdf else None)
     return {'bag': bag, 'values': values, 'agreement': agreement_summary(lines, score), 'truth': truth_summary(lines),
-            'lines': lines}
+            'section': section_summary(lines), 'lines': lines}
 
 
 def combined_rmse(result: dict) -> float:
@@ -58,6 +58,11 @@ def print_summary(result: dict) -> None:
         share = row['rows_in_shadow'] / row['rows'] if row['rows'] else 0.0
         print(f"  {sensor}: a line in {row['frames_with_line']} of {row['frames']} clouds, {row['rows']} rows, "
               f"{row['rows_in_shadow']} of them in shadow ({share * 100:.1f} %)")
+    for sensor, row in result['section'].items():
+        low, high = row['crest_variation_p10_p90']
+        print(f"  {sensor} windrow crest {row['crest_height']:.2f} m high, "
+              f"varying {row['crest_variation'] * 100:.1f} % along the row "
+              f"(median of {row['frames']} frames, p10-p90 {low * 100:.1f}-{high * 100:.1f} %)")
     for label in ('worst', 'best'):
         frames = ', '.join(f"{f['score']:.3f} at {f['time']:.2f} s" for f in agreement[label])
         print(f'  {label} 3: {frames}')
@@ -78,6 +83,11 @@ def _truth_cell(truth: dict, sensor: str, key: str) -> str:
     return str(value) if isinstance(value, int) else f'{value:.4f}'
 
 
+def _section_cell(section: dict, sensor: str, key: str) -> str:
+    """The windrow's crest height [m] or its variation (a share) for the CSV; '' without it."""
+    return f'{section[sensor][key]:.4f}' if sensor in section else ''
+
+
 def csv_rows(results: list[dict]) -> str:
     out = io.StringIO()
     writer = csv.writer(out)
@@ -88,14 +98,17 @@ def csv_rows(results: list[dict]) -> str:
     tail_names = {'p99': 'p99_m', 'max': 'max_m', 'over_bound': f'points_over_{bound_cm}cm', 'points': 'points'}
     writer.writerow(['bag', 'settings', 'pairs', 'score_mean', 'score_std', 'score_median', 'score_min', 'score_max',
                      *(f'{s}_rmse_m' for s in sensors), *(f'{s}_{tail_names[key]}' for s, key in tail),
-                     *(f'{s}_{key}' for s in sensors for key in ('rows', 'rows_in_shadow'))])
+                     *(f'{s}_{key}' for s in sensors for key in ('rows', 'rows_in_shadow')),
+                     *(f'{s}_{key}' for s in sensors for key in ('crest_m', 'crest_variation'))])
     for result in results:
         a, truth = result['agreement'], result['truth']
         writer.writerow([result['bag'], json.dumps(result['values'], sort_keys=True), a['frames'],
                          *(f"{a[k]:.4f}" for k in ('mean', 'std', 'median', 'min', 'max')),
                          *(_truth_cell(truth, s, 'rmse') for s in sensors),
                          *(_truth_cell(truth, s, key) for s, key in tail),
-                         *(a['rows'].get(s, {}).get(key, 0) for s in sensors for key in ('rows', 'rows_in_shadow'))])
+                         *(a['rows'].get(s, {}).get(key, 0) for s in sensors for key in ('rows', 'rows_in_shadow')),
+                         *(_section_cell(result['section'], s, key) for s in sensors
+                           for key in ('crest_height', 'crest_variation'))])
     return out.getvalue()
 
 

@@ -24,6 +24,7 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
 PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
+MIN_SECTION_ROWS = 4  # rows with a crest a frame needs before its crest variation means anything
 SCORES = ('paper', 'analyzer')
 
 
@@ -36,12 +37,14 @@ class FrameLine:
     rows: np.ndarray  # (K,) the grid row of each point: the sensors' points are paired by it
     truth: np.ndarray | None
     shadowed: np.ndarray | None = None  # (K,) bool: the row lay in the shadow of a nearer part (the fit gave it)
+    crest: np.ndarray | None = None  # (K,) the ridge's highest cell above the row's ground line [m]
 
     def in_band(self, low: float, high: float) -> FrameLine:
         """The points from ``low`` to ``high`` [m] ahead."""
         keep = (self.line[:, 1] >= low) & (self.line[:, 1] < high)
         return replace(self, line=self.line[keep], rows=self.rows[keep],
-                       shadowed=None if self.shadowed is None else self.shadowed[keep])
+                       shadowed=None if self.shadowed is None else self.shadowed[keep],
+                       crest=None if self.crest is None else self.crest[keep])
 
 
 def rig_for(bag_reader: AnyReader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
@@ -72,7 +75,7 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
             line = lender.detect(xyz_view(cloud.layout, cloud.data), transforms[cloud.frame_id], settings, sensor,
                                  cloud.stamp, with_ridge=False).centerline
             out.append(FrameLine(sensor, cloud.stamp, recorded * 1e-9, line.xyz(), line.rows,
-                                 truths.get(round(cloud.stamp, 6)), line.shadowed))
+                                 truths.get(round(cloud.stamp, 6)), line.shadowed, line.crest))
     return out
 
 
@@ -154,6 +157,45 @@ def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
                        'rows': sum(len(f.line) for f in frames),
                        'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames
                                              if f.shadowed is not None)}
+    return out
+
+
+def crest_variation(forward: np.ndarray, crest: np.ndarray) -> float | None:
+    """How much a windrow's crest height varies along one frame's rows: the RMS of the crests
+    about a straight line over ``forward``, as a share of their mean; None under MIN_SECTION_ROWS.
+
+    About a line, not the mean, because a sensor's crest can fall steadily with range (the
+    ZED's smoothing reads the far crests low) without the windrow varying."""
+    keep = np.isfinite(crest) & np.isfinite(forward)
+    if np.count_nonzero(keep) < MIN_SECTION_ROWS:
+        return None
+    forward, crest = forward[keep], crest[keep]
+    mean = float(crest.mean())
+    if mean <= 0.0 or np.ptp(forward) <= 0.0:
+        return None
+    trend = np.polyval(np.polyfit(forward, crest, 1), forward)
+    return float(np.sqrt(np.mean((crest - trend) ** 2)) / mean)
+
+
+def section_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    """Per sensor, how regular the windrow's section is along the row: the median over frames of
+    the crest height and of its variation (crest_variation), with the 10th-90th percentiles.
+    Compare with the simulated scenarios' figures (README) to see which accuracy row is yours."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        heights, variations = [], []
+        for f in lines:
+            if f.sensor != sensor or f.crest is None:
+                continue
+            variation = crest_variation(f.line[:, 1], f.crest)
+            if variation is not None:
+                heights.append(float(np.nanmean(f.crest)))
+                variations.append(variation)
+        if variations:
+            out[sensor] = {'frames': len(variations), 'crest_height': float(np.median(heights)),
+                           'crest_variation': float(np.median(variations)),
+                           'crest_variation_p10_p90': [float(np.percentile(variations, 10)),
+                                                       float(np.percentile(variations, 90))]}
     return out
 
 
