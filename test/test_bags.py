@@ -186,3 +186,11 @@ def test_make_slice_command(tmp_path):
     assert 'gaps, 0.3 s, 6 Ouster and 7 ZED clouds' in result.stdout
     again = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert again.returncode == 2 and 'exists already' in again.stderr
+    # the windrow's irregularity set: named in the summary; out of range refused before anything is written
+    milder = [*command[:3], str(tmp_path / 'milder'), *command[4:], '--meander', '0.03', '--section', '0.1']
+    result = subprocess.run(milder, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0 and 'gaps, meander 0.03 m, section +-10 %, 0.3 s' in result.stdout, result.stderr
+    wrong = [*command[:3], str(tmp_path / 'wrong'), *command[4:], '--section', '0.4']
+    result = subprocess.run(wrong, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'section variation 0.4 is outside 0-0.35' in result.stderr
+    assert not (tmp_path / 'wrong').exists()

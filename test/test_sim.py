@@ -163,6 +163,68 @@ def test_scenarios_build(name):
     assert 5 / 3.6 <= scenario.drive.speed <= 15 / 3.6
 
 
+def test_wobble_rms_and_scaling():
+    wobble = Wobble.random(np.random.default_rng(1), 0.06, (2.0, 8.0))
+    assert wobble.rms == pytest.approx(0.06)  # 4 terms of 0.06 * sqrt(2 / 4) in quadrature
+    y = np.arange(0.0, 20000.0, 0.05)  # a long run: the sinusoids' cross terms average out
+    assert np.sqrt(np.mean(wobble(np.zeros_like(y), y) ** 2)) == pytest.approx(0.06, rel=0.02)
+    scaled = wobble.with_rms(0.02)
+    assert scaled.rms == pytest.approx(0.02)
+    assert scaled.wavenumbers == wobble.wavenumbers and scaled.phases == wobble.phases
+    np.testing.assert_allclose(scaled(np.zeros(5), y[:5]), wobble(np.zeros(5), y[:5]) / 3)
+    assert wobble.with_rms(0.0) == Wobble() and Wobble().with_rms(0.0) == Wobble()
+    with pytest.raises(ValueError, match='no shape'):
+        Wobble().with_rms(0.01)
+
+
+def test_scenarios_irregularity_is_set_with_the_drawn_shapes_kept():
+    own = build('irregular', 2.0, seed=7)
+    assert own.followed.meander.rms == pytest.approx(0.06) and own.followed.height_wobble.rms == pytest.approx(0.25)
+    milder = build('irregular', 2.0, seed=7, meander=0.03, section=0.08)
+    assert milder.followed is milder.surface.windrows[0]  # the field and the drive share the one windrow
+    assert milder.followed.meander.rms == pytest.approx(0.03)
+    assert milder.followed.width_wobble.rms == pytest.approx(0.08) == milder.followed.height_wobble.rms
+    y = np.linspace(0.0, 30.0, 301)
+    zero = np.zeros_like(y)
+    np.testing.assert_allclose(milder.followed.meander(zero, y), own.followed.meander(zero, y) / 2, atol=1e-12)
+    np.testing.assert_allclose(milder.followed.height_wobble(zero, y), own.followed.height_wobble(zero, y) * 0.32,
+                               atol=1e-12)
+    # everything else as the seed drew it: the course, base section, the ground, the drive
+    assert milder.followed.width == own.followed.width
+    assert milder.followed.course(y) == pytest.approx(own.followed.course(y))
+    assert milder.surface.roughness == own.surface.roughness and milder.drive.offset == own.drive.offset
+    # the scenario's own values change nothing; 0 takes the irregularity off
+    same = build('irregular', 2.0, seed=7, meander=0.06, section=0.25)
+    np.testing.assert_allclose(same.surface.height(zero, y), own.surface.height(zero, y), atol=1e-12)
+    flat = build('straight', 2.0, seed=7, meander=0.0, section=0.0)
+    assert flat.followed.centre(y) == pytest.approx(flat.followed.course(y))
+    np.testing.assert_allclose(flat.followed.section(y)[1], flat.followed.height)
+    for bad, match in (({'meander': 0.5}, 'meander 0.5 m is outside 0-0.2 m'),
+                       ({'section': -0.1}, 'section variation -0.1 is outside 0-0.35')):
+        with pytest.raises(ValueError, match=match):
+            build('irregular', 2.0, seed=7, **bad)
+
+
+def test_accuracy_command_sets_the_irregularity(tmp_path, capsys):
+    # seen perfectly, the irregular windrow's error is mostly its meander and section (seeds 0-1,
+    # 3 frames: 1.40 cm); both off, what is left is the ground's roughness (0.31 cm)
+    from windrow_centerline.accuracy_cli import main  # noqa: PLC0415
+
+    common = ['--observation', 'perfect', '--scenarios', 'irregular', '--seeds', '0', '1', '--frames', '3',
+              '--candidates', 'default', '--workers', '1']
+    rmse = {}
+    for label, extra in (('own', []), ('off', ['--meander', '0', '--section', '0'])):
+        out = tmp_path / f'{label}.json'
+        assert main([*common, *extra, '--json', str(out)]) == 0
+        figures = json.loads(out.read_text())
+        rmse[label] = figures['scenarios']['irregular']['default']['ouster']['rmse']
+    assert figures['irregularity'] == {'meander': 0.0, 'section': 0.0}
+    assert 'meander 0 m, section +-0 %' in capsys.readouterr().out
+    assert rmse['off'] < 0.006 < 0.01 < rmse['own'], rmse
+    assert main([*common, '--section', '0.5']) == 2
+    assert 'section variation 0.5 is outside 0-0.35' in capsys.readouterr().err
+
+
 def test_detector_on_a_simulated_frame_is_within_the_cell_bound():
     scenario = build('straight', 2.0, seed=4)
     raster = HeightRaster.build(scenario.surface, (-30, 30), (-15, 40))

@@ -27,7 +27,8 @@ from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBS
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.settings_args import sweep_combinations, values_from
-from windrow_centerline.sim.scenarios import NAMES, build
+from windrow_centerline.sim.scenarios import NAMES, build, check_irregularity
+from windrow_centerline.settings_args import add_irregularity_arguments, irregularity_text
 
 PAPER = DetectorSettings.paper()
 IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo lidar_rows
@@ -39,9 +40,10 @@ CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
 DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
 
 
-def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...]]) -> tuple[tuple[str, int], list]:
-    name, seconds, seed, frames, observation, candidates = job
-    return (name, seed), scenario_frame_errors(build(name, seconds, seed), list(candidates),
+def _one(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...], dict[str, float | None]]
+         ) -> tuple[tuple[str, int], list]:
+    name, seconds, seed, frames, observation, candidates, irregularity = job
+    return (name, seed), scenario_frame_errors(build(name, seconds, seed, **irregularity), list(candidates),
                                                np.linspace(0, seconds, frames), seed, observation=observation)
 
 
@@ -114,16 +116,19 @@ def main(argv: list[str] | None = None) -> int:
     bands = ', '.join(f'{low:g}-{high:g} m' for low, high in DISTANCE_BANDS)
     parser.add_argument('--bands', action='store_true',
                         help=f'also print the figures per distance band ({bands}; the JSON always has them)')
+    add_irregularity_arguments(parser)
     parser.add_argument('--workers', type=int, default=2)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
+    irregularity = {'meander': args.meander, 'section': args.section}
     try:
+        check_irregularity(**irregularity)
         candidates = chosen_candidates(args)
-    except WindrowError as err:
+    except (ValueError, WindrowError) as err:
         print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
         return 2
     settings = tuple(candidates.values())
-    jobs = [(name, args.seconds, seed, args.frames, args.observation, settings)
+    jobs = [(name, args.seconds, seed, args.frames, args.observation, settings, irregularity)
             for seed in args.seeds for name in args.scenarios]
     with ProcessPoolExecutor(max(1, args.workers)) as pool:
         results = dict(pool.map(_one, jobs))
@@ -131,7 +136,8 @@ def main(argv: list[str] | None = None) -> int:
     # the targets are set on the scenario set: its frames as one sample, too
     whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []
     seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
-    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}')
+    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
+          f'{irregularity_text(args.meander, args.section)}')
     bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
     print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {bound_cm} cm off / all')
     width = max(10, *map(len, candidates))
@@ -173,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         write_atomically(Path(args.json), json.dumps(
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+             'irregularity': irregularity,
              'settings': {label: _changed(value) for label, value in candidates.items()},
              'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
              'set': dict(zip(candidates, whole)), 'targets': verdicts, 'against_default': compared},

@@ -1,5 +1,6 @@
 """Detector settings from a command line: a node params file, ``--set NAME=VALUE`` and
-``--sweep NAME=V1,V2`` (the evaluation and accuracy commands share them). No rclpy.
+``--sweep NAME=V1,V2`` (the evaluation and accuracy commands share them); and the simulated
+windrow's irregularity (``--meander``, ``--section``: the accuracy and slice commands). No rclpy.
 
 Values are typed by the parameter table; a string array is written with its items joined
 by ``+`` (``stereo_sensors=zed+zed_rear``; ``stereo_sensors=`` is the empty list).
@@ -7,6 +8,7 @@ by ``+`` (``stereo_sensors=zed+zed_rear``; ``stereo_sensors=`` is the empty list
 
 from __future__ import annotations
 
+import argparse
 import itertools
 from pathlib import Path
 from typing import Any, Iterable
@@ -87,3 +89,21 @@ def sweep_combinations(base: dict[str, Any], sweeps: Iterable[str]) -> tuple[lis
     for values in combos:
         params.DetectorSettings.from_values(values)
     return [choices[0][0] for choices in grid], combos
+
+
+def add_irregularity_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--meander`` and ``--section``: the simulated windrow's irregularity (sim.scenarios.build)."""
+    parser.add_argument('--meander', type=float, metavar='M',
+                        help="RMS [m] of the followed windrow centre's meander, the seed's drawn shape kept "
+                             '(default: the scenario\'s own, 0.02; irregular 0.06)')
+    parser.add_argument('--section', type=float, metavar='SHARE',
+                        help="RMS share of its width and height variation, the drawn shapes kept (default: the "
+                             "scenario's own, 0.08; irregular 0.25; the real frame pair's windrow reads as 0.08 "
+                             'or less)')
+
+
+def irregularity_text(meander: float | None, section: float | None) -> str:
+    """', meander 0.06 m, section +-8 %' for what was set, '' for neither."""
+    parts = ([f'meander {meander:g} m'] if meander is not None else []) + \
+        ([f'section +-{section * 100:g} %'] if section is not None else [])
+    return ''.join(f', {part}' for part in parts)

@@ -9,6 +9,7 @@ import time
 
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.sim.scenarios import DESCRIPTIONS, NAMES, build
+from windrow_centerline.settings_args import add_irregularity_arguments, irregularity_text
 from windrow_centerline.slices import SliceOptions, write_real_slice, write_scenario_slice
 
 
@@ -36,6 +37,7 @@ def make_slice(argv: list[str] | None = None) -> int:
                         help='stamp Ouster clouds from the sensor clock: ROS time minus OFFSET seconds')
     parser.add_argument('--sensor-off', action='append', default=[], metavar='SENSOR=SECONDS',
                         help='the sensor (ouster or zed) stops sending this far into the slice (a dropout)')
+    add_irregularity_arguments(parser)
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args(argv)
     if args.seconds <= 0:
@@ -54,13 +56,15 @@ def make_slice(argv: list[str] | None = None) -> int:
                            sensor_off=tuple(sensor_off))
     started = time.perf_counter()
     try:
-        scenario = build(args.scenario, args.seconds, args.seed, args.speed_kmh)
+        scenario = build(args.scenario, args.seconds, args.seed, args.speed_kmh, args.meander, args.section)
         summary = write_scenario_slice(args.output, scenario, args.seed,
                                        args.format, args.urdf, options, progress=_progress)
     except (WindrowError, OSError, ValueError) as err:
         print(f'windrow_centerline_make_slice: {err}', file=sys.stderr)
         return 2
-    print(f"wrote {summary['path']}: {args.scenario}, {args.seconds:g} s, {summary['frames']['ouster']} Ouster and "
+    shape = irregularity_text(args.meander, args.section)
+    print(f"wrote {summary['path']}: {args.scenario}{shape}, {args.seconds:g} s, {summary['frames']['ouster']} Ouster "
+          f"and "
           f"{summary['frames']['zed']} ZED clouds, in {time.perf_counter() - started:.1f} s")
     return 0
 

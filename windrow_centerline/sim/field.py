@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 import math
 from typing import Callable
 
@@ -33,6 +33,21 @@ class Wobble:
     @property
     def bound(self) -> float:
         return float(sum(abs(a) for a in self.amplitudes))
+
+    @property
+    def rms(self) -> float:
+        """RMS over a long run (sinusoids of different wavelengths add in quadrature)."""
+        return math.sqrt(sum(a * a for a in self.amplitudes) / 2)
+
+    def with_rms(self, rms: float) -> Wobble:
+        """The same shape (wavenumbers, phases) scaled to ``rms``."""
+        if rms == 0:
+            return Wobble()
+        if not self.amplitudes:
+            msg = 'a wobble without terms has no shape to scale'
+            raise ValueError(msg)
+        factor = rms / self.rms
+        return replace(self, amplitudes=tuple(a * factor for a in self.amplitudes))
 
     def __call__(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         out = np.zeros(np.broadcast(x, y).shape)

@@ -60,14 +60,35 @@ def irregular_windrow(rng: np.random.Generator, **fields) -> Windrow:
     return replace(base, **fields)
 
 
-def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | None = None) -> Scenario:
-    """The scenario ``name`` (one of NAMES) lasting ``seconds``; ``speed_kmh`` overrides its speed."""
+# How far the followed windrow's irregularity may be set (RMS): beyond these the crest of a
+# +-section windrow falls to the ground (its 4 terms can add to 2.8 x the RMS) or the meander
+# leaves the grid's width.
+MAX_MEANDER = 0.2  # [m]
+MAX_SECTION = 0.35  # share of the width and height
+
+
+def check_irregularity(meander: float | None, section: float | None) -> None:
+    """ValueError naming what is out of range (see build)."""
+    if meander is not None and not 0.0 <= meander <= MAX_MEANDER:
+        msg = f'meander {meander} m is outside 0-{MAX_MEANDER:g} m (RMS of the windrow centre\'s wander)'
+        raise ValueError(msg)
+    if section is not None and not 0.0 <= section <= MAX_SECTION:
+        msg = f'section variation {section} is outside 0-{MAX_SECTION:g} (RMS share of the width and height)'
+        raise ValueError(msg)
+
+
+def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | None = None,
+          meander: float | None = None, section: float | None = None) -> Scenario:
+    """The scenario ``name`` (one of NAMES) lasting ``seconds``; ``speed_kmh`` overrides its speed,
+    ``meander`` [m] and ``section`` (a share) the RMS of the followed windrow's centre meander and
+    of its width and height variation, with the shapes the seed drew kept."""
     if name not in DESCRIPTIONS:
         msg = f"unknown scenario '{name}' (choose from {', '.join(NAMES)})"
         raise ValueError(msg)
     if speed_kmh is not None and not 1.0 <= speed_kmh <= 30.0:
         msg = f'speed {speed_kmh} km/h is outside 1-30 km/h'
         raise ValueError(msg)
+    check_irregularity(meander, section)
     rng = np.random.default_rng(seed)
     speed = 10 / 3.6
     windrow = irregular_windrow(rng)
@@ -110,4 +131,9 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
                           height_wobble=Wobble.random(rng, 0.25, (1.0, 5.0)))
     if speed_kmh is not None:
         drive['speed'] = speed_kmh / 3.6
+    if meander is not None:
+        windrow = replace(windrow, meander=windrow.meander.with_rms(meander))
+    if section is not None:
+        windrow = replace(windrow, width_wobble=windrow.width_wobble.with_rms(section),
+                          height_wobble=windrow.height_wobble.with_rms(section))
     return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)
