@@ -26,9 +26,9 @@ from windrow_centerline.evaluation import (DISTANCE_BANDS, MAX_ERROR_TARGET, OBS
                                           scenario_frame_errors, seed_squares, target_verdict)
 from windrow_centerline.hil import write_atomically
 from windrow_centerline.params import DetectorSettings
-from windrow_centerline.settings_args import sweep_combinations, values_from
+from windrow_centerline.settings_args import (add_irregularity_arguments, irregularity_text, sweep_combinations,
+                                             values_from)
 from windrow_centerline.sim.scenarios import NAMES, build, check_irregularity
-from windrow_centerline.settings_args import add_irregularity_arguments, irregularity_text
 
 PAPER = DetectorSettings.paper()
 IMPROVED = DetectorSettings()  # the defaults: points centroid, quadratic fit, LiDAR row_line / stereo lidar_rows
