@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from windrow_centerline.errors import SettingsError
-from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, crest_variation,
-                                        paper_score_of, rows_summary, section_summary, truth_summary)
+from windrow_centerline.evalbag import (FrameLine, agreement_summary, analyzer_score, bag_lines, paper_score_of,
+                                        rows_summary, section_summary, truth_summary)
 from windrow_centerline.settings_args import params_file_values, parse_value, sweep_combinations, values_from
-from windrow_centerline.evaluation import (error_summary, rmse_difference, rmse_spread, seed_squares,
-                                          target_verdict)
+from windrow_centerline.evaluation import (crest_variation, error_summary, rmse_difference, rmse_spread,
+                                          seed_squares, target_verdict)
 from windrow_centerline.params import DetectorSettings
 
 
@@ -138,7 +138,7 @@ def test_real_frames_reach_the_papers_score(slices):
     summary = agreement_summary(lines)
     assert summary['frames'] == 19 and summary['mean'] >= 0.97  # the paper: 0.965 +- 0.021
     # the real windrow, about 0.4 m high (the frames' README), is as regular along the row as the
-    # simulator's regular windrows (8 % section variation; they read 6-8 %): measured 3.8 / 2.3 %.
+    # simulator's regular windrows (8 % section variation; they read 6.5-7.4 %): measured 3.8 / 2.3 %.
     # The ZED reads the crest lower: its stereo smoothing rounds it off.
     section = section_summary(lines)
     assert section['ouster']['crest_height'] == pytest.approx(0.41, abs=0.03), section

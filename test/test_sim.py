@@ -212,15 +212,21 @@ def test_accuracy_command_sets_the_irregularity(tmp_path, capsys):
 
     common = ['--observation', 'perfect', '--scenarios', 'irregular', '--seeds', '0', '1', '--frames', '3',
               '--candidates', 'default', '--workers', '1']
-    rmse = {}
+    rmse, lumps = {}, {}
     for label, extra in (('own', []), ('off', ['--meander', '0', '--section', '0'])):
         out = tmp_path / f'{label}.json'
         assert main([*common, *extra, '--json', str(out)]) == 0
         figures = json.loads(out.read_text())
         rmse[label] = figures['scenarios']['irregular']['default']['ouster']['rmse']
+        lumps[label] = figures['scenarios']['irregular']['default']['ouster']['crest_variation']
     assert figures['irregularity'] == {'meander': 0.0, 'section': 0.0}
-    assert 'meander 0 m, section +-0 %' in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert 'meander 0 m, section +-0 %' in printed
     assert rmse['off'] < 0.006 < 0.01 < rmse['own'], rmse
+    # the crest read along the rows: +-25 % drawn (read 17.6 %); none drawn leaves the ground's
+    # roughness under the crest (1.5 cm of about 0.35 m: read 2.2 %)
+    assert lumps['off'] < 0.05 < 0.12 < lumps['own'] < 0.35, lumps
+    assert re.search(r'crest variation along the rows .*: irregular 2\.2 / 2\.2\n', printed)
     assert main([*common, '--section', '0.5']) == 2
     assert 'section variation 0.5 is outside 0-0.35' in capsys.readouterr().err
 

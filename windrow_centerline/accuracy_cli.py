@@ -92,6 +92,10 @@ def _figures(summary: dict) -> str:
             + f" {summary['over_bound']:5d}/{summary['points']:<5d}")
 
 
+def _percent(share: float) -> str:
+    return f'{share * 100:.1f}' if np.isfinite(share) else '-'
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_accuracy', description=__doc__.split('\n')[0])
     parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
@@ -153,6 +157,13 @@ def main(argv: list[str] | None = None) -> int:
     for label, summary in zip(candidates, whole):
         cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
         print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    reading = 'default' if 'default' in candidates else next(iter(candidates))
+    index = list(candidates).index(reading)
+    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][index][s]['crest_variation'])
+                                              for s in ('ouster', 'zed'))
+                      for name in args.scenarios)
+    print(f'windrow crest variation along the rows ({reading}; median of the frames, Ouster / ZED %; '
+          f'windrow_centerline_eval reads a bag the same way): {lumps}')
     verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
                                                sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}

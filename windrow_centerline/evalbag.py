@@ -17,14 +17,14 @@ from windrow_centerline.bagwrite import TRUTH_TOPIC
 from windrow_centerline.cdr import parse_pointcloud2
 from windrow_centerline.centerline import Centerline
 from windrow_centerline.cloud import xyz_view
-from windrow_centerline.evaluation import DISTANCE_BANDS, banded_summaries, error_summary, lateral_errors
+from windrow_centerline.evaluation import (DISTANCE_BANDS, banded_summaries, crest_variation, error_summary,
+                                          lateral_errors)
 from windrow_centerline.lending import GroundLender
 from windrow_centerline.params import DetectorSettings, sensor_for_topic
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
 
 PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
-MIN_SECTION_ROWS = 4  # rows with a crest a frame needs before its crest variation means anything
 SCORES = ('paper', 'analyzer')
 
 
@@ -158,23 +158,6 @@ def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
                        'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames
                                              if f.shadowed is not None)}
     return out
-
-
-def crest_variation(forward: np.ndarray, crest: np.ndarray) -> float | None:
-    """How much a windrow's crest height varies along one frame's rows: the RMS of the crests
-    about a straight line over ``forward``, as a share of their mean; None under MIN_SECTION_ROWS.
-
-    About a line, not the mean, because a sensor's crest can fall steadily with range (the
-    ZED's smoothing reads the far crests low) without the windrow varying."""
-    keep = np.isfinite(crest) & np.isfinite(forward)
-    if np.count_nonzero(keep) < MIN_SECTION_ROWS:
-        return None
-    forward, crest = forward[keep], crest[keep]
-    mean = float(crest.mean())
-    if mean <= 0.0 or np.ptp(forward) <= 0.0:
-        return None
-    trend = np.polyval(np.polyfit(forward, crest, 1), forward)
-    return float(np.sqrt(np.mean((crest - trend) ** 2)) / mean)
 
 
 def section_summary(lines: list[FrameLine]) -> dict[str, dict]:

@@ -22,6 +22,7 @@ MAX_ERROR_TARGET = 0.06
 RMSE_TARGETS = {'lidar': 0.02, 'stereo': 0.03}
 # The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
 DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
+MIN_SECTION_ROWS = 4  # rows with a crest a frame needs before its crest variation means anything
 # How far an RMSE pooled over seeds could move with other seeds: its middle SEED_SPREAD_LEVEL over
 # SEED_SPREAD_DRAWS draws of the seeds again with replacement (bootstrap), the same draws every run.
 SEED_SPREAD_LEVEL = 0.9
@@ -133,28 +134,54 @@ def rmse_difference(squares: np.ndarray, reference: np.ndarray) -> dict:
                                                         - _resampled_rmse(reference, draws))}
 
 
+def crest_variation(forward: np.ndarray, crest: np.ndarray) -> float | None:
+    """How much a windrow's crest height varies along one frame's rows: the RMS of the crests
+    about a straight line over ``forward``, as a share of their mean; None under MIN_SECTION_ROWS.
+
+    About a line, not the mean, because a sensor's crest can fall steadily with range (the
+    ZED's smoothing reads the far crests low) without the windrow varying."""
+    keep = np.isfinite(crest) & np.isfinite(forward)
+    if np.count_nonzero(keep) < MIN_SECTION_ROWS:
+        return None
+    forward, crest = forward[keep], crest[keep]
+    mean = float(crest.mean())
+    if mean <= 0.0 or np.ptp(forward) <= 0.0:
+        return None
+    trend = np.polyval(np.polyfit(forward, crest, 1), forward)
+    return float(np.sqrt(np.mean((crest - trend) ** 2)) / mean)
+
+
 @dataclass
 class FrameErrors:
-    """One sensor's centerline errors per frame, and how far ahead each point lies."""
+    """One sensor's centerline errors per frame, how far ahead each point lies, and how much the
+    windrow's crest varied along the frame's rows (crest_variation; NaN: too few rows)."""
 
     errors: list[np.ndarray] = field(default_factory=list)
     forward: list[np.ndarray] = field(default_factory=list)
+    crest_variations: list[float] = field(default_factory=list)
 
-    def add(self, line: np.ndarray, truth: np.ndarray) -> None:
-        """Score one frame's centerline (K, 3; x lateral, y forward) against the truth."""
+    def add(self, line: np.ndarray, truth: np.ndarray, crest: np.ndarray | None = None) -> None:
+        """Score one frame's centerline (K, 3; x lateral, y forward) against the truth; ``crest``
+        (K,): each row's crest height, for how lumpy the windrow read."""
         line = np.asarray(line, dtype=np.float64).reshape(-1, 3)
         self.errors.append(lateral_errors(line, truth))
         self.forward.append(line[:, 1].copy())
+        variation = None if crest is None else crest_variation(line[:, 1], np.asarray(crest, dtype=np.float64))
+        self.crest_variations.append(float('nan') if variation is None else variation)
 
     def extend(self, other: FrameErrors) -> None:
         """Pool another run's frames after these (``other`` is left as it is)."""
         self.errors.extend(other.errors)
         self.forward.extend(other.forward)
+        self.crest_variations.extend(other.crest_variations)
 
     def summary(self, frames: int) -> dict:
         """error_summary over all points of ``frames`` frames, with 'bands': the same per
-        DISTANCE_BANDS."""
-        return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames)}
+        DISTANCE_BANDS, and 'crest_variation': the median over the frames that had one."""
+        read = np.asarray(self.crest_variations, dtype=np.float64)
+        read = read[np.isfinite(read)]
+        return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames),
+                'crest_variation': float(np.median(read)) if read.size else float('nan')}
 
 
 def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings], times: Sequence[float],
@@ -195,7 +222,7 @@ def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSe
                 points = xyz_view(*model.capture(scenario.surface, raster, vehicle @ mount, rng))
             for index, settings in enumerate(settings_list):
                 line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False).centerline
-                errors[index][sensor].add(line.xyz(), truth)
+                errors[index][sensor].add(line.xyz(), truth, line.crest)
     return errors
 
 
