@@ -158,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
         cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
         print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
     reading = 'default' if 'default' in candidates else next(iter(candidates))
-    index = list(candidates).index(reading)
-    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][index][s]['crest_variation'])
+    reading_index = list(candidates).index(reading)
+    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][reading_index][s]['crest_variation'])
                                               for s in ('ouster', 'zed'))
                       for name in args.scenarios)
     print(f'windrow crest variation along the rows ({reading}; median of the frames, Ouster / ZED %; '

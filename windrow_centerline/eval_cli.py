@@ -75,17 +75,13 @@ def print_summary(result: dict) -> None:
               f"frames with a line {row['frames_with_line'] * 100:.0f}%  ({bands})")
 
 
-def _truth_cell(truth: dict, sensor: str, key: str) -> str:
-    """One ground-truth figure for the CSV: counts as integers, metres to 0.1 mm, '' without truth."""
-    if sensor not in truth:
+def _sensor_cell(per_sensor: dict, sensor: str, key: str) -> str:
+    """One per-sensor figure for the CSV (ground truth, section): counts as integers, metres and
+    shares to 4 decimals, '' where the sensor has none."""
+    if sensor not in per_sensor:
         return ''
-    value = truth[sensor][key]
+    value = per_sensor[sensor][key]
     return str(value) if isinstance(value, int) else f'{value:.4f}'
-
-
-def _section_cell(section: dict, sensor: str, key: str) -> str:
-    """The windrow's crest height [m] or its variation (a share) for the CSV; '' without it."""
-    return f'{section[sensor][key]:.4f}' if sensor in section else ''
 
 
 def csv_rows(results: list[dict]) -> str:
@@ -104,10 +100,10 @@ def csv_rows(results: list[dict]) -> str:
         a, truth = result['agreement'], result['truth']
         writer.writerow([result['bag'], json.dumps(result['values'], sort_keys=True), a['frames'],
                          *(f"{a[k]:.4f}" for k in ('mean', 'std', 'median', 'min', 'max')),
-                         *(_truth_cell(truth, s, 'rmse') for s in sensors),
-                         *(_truth_cell(truth, s, key) for s, key in tail),
+                         *(_sensor_cell(truth, s, 'rmse') for s in sensors),
+                         *(_sensor_cell(truth, s, key) for s, key in tail),
                          *(a['rows'].get(s, {}).get(key, 0) for s in sensors for key in ('rows', 'rows_in_shadow')),
-                         *(_section_cell(result['section'], s, key) for s in sensors
+                         *(_sensor_cell(result['section'], s, key) for s in sensors
                            for key in ('crest_height', 'crest_variation'))])
     return out.getvalue()
 
