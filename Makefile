@@ -35,11 +35,11 @@ soak: $(STAMP)
 guidance: $(STAMP)
 	$(VENV)/bin/windrow_centerline_guidance --json out/guidance.json
 
-# Regenerate the params file and the README table from the parameter table (a test checks both).
+# Regenerate the params files and the table in docs/parameters.md from the parameter table (a test checks all three).
 params: $(STAMP)
 	$(VENV)/bin/windrow_centerline_params --format yaml > config/windrow_centerline.yaml
 	$(VENV)/bin/windrow_centerline_params --format yaml --paper > config/windrow_centerline_paper.yaml
-	$(VENV)/bin/windrow_centerline_params --update-readme README.md
+	$(VENV)/bin/windrow_centerline_params --update-table docs/parameters.md
 
 clean:
 	rm -rf $(VENV) build *.egg-info

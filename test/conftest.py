@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from windrow_centerline.dds import apply_loopback_environment
+from windrow_centerline.ros.dds import apply_loopback_environment
 
 # A domain of this run's own, so that parallel runs on one machine do not hear each other.
 apply_loopback_environment(domain_id=int(os.environ.get('WINDROW_TEST_DOMAIN_ID', 1 + os.getpid() % 100)))
@@ -48,7 +48,7 @@ SLICE_SECONDS = 1.2
 def slices(tmp_path_factory, real_dir):
     """{'db3': straight scenario as sqlite3, 'mcap': curve as mcap, 'real': the real frames}."""
     from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
-    from windrow_centerline.slices import SliceOptions, write_real_slice, write_scenario_slice  # noqa: PLC0415
+    from windrow_centerline.sim.slices import SliceOptions, write_real_slice, write_scenario_slice  # noqa: PLC0415
 
     folder = tmp_path_factory.mktemp('slices')
     options = SliceOptions(ouster_columns=512)
@@ -59,3 +59,16 @@ def slices(tmp_path_factory, real_dir):
                                      options=options),
         'real': write_real_slice(folder / 'real_mcap', real_dir, 1.0, 'mcap'),
     }
+
+
+SLOW_FOLDERS = ('ros',)  # every test there starts the node in a process of its own or replays to one
+SLOW_FIXTURES = {'slices'}  # simulated and real bag slices, written once per session
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark `slow` what starts node processes or needs the slices (render-heavy tests carry the
+    mark themselves), so `pytest -m "not slow"` is the quick run."""
+    for item in items:
+        folder = Path(str(item.fspath)).parent.name
+        if folder in SLOW_FOLDERS or SLOW_FIXTURES & set(getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.slow)

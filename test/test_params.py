@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
-from windrow_centerline import params
+from windrow_centerline import params, topics
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.params import DetectorSettings
 
@@ -53,9 +55,9 @@ def test_stereo_sensors_get_the_stereo_ground_model():
 
 
 def test_topic_parameters():
-    assert params.sensor_topic_default('ouster') == '/ouster/points'
-    assert params.sensor_topic_default('zed') == '/zed/zed_node/point_cloud/cloud_registered'
-    assert params.sensor_topic_default('front') == '/front/points'
+    assert topics.sensor_topic_default('ouster') == '/ouster/points'
+    assert topics.sensor_topic_default('zed') == '/zed/zed_node/point_cloud/cloud_registered'
+    assert topics.sensor_topic_default('front') == '/front/points'
     with pytest.raises(SettingsError, match='ouster.input_topic must be a non-empty topic name'):
         params.check_parameter('ouster.input_topic', '')
 
@@ -77,6 +79,26 @@ def test_params_file_loads_back_to_the_defaults(repo):
     assert values['ouster'] == {'input_topic': '/ouster/points'}
 
 
-def test_readme_parameter_table_is_current(repo):
-    readme = (repo / 'README.md').read_text()
-    assert params.markdown_table() in readme, 'run `make params`'
+def test_docs_parameter_table_is_current(repo):
+    docs = (repo / 'docs' / 'parameters.md').read_text()
+    assert params.markdown_table() in docs, 'run `make params`'
+
+
+def test_every_description_is_one_short_sentence():
+    # these texts are what `ros2 param describe` shows: what the parameter does, no measurements
+    for spec in params.PARAMETERS:
+        text = spec.description
+        assert len(text) <= params.DESCRIPTION_LIMIT, f'{spec.name}: {len(text)} characters'
+        assert text.endswith('.') and not re.search(r'[.!?] [A-Z]', text), f'{spec.name}: not one sentence: {text}'
+        assert spec.group in params.GROUPS, spec.name
+
+
+def test_the_table_file_gives_the_settings_their_fields():
+    from dataclasses import fields  # noqa: PLC0415
+
+    detector = {f.name for f in fields(DetectorSettings)}
+    guidance = {f.name for f in fields(params.GuidanceSettings)}
+    assert detector == {s.name for s in params.PARAMETERS if s.detector}
+    assert guidance == {s.name for s in params.PARAMETERS if s.guidance}
+    assert 'stereo_sensors' in detector & guidance  # both need it
+    assert DetectorSettings().stereo_sensors == ('zed',)  # a frozen tuple, not the table's list

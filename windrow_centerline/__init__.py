@@ -1,12 +1,16 @@
-"""Windrow centerline detection from onboard 3D sensors.
+"""Windrow centerline detection from a tractor's LiDAR and stereo point clouds, for ROS 2.
 
-The modules directly in this package are the pure numpy core (no rclpy):
-``cloud`` (PointCloud2 decoding and encoding), ``pcd`` (PCD files), ``urdf``
-(static extrinsics), ``params`` (the one parameter table and the frozen
-settings), ``detector`` (one cloud through the detector: ridges per row, ridge
-points) with the stages it runs (``grid``, ``ground``, ``centroid``, ``fit``) and the
-``centerline`` it gives, and ``agreement`` (the paper's inter-sensor score). ``ros`` holds the thin
-ROS 2 glue: node, message builders and command-line tools.
+Layers, each importing only those above it in this list:
+
+- the foundation: ``errors``, ``geometry`` (rigid transforms), ``params`` (the one parameter
+  table and the frozen settings), ``resources`` (packaged files), ``topics`` (topic names);
+- ``io``: PointCloud2, PCD, URDF, bags, result files;
+- ``detection``: one cloud to one centerline (numpy only);
+- ``guidance``: centerlines to what a controller follows, and the per-cloud pipeline;
+- ``sim``: the field simulator with ground truth, bag slices;
+- ``evaluation``: metrics, offline evaluation of bags and scenarios, HIL figures, plots;
+- ``ros``: the node, message builders, replay, DDS settings;
+- ``cli``: the console scripts.
 """
 
 __version__ = '0.1.0'

@@ -29,17 +29,17 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
-from windrow_centerline import params
-from windrow_centerline.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout
+from windrow_centerline import topics
+from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout
 from windrow_centerline.ros.messages import cloud_message
 
 
 class NodeProcess:
-    """The node in its own process (``python -m windrow_centerline.ros.node``), output to a log."""
+    """The node in its own process (``python -m windrow_centerline.cli.node``), output to a log."""
 
     def __init__(self, ros_args: Sequence[str] = (), env: Mapping[str, str] | None = None,
                  log_dir: str | os.PathLike[str] | None = None) -> None:
-        self.command = [sys.executable, '-m', 'windrow_centerline.ros.node', '--ros-args', *ros_args]
+        self.command = [sys.executable, '-m', 'windrow_centerline.cli.node', '--ros-args', *ros_args]
         self.env = dict(env if env is not None else os.environ)
         folder = FilePath(log_dir) if log_dir is not None else FilePath(tempfile.mkdtemp(prefix='windrow_node_'))
         self.log_path = folder / 'node.log'
@@ -92,7 +92,7 @@ def stamp_seconds(value: Time) -> float:
 class Probe(Node):
     """Publishes sensor clouds to the node and records everything it publishes."""
 
-    def __init__(self, sensor_topics: Mapping[str, str], node_name: str = params.NODE_NAME,
+    def __init__(self, sensor_topics: Mapping[str, str], node_name: str = topics.NODE_NAME,
                  probe_name: str = 'windrow_probe', target_frame: str = 'base_link') -> None:
         super().__init__(probe_name)
         self.target_frame = target_frame
@@ -102,20 +102,22 @@ class Probe(Node):
             for sensor, topic in sensor_topics.items()
         }
         self.paths: dict[str, list[tuple[float, Path]]] = defaultdict(list)
-        self.ridges: dict[str, list[PointCloud2]] = defaultdict(list)
+        self.ridge_clouds: dict[str, list[PointCloud2]] = defaultdict(list)
         self.markers: list[MarkerArray] = []
         self.agreement: list[float] = []
         self.diagnostics: list[DiagnosticArray] = []
-        base = f'/{node_name}'
+        def of_node(topic: str) -> str:
+            return topics.of_node(topic, node_name)
+
         for sensor in sensor_topics:
-            self.create_subscription(Path, f'{base}/{sensor}/centerline',
+            self.create_subscription(Path, of_node(topics.centerline(sensor)),
                                      lambda m, s=sensor: self.paths[s].append((time.perf_counter(), m)), 10)
-            self.create_subscription(PointCloud2, f'{base}/{sensor}/ridge_points',
-                                     lambda m, s=sensor: self.ridges[s].append(m), 10)
-        self.create_subscription(MarkerArray, f'{base}/markers', self.markers.append, 10)
-        self.create_subscription(Float64, f'{base}/agreement', lambda m: self.agreement.append(m.data), 10)
-        self.create_subscription(DiagnosticArray, '/diagnostics', self.diagnostics.append, 10)
-        self.parameter_client = self.create_client(SetParameters, f'{base}/set_parameters')
+            self.create_subscription(PointCloud2, of_node(topics.ridge_points(sensor)),
+                                     lambda m, s=sensor: self.ridge_clouds[s].append(m), 10)
+        self.create_subscription(MarkerArray, of_node(topics.MARKERS), self.markers.append, 10)
+        self.create_subscription(Float64, of_node(topics.AGREEMENT), lambda m: self.agreement.append(m.data), 10)
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 10)
+        self.parameter_client = self.create_client(SetParameters, f'/{node_name}/set_parameters')
 
     def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -134,7 +136,7 @@ class Probe(Node):
             if process is not None and not process.running():
                 return True
             subscribed = all(pub.get_subscription_count() > 0 for pub in self.cloud_pubs.values())
-            publishing = all(self.count_publishers(f'/{self.node_name}/{s}/centerline') > 0
+            publishing = all(self.count_publishers(topics.of_node(topics.centerline(s), self.node_name)) > 0
                              for s in self.cloud_pubs)
             return subscribed and publishing
         deadline = time.monotonic() + timeout

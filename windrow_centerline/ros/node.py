@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import os
-import sys
 import time
 import traceback
 from typing import Any
@@ -20,7 +19,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -29,29 +27,28 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, QoSReliabilityPolicy, QoSHistoryPolicy, QoSDurabilityPolicy
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, Header, String
 from visualization_msgs.msg import MarkerArray
 
-from windrow_centerline import params
-from windrow_centerline.agreement import paper_score
-from windrow_centerline.cdr import parse_pointcloud2
-from windrow_centerline.centerline import Centerline
-from windrow_centerline.cloud import xyz_view
-from windrow_centerline.detector import detect
+from windrow_centerline import params, topics
+from windrow_centerline.detection.agreement import paper_score
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection.detector import detect
+from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance import DETECTED, LOST, Follower, FollowResult
-from windrow_centerline.lending import LEND_MAX_AGE, GroundLender
-from windrow_centerline.monitor import SensorMonitor
+from windrow_centerline.guidance.follower import DETECTED, LOST, FollowResult
+from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.io.cdr import parse_pointcloud2
+from windrow_centerline.io.cloud import xyz_view
+from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import messages
-from windrow_centerline.ros.process import tune_process
-from windrow_centerline.urdf import UrdfTree, load_urdf, parse_urdf
+from windrow_centerline.ros.monitor import SensorMonitor
 
 _ROS_TYPES = {
     'double': ParameterType.PARAMETER_DOUBLE,
@@ -105,7 +102,7 @@ def load_extrinsics(urdf_file: str, robot_description: str) -> UrdfTree:
 
 class WindrowCenterlineNode(Node):
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(params.NODE_NAME, **node_kwargs)
+        super().__init__(topics.NODE_NAME, **node_kwargs)
         for spec in params.PARAMETERS:
             self._declare(spec.name, spec.default, descriptor(spec))
         self.sensor_names: list[str] = list(self.get_parameter('sensors').value)
@@ -113,7 +110,7 @@ class WindrowCenterlineNode(Node):
             raise StartupError(f'sensors must be a non-empty list of distinct names, got {self.sensor_names}')
         for sensor in self.sensor_names:
             name = params.sensor_topic_param(sensor)
-            self._declare(name, params.sensor_topic_default(sensor), ParameterDescriptor(
+            self._declare(name, topics.sensor_topic_default(sensor), ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_STRING, read_only=True,
                 description=f'PointCloud2 input topic of sensor {sensor}.'))
         values = self._current_values()
@@ -155,15 +152,14 @@ class WindrowCenterlineNode(Node):
             durability=QoSDurabilityPolicy.VOLATILE,
         )
         self.guidance_settings = params.GuidanceSettings.from_values(values)
-        self.follower = Follower(self.sensor_names, self.settings, self.guidance_settings)
-        self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
+        self.pipeline = CloudPipeline(self.sensor_names, self.settings, self.guidance_settings)
         self.last_result: FollowResult | None = None
         self.sensors: dict[str, SensorState] = {}
         for index, sensor in enumerate(self.sensor_names):
             state = SensorState(
                 sensor, index, SensorMonitor(),
-                self.create_publisher(Path, f'~/{sensor}/centerline', 10),
-                self.create_publisher(PointCloud2, f'~/{sensor}/ridge_points', 5),
+                self.create_publisher(Path, topics.centerline(sensor), 10),
+                self.create_publisher(PointCloud2, topics.ridge_points(sensor), 5),
             )
             self.sensors[sensor] = state
             topic = values[params.sensor_topic_param(sensor)]
@@ -176,25 +172,25 @@ class WindrowCenterlineNode(Node):
         lidars = set(self.sensor_names) - set(self.settings.stereo_sensors)
         if self.settings.stereo_ground_model == 'lidar_rows' and not lidars:
             self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
-        self.markers_pub = self.create_publisher(MarkerArray, '~/markers', 10)
-        self.fused_pub = self.create_publisher(Path, '~/fused/centerline', 10)
-        self.tracked_pub = self.create_publisher(Path, '~/tracked/centerline', 10)
-        self.guidance_pub = self.create_publisher(PoseStamped, '~/guidance', 10)
-        self.lateral_error_pub = self.create_publisher(Float64, '~/lateral_error', 10)
-        self.heading_error_pub = self.create_publisher(Float64, '~/heading_error', 10)
-        self.curvature_pub = self.create_publisher(Float64, '~/curvature', 10)
+        self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS, 10)
+        self.fused_pub = self.create_publisher(Path, topics.FUSED, 10)
+        self.tracked_pub = self.create_publisher(Path, topics.TRACKED, 10)
+        self.guidance_pub = self.create_publisher(PoseStamped, topics.GUIDANCE, 10)
+        self.lateral_error_pub = self.create_publisher(Float64, topics.LATERAL_ERROR, 10)
+        self.heading_error_pub = self.create_publisher(Float64, topics.HEADING_ERROR, 10)
+        self.curvature_pub = self.create_publisher(Float64, topics.CURVATURE, 10)
         # latched: a controller that starts later still learns the state at once
         latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=QoSReliabilityPolicy.RELIABLE)
-        self.state_pub = self.create_publisher(String, '~/state', latched)
+        self.state_pub = self.create_publisher(String, topics.STATE, latched)
         self.published_state = ''
-        self.publish_state(self.follower.windrow.state)
+        self.publish_state(self.pipeline.follower.windrow.state)
         self.odometry_topic: str = values['odometry_topic']
         if self.odometry_topic:
             self.create_subscription(Odometry, self.odometry_topic, self.on_odometry, 10)
             self.get_logger().info(f'odometry from {self.odometry_topic}')
-        self.agreement_pub = self.create_publisher(Float64, '~/agreement', 10)
-        self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.agreement_pub = self.create_publisher(Float64, topics.AGREEMENT, 10)
+        self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
         self._warm_up()
         self.add_on_set_parameters_callback(self.validate_parameters)
@@ -206,7 +202,7 @@ class WindrowCenterlineNode(Node):
 
     def _warm_up(self) -> None:
         """Run the core and the message builders once, so the first real cloud is not the slow one."""
-        from windrow_centerline.synthetic import RidgeScene  # noqa: PLC0415
+        from windrow_centerline.sim.synthetic import RidgeScene  # noqa: PLC0415
 
         points = RidgeScene().lattice(0.1, 0.1).astype('float32')
         detection = detect(points, RigidTransform.identity(), self.settings)
@@ -247,7 +243,7 @@ class WindrowCenterlineNode(Node):
         values = self._values_with([])
         self.settings = params.DetectorSettings.from_values(values)
         self.guidance_settings = params.GuidanceSettings.from_values(values)
-        self.follower.configure(self.settings, self.guidance_settings)
+        self.pipeline.configure(self.settings, self.guidance_settings)
         self.agreement_max_stamp_diff = values['agreement_max_stamp_diff']
         self.marker_lifetime = values['marker_lifetime']
         self.publish_ridge = values['publish_ridge_points']
@@ -277,8 +273,7 @@ class WindrowCenterlineNode(Node):
             sensor.monitor.on_sequence(info.get('publication_sequence_number'))
             if info.get('source_timestamp') and info.get('received_timestamp'):
                 sensor.monitor.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
-        base = self.settings  # one frozen snapshot for the whole cloud
-        settings = base.for_sensor(sensor.name)
+        settings = self.settings.for_sensor(sensor.name)  # one frozen snapshot for the whole cloud
         stages: dict[str, float] = {}
         try:
             cloud = parse_pointcloud2(raw)
@@ -288,12 +283,10 @@ class WindrowCenterlineNode(Node):
             stages['decode'] = (time.perf_counter() - started) * 1e3
             # Ridge points and markers cost a few ms a cloud: only made when someone listens.
             want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
-            # the followed line tells the detector which ridge is ours when there are several
-            prior = self.follower.prior(cloud.stamp, time.monotonic(), sensor.name)
-            detection = self.lender.detect(points, transform, base, sensor.name, cloud.stamp, timings=stages,
-                                           with_ridge=want_ridge, prior=prior)
+            processed = self.pipeline.process(sensor.name, points, transform, cloud.stamp, time.monotonic(),
+                                              timings=stages, with_ridge=want_ridge)
             if settings.ground_model == 'lidar_rows':
-                sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if self.lender.lent_last else \
+                sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if self.pipeline.lender.lent_last else \
                     f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)'
             else:
                 sensor.monitor.ground = settings.ground_model
@@ -307,6 +300,7 @@ class WindrowCenterlineNode(Node):
             return
         core_done = time.perf_counter()
         header = messages.output_header(Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec), self.target_frame)
+        detection = processed.detection
         centerline = detection.centerline
         sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
         if want_ridge:
@@ -317,7 +311,7 @@ class WindrowCenterlineNode(Node):
         sensor.latest = centerline
         sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
-        self.publish_guidance(self.follower.on_line(sensor.name, centerline, cloud.stamp, time.monotonic()), header)
+        self.publish_guidance(processed.follow, header)
         finished = time.perf_counter()
         stages['publish'] = (finished - core_done) * 1e3
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
@@ -329,7 +323,7 @@ class WindrowCenterlineNode(Node):
         self.get_logger().warning(f'{sensor.name}: message skipped: {text}', throttle_duration_sec=_LOG_THROTTLE_S)
 
     def on_odometry(self, message: Odometry) -> None:
-        self.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, time.monotonic())
+        self.pipeline.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, time.monotonic())
 
     def publish_state(self, state: str) -> None:
         if state != self.published_state:
@@ -341,7 +335,7 @@ class WindrowCenterlineNode(Node):
         self.last_result = result
         axis = self.settings.forward_axis
         self.fused_pub.publish(messages.centerline_path(result.fused.as_centerline(axis), header))
-        tracked = self.follower.tracked_centerline()
+        tracked = self.pipeline.follower.tracked_centerline()
         if result.guidance is not None:
             g = result.guidance
             self.guidance_pub.publish(messages.guidance_pose(g, header, axis))
@@ -400,9 +394,9 @@ class WindrowCenterlineNode(Node):
         self.get_logger().info(f'urdf_file {self.urdf_file} changed: extrinsics reloaded')
 
     def guidance_status(self, now: float) -> DiagnosticStatus:
-        state = self.follower.check_inputs(now)
+        state = self.pipeline.follower.check_inputs(now)
         self.publish_state(state)
-        windrow, stats, result = self.follower.windrow, self.follower.stats, self.last_result
+        windrow, stats, result = self.pipeline.follower.windrow, self.pipeline.follower.stats, self.last_result
         level = 0 if state == DETECTED else 1
         values = {
             'state': state, 'reason': windrow.reason, 'state_changes': str(windrow.changes),
@@ -412,7 +406,7 @@ class WindrowCenterlineNode(Node):
             'rows_in_shadow': str(stats.rows_in_shadow),
             'neighbour_rows': str(stats.neighbour_rows),
             'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
-            'motion': (f'odometry {self.odometry_topic}' if self.follower.odometry_fresh(now)
+            'motion': (f'odometry {self.odometry_topic}' if self.pipeline.follower.odometry_fresh(now)
                        else f'assumed {self.guidance_settings.vehicle_speed} m/s'),
         }
         if result is not None and result.guidance is not None and state != LOST:
@@ -439,26 +433,3 @@ class WindrowCenterlineNode(Node):
             array.status.append(messages.diagnostic_status(
                 f'{self.get_name()}: {sensor.name}', sensor.name, level, text, values))
         self.diagnostics_pub.publish(array)
-
-
-def main(args: list[str] | None = None) -> int:
-    tune_process()  # before the first cloud is taken: see process.py
-    rclpy.init(args=args)
-    try:
-        node = WindrowCenterlineNode()
-    except WindrowError as err:
-        print(f'windrow_centerline_node: {err}', file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -8,10 +8,7 @@ processing time, as a table and as JSON / CSV.
 
 from __future__ import annotations
 
-import argparse
-import json
 from dataclasses import dataclass
-import importlib
 from pathlib import Path
 import queue
 import sys
@@ -21,8 +18,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from windrow_centerline import params
-from windrow_centerline.bagread import (
+from windrow_centerline import topics
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.hil import SensorTimes, summarize
+from windrow_centerline.io.bagread import (
     CLOUD_TYPE,
     BagReadError,
     connections_of,
@@ -31,16 +30,12 @@ from windrow_centerline.bagread import (
     raw_messages,
     with_header_stamp,
 )
-from windrow_centerline.dds import apply_loopback_environment
-from windrow_centerline.errors import WindrowError
-from windrow_centerline.hil import SensorTimes, summarize, table, write_atomically, write_report
 
 if TYPE_CHECKING:  # rclpy and the message packages are imported where used
     from rclpy.qos import QoSProfile
     from rosbags.interfaces import Connection
     from rosgraph_msgs.msg import Clock
 
-STATIC_TOPICS = ('/robot_description', '/tf_static')
 
 
 @dataclass(frozen=True)
@@ -66,9 +61,10 @@ WARMUP_STAMP_SHIFT = -3600.0
 
 def message_class(msgtype: str) -> type | None:
     """The rclpy class of 'pkg/msg/Name', or None where this environment lacks the package."""
-    package, _, name = msgtype.split('/')
+    from windrow_centerline.ros.messages import rclpy_class  # noqa: PLC0415
+
     try:
-        return getattr(importlib.import_module(f'{package}.msg'), name)
+        return rclpy_class(msgtype)
     except (ImportError, AttributeError):
         return None
 
@@ -98,11 +94,11 @@ def _stamp_of(message: RosMessage) -> float:
 class Recorder:
     """Listens to the node's centerlines and diagnostics (in its own executor thread)."""
 
-    def __init__(self, sensors: dict[str, str], node_name: str = params.NODE_NAME) -> None:
-        import rclpy  # noqa: PLC0415
+    def __init__(self, sensors: dict[str, str], node_name: str = topics.NODE_NAME) -> None:
         from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
         from geometry_msgs.msg import PoseStamped  # noqa: PLC0415
         from nav_msgs.msg import Path as PathMsg  # noqa: PLC0415
+        import rclpy  # noqa: PLC0415
         from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
         from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
         from std_msgs.msg import String  # noqa: PLC0415
@@ -114,19 +110,19 @@ class Recorder:
         self.lock = threading.Lock()
         self.answer = threading.Condition(self.lock)
         for sensor in sensors.values():
-            self.node.create_subscription(PathMsg, f'/{node_name}/{sensor}/centerline',
+            self.node.create_subscription(PathMsg, topics.of_node(topics.centerline(sensor), node_name),
                                           lambda m, s=sensor: self._on_path(s, m), 50)
         # the guidance outputs, by the stamp of the cloud that made them
         self.guidance: dict[float, tuple[float, float, float]] = {}  # stamp -> (x, y, yaw)
         self.fused: dict[float, np.ndarray] = {}
         self.states: list[str] = []
-        self.node.create_subscription(PoseStamped, f'/{node_name}/guidance', self._on_guidance, 50)
-        self.node.create_subscription(PathMsg, f'/{node_name}/fused/centerline', self._on_fused, 50)
+        self.node.create_subscription(PoseStamped, topics.of_node(topics.GUIDANCE, node_name), self._on_guidance, 50)
+        self.node.create_subscription(PathMsg, topics.of_node(topics.FUSED, node_name), self._on_fused, 50)
         latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=QoSReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(String, f'/{node_name}/state', lambda m: self.states.append(m.data), latched)
+        self.node.create_subscription(String, topics.of_node(topics.STATE, node_name), lambda m: self.states.append(m.data), latched)
         self.guidance_diagnostics: dict[str, str] = {}
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 10)
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
@@ -198,7 +194,7 @@ def _reader_thread(bag: Path, options: ReplayOptions, out: queue.Queue, stop: th
     try:
         with open_reader(bag) as reader:
             clouds = connections_of(reader, options.topics, CLOUD_TYPE)
-            statics = [c for c in reader.connections if c.topic in STATIC_TOPICS]
+            statics = [c for c in reader.connections if c.topic in topics.STATIC_TOPICS]
             first_cloud = next(raw_messages(reader, clouds), None)
             if first_cloud is None:
                 out.put(('error', f'bag {bag} has no clouds on {", ".join(c.topic for c in clouds) or "any topic"}'))
@@ -254,7 +250,7 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         clock_pub = None
         if options.clock:
             from rosgraph_msgs.msg import Clock  # noqa: PLC0415
-            clock_pub = node.create_publisher(Clock, '/clock', 10)
+            clock_pub = node.create_publisher(Clock, topics.CLOCK, 10)
         cloud_topics = [c.topic for c in clouds if c.topic in publishers]
         deadline = time.monotonic() + wait_for_subscribers
         while time.monotonic() < deadline and not all(publishers[t].get_subscription_count() for t in cloud_topics):
@@ -262,7 +258,7 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         if recorder is not None:
             # the answers must be able to come back too before the first cloud goes out
             while time.monotonic() < deadline and not all(
-                    node.count_publishers(f'/{recorder.node_name}/{s}/centerline')
+                    node.count_publishers(topics.of_node(topics.centerline(s), recorder.node_name))
                     for t, s in recorder.sensor_of_topic.items() if t in cloud_topics):
                 time.sleep(0.05)
         time.sleep(0.3)  # writer-side match is seen slightly before reader-side
@@ -352,7 +348,7 @@ def _clock(nanoseconds: int) -> Clock:
 
 def sensor_topics(pairs: list[str]) -> dict[str, str]:
     """topic -> sensor name: the package defaults, overridden by NAME=TOPIC arguments."""
-    mapping = {topic: sensor for sensor, topic in params.DEFAULT_SENSOR_TOPICS.items()}
+    mapping = {topic: sensor for sensor, topic in topics.DEFAULT_SENSOR_TOPICS.items()}
     for pair in pairs:
         name, sep, topic = pair.partition('=')
         if not sep or not name or not topic:
@@ -363,7 +359,7 @@ def sensor_topics(pairs: list[str]) -> dict[str, str]:
     return mapping
 
 
-def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_name: str = params.NODE_NAME,
+def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_name: str = topics.NODE_NAME,
             stop: threading.Event | None = None) -> tuple[dict, Recorder]:
     """Replay with a recorder attached; returns (report, recorder). The caller closes the recorder."""
     recorder = Recorder(sensors, node_name)
@@ -373,92 +369,3 @@ def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_nam
     # the node publishes diagnostics periodically: wait for one that covers the last clouds
     time.sleep(1.1)
     return summarize(used, result['seconds']), recorder
-
-
-def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:
-    from dataclasses import replace  # noqa: PLC0415
-
-    results = {}
-    for rate in args.rates:
-        report, recorder = run_hil(args.bag, replace(options, rate=rate), sensor_topics(args.sensor), args.node_name, stop)
-        recorder.close()
-        results[rate] = report
-        dropped = sum(row['dropped'] for row in report.values())
-        worst = max(row['latency_ms']['p99'] for row in report.values())
-        print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms')
-    best = None  # the highest rate up to which no rate tried dropped a frame
-    for rate in sorted(results):
-        if any(row['dropped'] for row in results[rate].values()):
-            break
-        best = rate
-    print(f'highest rate with no drops (at it and every lower rate tried): {best:g}x' if best is not None
-          else f'frames dropped already at {min(results):g}x')
-    if args.json:
-        write_atomically(args.json, json.dumps({'bag': str(args.bag), 'highest_rate_without_drops': best,
-                                                'rates': {f'{r:g}': rep for r, rep in results.items()}}, indent=2))
-    return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_replay', description=__doc__.split('\n')[0])
-    parser.add_argument('bag', type=Path, help='rosbag2 folder (db3 or mcap)')
-    parser.add_argument('--rate', type=float, default=1.0, help='speed factor; 0 = as fast as the node keeps up')
-    parser.add_argument('--loop', action='store_true', help='repeat until interrupted')
-    parser.add_argument('--passes', type=int, default=1, help='repeat this many times (default 1)')
-    parser.add_argument('--topics', nargs='+', help='cloud topics to publish (default: all PointCloud2 topics)')
-    parser.add_argument('--start', type=float, default=0.0, help='seconds from the bag start')
-    parser.add_argument('--duration', type=float, help='seconds to play')
-    parser.add_argument('--clock', action='store_true', help='publish /clock from the recording time (use_sim_time)')
-    parser.add_argument('--keep-stamps', action='store_true', help='do not shift stamps forward on later passes')
-    parser.add_argument('--hil', action='store_true', help="time the running node's answers")
-    parser.add_argument('--rates', type=lambda text: [float(v) for v in text.split(',')], metavar='R1,R2,...',
-                        help='HIL at each rate in turn; reports the highest at which no frame was dropped')
-    parser.add_argument('--sensor', action='append', default=[], metavar='NAME=TOPIC',
-                        help='node sensor NAME listens on TOPIC (defaults: ouster, zed)')
-    parser.add_argument('--node-name', default=params.NODE_NAME)
-    parser.add_argument('--json', type=Path, help='HIL report as JSON')
-    parser.add_argument('--csv', type=Path, help='HIL report as CSV')
-    parser.add_argument('--warmup', type=float, default=None,
-                        help='seconds of the bag played first and not timed (default: 1 with --hil, else 0)')
-    parser.add_argument('--no-progress', action='store_true')
-    args = parser.parse_args(argv)
-    if args.rate < 0:
-        parser.error('--rate must be >= 0')
-    options = ReplayOptions(rate=args.rate, loop=0 if args.loop else max(1, args.passes),
-                            topics=tuple(args.topics) if args.topics else None, start=args.start,
-                            duration=args.duration, clock=args.clock, keep_stamps=args.keep_stamps,
-                            progress=not args.no_progress,
-                            warmup=args.warmup if args.warmup is not None else (1.0 if args.hil or args.rates or args.rate == 0 else 0.0))
-    apply_loopback_environment()
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
-
-    tune_process()
-    import rclpy  # noqa: PLC0415
-
-    rclpy.init()
-    stop = threading.Event()
-    try:
-        if args.rates:
-            return sweep_rates(args, options, stop)
-        if args.hil or args.rate == 0:
-            report, recorder = run_hil(args.bag, options, sensor_topics(args.sensor), args.node_name, stop)
-            recorder.close()
-            print(table(report))
-            write_report(report, args.json, args.csv, {'bag': str(args.bag), 'rate': args.rate})
-        else:
-            result = replay(args.bag, options, None, stop)
-            print(f"published {sum(result['published'].values())} clouds in {result['seconds']:.2f} s")
-        return 0
-    except KeyboardInterrupt:
-        stop.set()
-        print('\nreplay: interrupted', file=sys.stderr)
-        return 130
-    except WindrowError as err:
-        print(f'windrow_centerline_replay: {err}', file=sys.stderr)
-        return 2
-    finally:
-        rclpy.try_shutdown()
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -8,10 +8,10 @@ import math
 
 import numpy as np
 
-from windrow_centerline.cloud import CloudLayout
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.io.cloud import CloudLayout
 from windrow_centerline.sim.field import Field, HeightRaster
-from windrow_centerline.synthetic import ouster_cloud, zed_cloud
+from windrow_centerline.sim.synthetic import ouster_cloud, zed_cloud
 
 
 def _stubble_lift(surface: Field, world: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -1,0 +1,72 @@
+"""PointCloud2 read straight from serialized CDR, against rclpy's and rosbags' serializers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Header
+
+from windrow_centerline.errors import CloudFormatError
+from windrow_centerline.io.bagwrite import TYPESTORE, cloud_msg
+from windrow_centerline.io.cdr import parse_pointcloud2
+from windrow_centerline.io.cloud import OUSTER_FIELDS, OUSTER_POINT_STEP, CloudLayout, Field, encode_points, xyz_view
+from windrow_centerline.ros.messages import cloud_message
+
+RNG = np.random.default_rng(5)
+
+
+def organized(height=4, width=9):
+    xyz = RNG.uniform(-9, 9, (height, width, 3)).astype(np.float32)
+    data = encode_points(OUSTER_FIELDS, OUSTER_POINT_STEP, {'x': xyz[..., 0], 'y': xyz[..., 1], 'z': xyz[..., 2]})
+    return CloudLayout.packed(OUSTER_FIELDS, OUSTER_POINT_STEP, height, width), data, xyz
+
+
+@pytest.mark.parametrize('frame_id', ['os_sensor', 'a', 'zed_left_camera_frame_with_a_long_name'])
+def test_rclpy_serialized_cloud(frame_id):
+    layout, data, xyz = organized()
+    message = cloud_message(layout, data, Header(frame_id=frame_id))
+    message.header.stamp.sec, message.header.stamp.nanosec = 1_754_042_400, 123_456_789
+    raw = serialize_message(message)
+    record = parse_pointcloud2(raw)
+    assert (record.frame_id, record.stamp_sec, record.stamp_nanosec) == (frame_id, 1_754_042_400, 123_456_789)
+    assert record.layout == layout
+    view = xyz_view(record.layout, record.data)
+    np.testing.assert_array_equal(view, xyz)
+    assert np.shares_memory(view, np.frombuffer(raw, np.uint8))
+
+
+def test_rosbags_serialized_cloud_with_padding_and_odd_fields():
+    fields = (Field('x', 0, 7), Field('y', 4, 7), Field('z', 8, 7), Field('ok', 12, 2, 3))
+    layout = CloudLayout(fields, 16, 16 * 5 + 4, 2, 5, is_bigendian=False)
+    data = bytes(layout.row_step * 2)
+    raw = TYPESTORE.serialize_cdr(cloud_msg(layout, data, 12.5, 'f'), 'sensor_msgs/msg/PointCloud2')
+    record = parse_pointcloud2(raw)
+    assert record.layout == layout and record.stamp == pytest.approx(12.5) and len(record.data) == len(data)
+
+
+def test_big_endian_cdr():
+    layout, data, _ = organized(1, 3)
+    message = cloud_msg(layout, data, 3.0, 'os_sensor')
+    raw = TYPESTORE.serialize_cdr(message, 'sensor_msgs/msg/PointCloud2', little_endian=False)
+    assert raw[1] == 0
+    record = parse_pointcloud2(raw)
+    assert record.layout == layout and record.frame_id == 'os_sensor' and bytes(record.data) == data
+
+
+def test_every_truncation_is_a_clear_error():
+    layout, data, _ = organized(1, 2)
+    raw = serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor')))
+    for length in range(len(raw) - 1):
+        with pytest.raises(CloudFormatError):
+            parse_pointcloud2(raw[:length])
+
+
+@pytest.mark.parametrize(('raw', 'message'), [
+    (b'\x00', 'no CDR header'),
+    (b'\x00\x07\x00\x00' + bytes(40), 'not a plain CDR message'),
+    (b'\x00\x01\x00\x00' + bytes(8) + (10**9).to_bytes(4, 'little') + bytes(40), 'bad string length'),
+])
+def test_damaged_headers(raw, message):
+    with pytest.raises(CloudFormatError, match=message):
+        parse_pointcloud2(raw)

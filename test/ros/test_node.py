@@ -1,0 +1,341 @@
+"""The node started for real in its own process, fed over loopback DDS, checked by value."""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from windrow_centerline import params, topics
+from windrow_centerline.detection.agreement import paper_score
+from windrow_centerline.detection.detector import detect
+from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, decode_xyz, xyz_view
+from windrow_centerline.io.urdf import load_urdf
+from windrow_centerline.params import DetectorSettings
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.sim.frames import sensor_frame, zed_model_for
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
+
+URDF = str(config_file(DEFAULT_URDF))
+TREE = load_urdf(URDF)
+FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
+TOPICS = {s: topics.sensor_topic_default(s) for s in FRAMES}
+ANSWER_TIMEOUT = 10.0
+STAMPS = itertools.count(100)
+
+
+def scene_cloud(sensor: str, scene: RidgeScene):
+    points = into_sensor(scene.lattice(0.05, 0.05), TREE.transform('base_link', FRAMES[sensor]))
+    return ouster_cloud(points, 128, 512) if sensor == 'ouster' else zed_cloud(points)
+
+
+DEFAULTS = DetectorSettings()
+
+
+def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS, lent_by=None):
+    """The core's detection; ``lent_by``: the LiDAR detection the node lends a stereo cloud."""
+    return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings.for_sensor(sensor),
+                  lent_tilt=None if lent_by is None else lent_by.row_tilt)
+
+
+@pytest.fixture(scope='module')
+def node(ros, tmp_path_factory):
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    args = ['-p', f'urdf_file:={URDF}', '-p', 'diagnostics_period:=0.2']
+    with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path_factory.mktemp('node')) as process:
+        probe = Probe(TOPICS)
+        assert probe.wait_for_node(30.0, process), process.log()
+        yield probe, process
+        probe.destroy_node()
+    assert 'Traceback' not in process.log()
+
+
+def send(probe, sensor, layout, data, frame_id=None, seconds=None):
+    """Publish one cloud; return its stamp and the Path the node answered with."""
+    seconds = float(next(STAMPS)) if seconds is None else seconds
+    probe.publish_cloud(sensor, layout, data, frame_id or FRAMES[sensor], seconds)
+    assert probe.spin_until(lambda: bool(probe.answers(sensor, seconds)), ANSWER_TIMEOUT), f'no answer to {sensor}'
+    return seconds, probe.answers(sensor, seconds)[0]
+
+
+@contextlib.contextmanager
+def parameters_changed(probe, changes: dict, restore: dict):
+    """The node's parameters set to ``changes`` for the block, then to ``restore``; a failed
+    restore fails the test only when the block passed (it must not hide the block's failure)."""
+    results = probe.set_parameters(changes)
+    assert all(r.successful for r in results), [r.reason for r in results]
+    try:
+        yield
+    finally:
+        results = probe.set_parameters(restore)
+    assert all(r.successful for r in results), [r.reason for r in results]
+
+
+def path_xyz(path) -> np.ndarray:
+    return np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in path.poses]).reshape(-1, 3)
+
+
+def test_centerline_path_by_value(node):
+    probe, _ = node
+    layout, data = scene_cloud('ouster', RidgeScene(offset=0.2))
+    seconds, path = send(probe, 'ouster', layout, data)
+    assert path.header.frame_id == 'base_link'
+    assert path.header.stamp.sec == int(seconds)
+    xyz = path_xyz(path)
+    np.testing.assert_allclose(xyz[:, 0], 0.2, atol=1e-4)
+    np.testing.assert_allclose(xyz[:, 1], np.arange(4.5, 10.0, 1.0))
+    np.testing.assert_allclose(xyz, expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+    # Straight ahead along +y: yaw 90 degrees.
+    for pose in path.poses:
+        q = pose.pose.orientation
+        assert (q.x, q.y) == (0.0, 0.0)
+        assert math.isclose(2 * math.atan2(q.z, q.w), math.pi / 2, abs_tol=1e-6)
+
+
+def test_ridge_points_and_markers(node):
+    probe, _ = node
+    layout, data = scene_cloud('zed', RidgeScene(offset=-0.4))
+    n_markers = len(probe.markers)
+    seconds, path = send(probe, 'zed', layout, data)
+    assert probe.spin_until(lambda: any(abs(r.header.stamp.sec - seconds) < 1e-6 for r in probe.ridge_clouds['zed']), 5)
+    ridge = next(r for r in probe.ridge_clouds['zed'] if r.header.stamp.sec == int(seconds))
+    want = expected('zed', layout, data).ridge_points
+    got = decode_xyz(CloudLayout.from_msg(ridge), ridge.data)
+    assert got.shape == want.shape and got.shape[0] > 0
+    np.testing.assert_allclose(got, want, atol=0)
+    assert np.all(np.abs(got[:, 0] + 0.4) <= DetectorSettings().ridge_radius + 1e-6)
+    def stamped_markers():
+        return {m.ns: m for array in probe.markers[n_markers:] for m in array.markers
+                if m.header.stamp.sec == int(seconds)}
+    assert probe.spin_until(lambda: 'zed/centerline' in stamped_markers(), 5)
+    markers = stamped_markers()
+    line, dots = markers['zed/centerline'], markers['zed/points']
+    np.testing.assert_allclose([[p.x, p.y, p.z] for p in line.points], path_xyz(path))
+    assert len(dots.points) == len(path.poses)
+    assert line.lifetime.sec == 1 and line.header.frame_id == 'base_link'
+    colours = {(m.color.r, m.color.g, m.color.b) for a in probe.markers for m in a.markers
+               if m.ns.endswith('centerline') and m.action == m.ADD}
+    assert len(colours) == 2  # one colour per sensor (ouster markers came from the first test)
+
+
+def test_agreement_is_the_paper_score_for_close_stamps(node):
+    probe, _ = node
+    ouster = scene_cloud('ouster', RidgeScene(offset=0.2))
+    zed = scene_cloud('zed', RidgeScene(offset=0.0))
+    base = float(next(STAMPS))
+    count = len(probe.agreement)
+    send(probe, 'ouster', *ouster, seconds=base)
+    send(probe, 'zed', *zed, seconds=base + 0.05)
+    assert probe.spin_until(lambda: len(probe.agreement) > count, 5)
+    lidar = expected('ouster', *ouster)
+    want = paper_score(lidar.centerline, expected('zed', *zed, lent_by=lidar).centerline)
+    assert want == pytest.approx(0.8, abs=1e-4)  # 20 cm apart
+    assert probe.agreement[-1] == pytest.approx(want, abs=1e-9)
+    count = len(probe.agreement)
+    send(probe, 'zed', *zed, seconds=base + 0.5)  # 0.5 s from the ouster line: not compared
+    probe.spin_for(0.3)
+    assert len(probe.agreement) == count
+
+
+def test_bad_messages_are_counted_and_the_next_good_one_is_processed(node):
+    probe, _ = node
+    layout, data = scene_cloud('ouster', RidgeScene(offset=0.0))
+    no_z = CloudLayout(layout.fields[:2] + layout.fields[3:], layout.point_step, layout.row_step,
+                       layout.height, layout.width)
+    short = CloudLayout.packed(XYZ_FIELDS, 12, 1, 1000)
+    for bad, payload, frame in ((no_z, data, 'os_sensor'), (short, bytes(600), 'os_sensor'),
+                                (layout, data, 'camera_nowhere')):
+        probe.publish_cloud('ouster', bad, payload, frame, float(next(STAMPS)))
+    # and serialized bytes cut short, as a damaged driver or bag might send
+    from rclpy.serialization import serialize_message  # noqa: PLC0415
+    from std_msgs.msg import Header  # noqa: PLC0415
+
+    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+
+    whole = serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor')))
+    probe.publish_message('ouster', whole[:len(whole) // 2])
+    seconds, path = send(probe, 'ouster', layout, data)
+    np.testing.assert_allclose(path_xyz(path)[:, 0], 0.0, atol=1e-4)
+
+    def counted():
+        status = probe.latest_diagnostics('ouster')
+        return status is not None and status[2].get('rejected_format') == '3' and status[2].get('rejected_frame') == '1'
+    assert probe.spin_until(counted, 5), probe.latest_diagnostics('ouster')
+    level, message, values = probe.latest_diagnostics('ouster')
+    assert level == 1 and '4 messages rejected' in message
+    assert 'serialized PointCloud2 is truncated in data' in values['last_rejection']
+    assert values['messages_rejected'] == '4'
+
+
+def test_diagnostics_by_value(node):
+    probe, _ = node
+    layout, data = scene_cloud('zed', RidgeScene(offset=0.6))
+    for _ in range(5):
+        send(probe, 'zed', layout, data)
+    want = expected('zed', layout, data)
+    probe.diagnostics.clear()
+    assert probe.spin_until(lambda: probe.latest_diagnostics('zed') is not None, 5)
+    level, message, values = probe.latest_diagnostics('zed')
+    assert level == 0 and message == '6 rows'
+    assert values['rows_found'] == '6'
+    assert values['rows_in_shadow'] == '0'
+    assert values['ground_model'] == 'lidar_rows (no LiDAR cloud within 0.15 s: grid_slope)'  # 1 s apart
+    assert values['points_in_grid'] == str(want.points_in_grid)
+    assert values['messages_rejected'] == '0'
+    assert int(values['messages_processed']) >= 5
+    assert 0 < float(values['processing_ms_mean']) <= float(values['processing_ms_max'])
+    assert float(values['input_rate_hz']) > 0
+
+
+def test_refused_parameter_changes_say_why(node):
+    probe, _ = node
+    (result,) = probe.set_parameters({'x_min': 3.0})
+    assert not result.successful and 'x_min (3.0) must be less than x_max (2.0)' in result.reason
+    (result,) = probe.set_parameters({'height_threshold_percentile': 1.5})
+    assert not result.successful and 'height_threshold_percentile' in result.reason
+    (result,) = probe.set_parameters({'forward_axis': 'z'})
+    assert not result.successful and 'forward_axis must be one of y, x' in result.reason
+    (result,) = probe.set_parameters({'target_frame': 'map'})
+    assert not result.successful and 'read-only' in result.reason
+    # nothing changed: the next cloud still uses the defaults
+    layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
+    _, path = send(probe, 'ouster', layout, data)
+    np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+
+
+def test_accepted_parameter_change_applies_to_the_next_cloud(node):
+    probe, _ = node
+    layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
+    changed = DetectorSettings(x_grid_resolution=0.2, y_grid_resolution=0.5)
+    assert not np.allclose(expected('ouster', layout, data).centerline.lateral[:3],
+                           expected('ouster', layout, data, changed).centerline.lateral[:3])
+    with parameters_changed(probe, {'x_grid_resolution': 0.2, 'y_grid_resolution': 0.5},
+                            {'x_grid_resolution': 0.4, 'y_grid_resolution': 1.0}):
+        _, path = send(probe, 'ouster', layout, data)
+        np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data, changed).centerline.xyz(),
+                                   atol=1e-9)
+        assert len(path.poses) == 12
+
+
+def test_stereo_cloud_is_lent_the_lidar_ground(node):
+    # A field with rough ground (the simulator's): the ZED cloud stamped 50 ms after the Ouster's
+    # gets the Ouster's row tilts (stereo_ground_model lidar_rows); one 1 s later does not. With
+    # edge_ground_tilt off: the ground beside the windrow's edges, which both read, leaves the
+    # lent tilts under 2 mm to move on this frame.
+    probe, _ = node
+    settings = DetectorSettings(edge_ground_tilt=False)
+    scenario = build('straight', 2.0, seed=4)
+    ouster = sensor_frame(scenario, 'ouster', 1.0)
+    zed = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(100_000))
+    lidar = expected('ouster', *ouster, settings)
+    lent = expected('zed', *zed, settings, lent_by=lidar).centerline.xyz()
+    alone = expected('zed', *zed, settings).centerline.xyz()
+    assert np.max(np.abs(lent[:, 0] - alone[:, 0])) > 0.002  # the lent tilts move the rows
+    with parameters_changed(probe, {'edge_ground_tilt': False}, {'edge_ground_tilt': True}):
+        base = float(next(STAMPS))
+        send(probe, 'ouster', *ouster, seconds=base)
+        _, path = send(probe, 'zed', *zed, seconds=base + 0.05)
+        np.testing.assert_allclose(path_xyz(path), lent, atol=1e-9)
+        _, path = send(probe, 'zed', *zed, seconds=base + 1.0)
+        np.testing.assert_allclose(path_xyz(path), alone, atol=1e-9)
+
+
+def test_full_size_clouds_cross_processes(node):
+    # 6.3 MB Ouster frames and 4 MB ZED frames, best effort, through the Fast DDS profile.
+    probe, _ = node
+    scenario = build('offset', 2.0, seed=2)
+    clouds = {'ouster': sensor_frame(scenario, 'ouster'),
+              'zed': sensor_frame(scenario, 'zed', model=zed_model_for(260_000))}
+    assert len(clouds['ouster'][1]) == 128 * 1024 * 48 and len(clouds['zed'][1]) > 4_000_000
+    for sensor, (layout, data) in clouds.items():
+        for _ in range(3):
+            _, path = send(probe, sensor, layout, data)
+            np.testing.assert_allclose(path_xyz(path), expected(sensor, layout, data).centerline.xyz(), atol=1e-9)
+
+
+# ----- startup errors: exit non-zero before spinning, one line naming the problem -----------
+
+def start(*ros_args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.node', '--ros-args', *ros_args],
+                          env=loopback_environment(), capture_output=True, text=True, timeout=timeout)
+
+
+def error_line(result: subprocess.CompletedProcess) -> str:
+    lines = [line for line in result.stderr.splitlines() if line.startswith('windrow_centerline_node:')]
+    assert len(lines) == 1, result.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize(('args', 'message'), [
+    (['-p', 'urdf_file:=/nonexistent/rig.urdf'], 'cannot read URDF file /nonexistent/rig.urdf'),
+    (['-p', f'urdf_file:={URDF}', '-p', 'target_frame:=map'], "target_frame 'map' is not in"),
+    (['-p', 'x_min:=5.0'], 'x_min (5.0) must be less than x_max (2.0)'),
+    (['-p', 'forward_axis:=z'], 'forward_axis must be one of y, x'),
+    (['-p', 'height_threshold_percentile:=1.5'], 'height_threshold_percentile'),
+])
+def test_startup_errors(args, message):
+    result = start(*args)
+    assert result.returncode == 2
+    assert message in error_line(result)
+
+
+def test_params_file_with_an_invalid_value(tmp_path):
+    text = params.params_yaml({'y_grid_resolution': 0.0})
+    (tmp_path / 'bad.yaml').write_text(text)
+    result = start('--params-file', str(tmp_path / 'bad.yaml'))
+    assert result.returncode == 2
+    assert 'y_grid_resolution' in error_line(result)
+
+
+def test_robot_description_and_a_custom_sensor(ros, tmp_path):
+    # A REP-103 vehicle (x forward, y left), one sensor named 'front' on its own URDF text.
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    urdf = ('<robot name="van"><link name="base_link"/><link name="front_lidar"/>'
+            '<joint name="j" type="fixed"><parent link="base_link"/><child link="front_lidar"/>'
+            '<origin xyz="1.0 0 2.0" rpy="0 0.5 0"/></joint></robot>')
+    values = {'sensors': ['front'], 'robot_description': urdf, 'forward_axis': 'x', 'x_min': 4.0, 'x_max': 10.0,
+              'y_min': -2.0, 'y_max': 2.0, 'x_grid_resolution': 1.0, 'y_grid_resolution': 0.4}
+    (tmp_path / 'van.yaml').write_text(params.params_yaml(values, sensors=['front']))
+    with NodeProcess(['--params-file', str(tmp_path / 'van.yaml')], env=loopback_environment(),
+                     log_dir=tmp_path) as process:
+        probe = Probe({'front': '/front/points'}, probe_name='van_probe')
+        try:
+            assert probe.wait_for_node(30.0, process), process.log()
+            sensor = load_urdf_text(urdf).transform('base_link', 'front_lidar')
+            scene = RidgeScene(offset=-0.6)  # 0.6 m to the right = y -0.6 on REP-103
+            points = np.column_stack([scene.lattice(0.05, 0.05)[:, [1, 0, 2]]])
+            layout, data = zed_cloud(into_sensor(points, sensor))
+            _, path = send(probe, 'front', layout, data, frame_id='front_lidar')
+            xyz = path_xyz(path)
+            np.testing.assert_allclose(xyz[:, 1], -0.6, atol=1e-4)
+            np.testing.assert_allclose(xyz[:, 0], np.arange(4.5, 10.0, 1.0))
+            q = path.poses[0].pose.orientation
+            assert math.isclose(2 * math.atan2(q.z, q.w), 0.0, abs_tol=1e-6)  # along +x
+        finally:
+            probe.destroy_node()
+
+
+def load_urdf_text(text: str):
+    from windrow_centerline.io.urdf import parse_urdf  # noqa: PLC0415
+
+    return parse_urdf(text)
+
+
+def test_unused_field_layouts_are_fine(node):
+    # A plain float64 XYZ cloud (no driver layout) is converted and processed like any other.
+    probe, _ = node
+    points = into_sensor(RidgeScene(offset=-0.2).lattice(0.05, 0.05), TREE.transform('base_link', 'os_sensor'))
+    fields = (Field('x', 0, 8), Field('y', 8, 8), Field('z', 16, 8))
+    layout = CloudLayout.packed(fields, 24, 1, points.shape[0])
+    data = points.astype('<f8').tobytes()
+    _, path = send(probe, 'ouster', layout, data)
+    np.testing.assert_allclose(path_xyz(path)[:, 0], -0.2, atol=1e-4)

@@ -1,0 +1,178 @@
+"""Bag slices replayed through the running node over loopback DDS, checked by value."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from windrow_centerline import topics
+from windrow_centerline.detection.detector import detect
+from windrow_centerline.detection.lending import LEND_MAX_AGE
+from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
+from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
+from windrow_centerline.io.cloud import CloudLayout, xyz_view
+from windrow_centerline.io.urdf import load_urdf
+from windrow_centerline.params import DetectorSettings
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros.dds import loopback_environment
+
+URDF = config_file(DEFAULT_URDF)
+TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
+
+
+@pytest.fixture(scope='module')
+def node(ros, real_dir, tmp_path_factory):
+    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+
+    # the simulated slices use the packaged rig URDF; the real one the msa calibration, which
+    # agrees with it for the two sensor frames (test_urdf checks that)
+    with NodeProcess(['-p', f'urdf_file:={URDF}'], env=loopback_environment(),
+                     log_dir=tmp_path_factory.mktemp('replay_node')) as process:
+        time.sleep(1.0)
+        assert process.running(), process.log()
+        yield process
+    assert 'Traceback' not in process.log()
+
+
+def expected_lines(bag: Path) -> dict[tuple[str, float], list[np.ndarray]]:
+    """The detector run in this process on every cloud of the bag: per cloud the lines it may
+    give. A LiDAR cloud: one. A stereo cloud is lent the ground of the LiDAR cloud the node
+    handled last (LEND_MAX_AGE), which depends on the order the clouds arrive in over DDS: its
+    line without one and with each LiDAR cloud stamped near enough."""
+    tree = load_urdf(URDF)
+    base = DetectorSettings()
+    clouds = []
+    with open_reader(bag) as reader:
+        for topic, _, raw in raw_messages(reader, connections_of(reader, list(TOPICS), CLOUD_TYPE)):
+            message = reader.deserialize(raw, CLOUD_TYPE)
+            stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
+            transform = tree.transform('base_link', message.header.frame_id)
+            clouds.append((TOPICS[topic], stamp, xyz_view(CloudLayout.from_msg(message), message.data), transform))
+    lidar = {}
+    for sensor, stamp, points, transform in clouds:
+        if sensor not in base.stereo_sensors:
+            lidar[stamp] = detect(points, transform, base.for_sensor(sensor))
+    out = {}
+    for sensor, stamp, points, transform in clouds:
+        if sensor not in base.stereo_sensors:
+            out[sensor, stamp] = [lidar[stamp].centerline.xyz()]
+            continue
+        lenders = [None] + [d.row_tilt for s, d in lidar.items() if abs(s - stamp) <= LEND_MAX_AGE]
+        out[sensor, stamp] = [detect(points, transform, base.for_sensor(sensor), lent_tilt=tilt).centerline.xyz()
+                              for tilt in lenders]
+    return out
+
+
+def assert_one_of(line: np.ndarray, candidates: list[np.ndarray]) -> None:
+    """``line`` is one of the core's answers (to 1e-9 m)."""
+    assert any(line.shape == c.shape and np.allclose(line, c, rtol=0, atol=1e-9) for c in candidates), \
+        (line, candidates[:2])
+
+
+def hil(bag: Path, rate: float = 1.0):
+    from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+
+    report, recorder = run_hil(bag, ReplayOptions(rate=rate, warmup=0.5, progress=False), sensor_topics([]))
+    recorder.close()
+    return report, recorder
+
+
+# Bounds of the paper's method from the scene's geometry (the defaults, quadratic fit and ground
+# slope, stay well inside them; test_sim and the accuracy command measure them): row centroids of 0.4 m cells are off by
+# up to a quarter cell (0.1 m) on a ridge two or more cells wide; the shrinking moving average
+# pulls the end rows by one row of relative slope (the tractor's +-1.5 degree yaw: 2.6 cm); the
+# 1 % cross slope tilts the per-row threshold (about 2.5 cm, from the 'slope' scenario's 15 cm at
+# 6 %). On the curve (curvature k up to 2 m * (2 pi / 60 m)^2 = 0.022 / m) the line seen from the
+# tractor turns away: its slope at the far row (9.5 m) is k * 9.5 = 0.21, which the end row's
+# one-row pull turns into up to 21 cm (half of that on the next row; the near end 10 cm, 5 cm):
+# an RMSE over the six rows of about 11 cm before quantization.
+CURVATURE = 2.0 * (2 * np.pi / 60.0) ** 2
+BOUNDS = {'db3': {'max': 0.15, 'rmse': 0.06}, 'mcap': {'max': 0.1 + CURVATURE * 9.5 * 1.0, 'rmse': 0.13}}
+
+
+@pytest.mark.parametrize('kind', ['db3', 'mcap'])
+def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kind):
+    bag = Path(slices[kind]['path'])
+    report, recorder = hil(bag)
+    frames = slices[kind]['frames']
+    for sensor in ('ouster', 'zed'):
+        row = report[sensor]
+        assert row['frames_in'] == frames[sensor] and row['dropped'] == 0, report
+        latency = row['latency_ms']
+        assert 0 < latency['p50'] <= latency['p99'] <= latency['max'] < 1000
+        assert 0 < row['node_processing_ms']['mean'] <= row['node_processing_ms']['max']
+    want = expected_lines(bag)
+    with open_reader(bag) as reader:
+        truth = read_paths(reader, topics.TRUTH)
+    for sensor, times in recorder.times.items():
+        errors = []
+        for stamp, line in times.lines.items():
+            assert_one_of(line, want[sensor, stamp])  # exactly the core's answer
+            errors.append(lateral_errors(line, truth[stamp]))
+        summary = error_summary(errors, len(times.sent))
+        # at least 4 of the 6 rows every frame: on the curve the far rows' windrow runs off the
+        # grid's side (x = 2 m), and a ridge cut off there is not used (its centroid lies inward)
+        assert summary['frames_with_line'] == 1.0 and summary['points'] >= 4 * len(times.sent)
+        assert summary['points'] >= 5 * len(times.sent) - 5
+        assert summary['max'] < BOUNDS[kind]['max'] and summary['rmse'] < BOUNDS[kind]['rmse'], summary
+
+
+def test_real_frames_slice_through_the_node(node, slices):
+    bag = Path(slices['real']['path'])
+    report, recorder = hil(bag)
+    assert all(report[s]['dropped'] == 0 and report[s]['frames_in'] == slices['real']['frames'][s]
+               for s in ('ouster', 'zed'))
+    want = expected_lines(bag)
+    for sensor, times in recorder.times.items():
+        for stamp, line in times.lines.items():
+            assert_one_of(line, want[sensor, stamp])  # exactly the core's answer
+            # well inside the windrow (x from about +0.1 at 4.5 m to +0.5 at 9.5 m, data README; about
+            # 1.5 m wide at half height); test_real_data checks the centre itself to 0.1 m
+            assert np.all(np.floor(line[:, 1]) == np.arange(4.0, 10.0)), line[:, 1]  # a point in each row
+            assert np.max(np.abs(line[:, 0] - (0.1 + (line[:, 1] - 4.5) * 0.08))) < 0.15
+
+
+def test_as_fast_as_the_node_keeps_up(node, slices):
+    report, _ = hil(Path(slices['db3']['path']), rate=0.0)
+    assert all(row['dropped'] == 0 for row in report.values())
+    # faster than the recorded 18.3 + 23.5 Hz: the node is not the limit at 1x
+    assert report['ouster']['output_rate_hz'] > 18.3 or report['zed']['output_rate_hz'] > 23.5
+
+
+def replay_command(*args: str) -> list[str]:
+    return [sys.executable, '-m', 'windrow_centerline.cli.replay', *args]
+
+
+def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
+    bag = slices['real']['path']
+    result = subprocess.run(replay_command(bag, '--hil', '--no-progress', '--json', str(tmp_path / 'r.json'),
+                                           '--csv', str(tmp_path / 'r.csv')),
+                            env=loopback_environment(), capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert 'latency ms' in result.stdout
+    report = json.loads((tmp_path / 'r.json').read_text())
+    assert report['sensors']['ouster']['frames_in'] == 19 and report['sensors']['zed']['dropped'] == 0
+    rows = (tmp_path / 'r.csv').read_text().splitlines()
+    assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
+
+
+def test_replay_command_errors_and_ctrl_c(slices, tmp_path):
+    result = subprocess.run(replay_command(str(tmp_path / 'missing')), env=loopback_environment(),
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'does not exist' in result.stderr
+    result = subprocess.run(replay_command(slices['real']['path'], '--topics', '/not/there'),
+                            env=loopback_environment(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and 'bag has no topic /not/there' in result.stderr
+    process = subprocess.Popen(replay_command(slices['real']['path'], '--loop', '--no-progress'),
+                               env=loopback_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=20)
+    assert process.returncode == 130 and 'interrupted' in stderr and 'Traceback' not in stderr

@@ -1,0 +1,69 @@
+"""The package's layers: each imports only the layers below it, and the core needs no ROS."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+import subprocess
+import sys
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / 'windrow_centerline'
+# bottom up; a module may import its own layer and those before it
+LAYERS = ('foundation', 'io', 'detection', 'guidance', 'sim', 'evaluation', 'ros', 'cli')
+SUBPACKAGES = set(LAYERS[1:])
+
+
+def layer_of(module: str) -> str:
+    """The layer of a dotted module name inside the package (its first part after the package)."""
+    parts = module.split('.')
+    return parts[1] if len(parts) > 1 and parts[1] in SUBPACKAGES else 'foundation'
+
+
+def imports_of(path: Path) -> set[str]:
+    """Every module of the package that ``path`` imports, at the top or inside a function."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {alias.name for alias in node.names if alias.name.startswith('windrow_centerline')}
+        elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith('windrow_centerline'):
+            found |= {f'{node.module}.{alias.name}' if node.module == 'windrow_centerline' else node.module
+                      for alias in node.names}
+    return found
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix('').parts
+    return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+
+
+def test_every_import_goes_to_the_same_layer_or_one_below():
+    upward = []
+    for path in sorted(PACKAGE.rglob('*.py')):
+        mine = LAYERS.index(layer_of(module_name(path)))
+        for imported in imports_of(path):
+            if LAYERS.index(layer_of(imported)) > mine:
+                upward.append(f'{module_name(path)} imports {imported}')
+    assert not upward, '\n'.join(upward)
+
+
+def test_the_layer_check_sees_an_upward_import(tmp_path):
+    # the check above must be able to fail: a detection module importing the ROS glue is caught
+    fake = tmp_path / 'bad.py'
+    fake.write_text('def f():\n    from windrow_centerline.ros.node import WindrowCenterlineNode\n')
+    assert imports_of(fake) == {'windrow_centerline.ros.node'}
+    assert LAYERS.index(layer_of('windrow_centerline.ros.node')) > LAYERS.index('detection')
+
+
+CORE = ('windrow_centerline.detection.detector', 'windrow_centerline.detection.lending',
+        'windrow_centerline.detection.agreement', 'windrow_centerline.guidance.pipeline',
+        'windrow_centerline.io.cloud', 'windrow_centerline.io.cdr', 'windrow_centerline.io.pcd',
+        'windrow_centerline.io.urdf', 'windrow_centerline.evaluation.metrics', 'windrow_centerline.params')
+
+
+@pytest.mark.parametrize('heavy', ['rclpy', 'rosbags', 'matplotlib'])
+def test_the_core_pulls_in_no_ros_bags_or_plots(heavy):
+    code = f"import sys; import {', '.join(CORE)}; print(sorted(m for m in sys.modules if m.split('.')[0] == '{heavy}'))"
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120, check=True)
+    assert result.stdout.strip() == '[]', result.stdout

@@ -1,0 +1,217 @@
+"""windrow_centerline_accuracy: lateral error of detector settings on the simulated scenario set.
+
+Renders each scenario's frames once per seed (both sensors) and scores every settings against
+the ground truth over the rows 4-10 m ahead: RMSE, p95, p99, max per sensor and how many centerline
+points are more than the 6 cm target off, the errors of all seeds pooled (each seed draws another
+windrow, drive and sensor noise), per scenario and for the scenarios as one set.
+``--observation perfect`` gives the settings the true surface instead of the sensors' clouds:
+the method's own error. Settings of one's own (``--params``,
+``--set``; ``--sweep`` for several) are scored next to the built-in ones on the same frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+from pathlib import Path
+import sys
+
+import numpy as np
+
+from windrow_centerline.cli.arguments import (
+    add_irregularity_arguments,
+    irregularity_text,
+    sweep_combinations,
+    values_from,
+)
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.accuracy import (
+    CANDIDATES,
+    DEFAULT_SET,
+    OBSERVATIONS,
+    against_default,
+    changed_values,
+    pooled,
+    score_scenario,
+)
+from windrow_centerline.evaluation.metrics import (
+    DISTANCE_BANDS,
+    MAX_ERROR_TARGET,
+    RMSE_TARGETS,
+    SEED_SPREAD_LEVEL,
+    target_verdict,
+)
+from windrow_centerline.io.files import write_atomically
+from windrow_centerline.params import DetectorSettings
+from windrow_centerline.sim.scenarios import NAMES, check_irregularity
+
+
+def _figures(summary: dict) -> str:
+    """RMSE (to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre),
+    p95, p99, max cm and the points over the bound / all."""
+    return (f"{summary['rmse'] * 100:5.2f} " + ' '.join(f'{summary[key] * 100:5.1f}' for key in ('p95', 'p99', 'max'))
+            + f" {summary['over_bound']:5d}/{summary['points']:<5d}")
+
+
+def _percent(share: float) -> str:
+    return f'{share * 100:.1f}' if np.isfinite(share) else '-'
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_accuracy', description=__doc__.split('\n')[0])
+    parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
+    parser.add_argument('--seconds', type=float, default=6.0)
+    parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
+    parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2, 3, 4],
+                        help='one run per seed, errors pooled (default 0-4: a quick check on easier scenes than '
+                             "average; the README's held-out figures: 30-59, 10 minutes here)")
+    parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
+                        help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
+                             'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
+    parser.add_argument('--params', type=Path,
+                        help="node params file (YAML): its detector settings are scored as 'yours'")
+    parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',
+                        help="score the defaults (or --params) with this parameter changed, as 'yours' "
+                             '(a string array: items joined by +)')
+    parser.add_argument('--sweep', nargs='+', default=[], metavar='NAME=V1,V2',
+                        help='score every combination of these values (on top of --params / --set), each by its values')
+    parser.add_argument('--candidates', nargs='+', metavar='LABEL',
+                        help=f"which built-in settings to score too (default all: {' '.join(CANDIDATES)}; "
+                             "'none' for only your own)")
+    bands = ', '.join(f'{low:g}-{high:g} m' for low, high in DISTANCE_BANDS)
+    parser.add_argument('--bands', action='store_true',
+                        help=f'also print the figures per distance band ({bands}; the JSON always has them)')
+    add_irregularity_arguments(parser)
+    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--json', help='also write the figures here')
+    args = parser.parse_args(argv)
+    irregularity = {'meander': args.meander, 'section': args.section}
+    try:
+        check_irregularity(**irregularity)
+        candidates = chosen_candidates(args)
+    except (ValueError, WindrowError) as err:
+        print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
+        return 2
+    settings = tuple(candidates.values())
+    jobs = [(name, args.seconds, seed, args.frames, args.observation, settings, irregularity)
+            for seed in args.seeds for name in args.scenarios]
+    with ProcessPoolExecutor(max(1, args.workers)) as pool:
+        results = dict(pool.map(score_scenario, jobs))
+    summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
+    # the targets are set on the scenario set: its frames as one sample, too
+    whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []
+    seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
+    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
+          f'{irregularity_text(args.meander, args.section)}')
+    bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
+    print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {bound_cm} cm off / all')
+    width = max(10, *map(len, candidates))
+    print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
+    for name in args.scenarios:
+        for label, summary in zip(candidates, summaries[name]):
+            cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
+            print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
+            if args.bands:
+                for band in summary['ouster']['bands']:
+                    cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
+                    print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    for label, summary in zip(candidates, whole):
+        cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
+        print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    reading = 'default' if 'default' in candidates else next(iter(candidates))
+    reading_index = list(candidates).index(reading)
+    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][reading_index][s]['crest_variation'])
+                                              for s in ('ouster', 'zed'))
+                      for name in args.scenarios)
+    print(f'windrow crest variation along the rows ({reading}; median of the frames, Ouster / ZED %; '
+          f'windrow_centerline_eval reads a bag the same way): {lumps}')
+    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
+                                               sensor in settings[index].stereo_sensors)
+                        for sensor in ('ouster', 'zed')}
+                for index, label in enumerate(candidates)}
+    level = f'{100 * SEED_SPREAD_LEVEL:g} %'
+    spread = f'; in brackets the middle {level} over the seeds drawn again' if len(args.seeds) > 1 else ''
+    print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
+          f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}{spread}:')
+    for label, per_sensor in verdicts.items():
+        print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
+    if whole:
+        print(f'the {len(args.scenarios)} scenarios as one set (RMSE, points over {bound_cm} cm{spread}):')
+        for label, summary in zip(candidates, whole):
+            print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
+    compared = {}
+    if 'default' in candidates and len(candidates) > 1:
+        compared = against_default(results, args.scenarios, args.seeds, list(candidates))
+        print(f'RMSE against the defaults on the same frames, cm (in brackets the middle {level} over the '
+              f'seeds drawn again{"" if len(args.seeds) > 1 else ": one seed, none"}):')
+        for label, per_sensor in compared.items():
+            print(f'  {label:{width}s} ' + '; '.join(
+                f'{sensor} ' + ', '.join(f'{name} {_difference_text(d)}' for name, d in per_scenario.items())
+                for sensor, per_scenario in per_sensor.items()))
+    if args.json:
+        write_atomically(Path(args.json), json.dumps(
+            {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+             'irregularity': irregularity,
+             'settings': {label: changed_values(value) for label, value in candidates.items()},
+             'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
+             'set': dict(zip(candidates, whole)), 'targets': verdicts, 'against_default': compared},
+            indent=2) + '\n')
+    return 0
+
+
+def _set_text(sensor: str, summary: dict) -> str:
+    """'ouster 1.34 cm [1.27, 1.41], 29 of 10778 (0.27 %)': a whole set's RMSE and points over the bound."""
+    share = 100 * summary['over_bound'] / summary['points'] if summary['points'] else float('nan')
+    over = f"{summary['over_bound']} of {summary['points']} ({share:.2f} %)"
+    return f"{sensor} {100 * summary['rmse']:.2f} cm{_bracket(summary['rmse_spread'])}, {over}"
+
+
+def _bracket(spread: list[float], signed: bool = False) -> str:
+    """' [2.08, 2.36]' (cm, from [low, high] m), or '' where there is no spread (one seed)."""
+    low, high = spread
+    if np.isnan(low):
+        return ''
+    sign = '+' if signed else ''
+    return f' [{100 * low:{sign}.2f}, {100 * high:{sign}.2f}]'
+
+
+def _difference_text(difference: dict) -> str:
+    """'+0.12 [+0.05, +0.20]' cm; without a spread (one seed) the difference alone."""
+    return f"{100 * difference['difference']:+.2f}{_bracket(difference['spread'], signed=True)}"
+
+
+def _verdict_text(sensor: str, verdict: dict) -> str:
+    """'ouster RMSE 5 (irregular 2.23 cm [2.08, 2.36]) max 3 (yawed 1 point, ...)': how many
+    scenarios met each target, and by how much the others missed (in brackets: rmse_spread)."""
+    rmse = ', '.join(f"{n} {100 * v:.2f} cm{_bracket(verdict['rmse_spread'].get(n, [float('nan')] * 2))}"
+                     for n, v in verdict['rmse_missed'].items())
+    over = ', '.join(f"{n} {v} point{'s' if v != 1 else ''}" for n, v in verdict['max_missed'].items())
+    return (f"{sensor} RMSE {len(verdict['rmse_met'])}" + (f' ({rmse})' if rmse else '')
+            + f" max {len(verdict['max_met'])}" + (f' ({over})' if over else ''))
+
+
+def chosen_candidates(args: argparse.Namespace) -> dict[str, DetectorSettings]:
+    """Label -> settings: the built-in ones asked for, then 'yours' (--params / --set) or one per
+    --sweep combination (labelled by the swept values)."""
+    wanted = list(CANDIDATES) if args.candidates is None else [c for c in args.candidates if c != 'none']
+    unknown = [c for c in wanted if c not in CANDIDATES]
+    if unknown:
+        msg = f"unknown candidate {', '.join(unknown)} (one of: {', '.join(CANDIDATES)}, none)"
+        raise WindrowError(msg)
+    out = {label: CANDIDATES[label] for label in wanted}
+    base = values_from(args.params, args.set)
+    swept, combos = sweep_combinations(base, args.sweep)
+    if swept:
+        for values in combos:
+            out[' '.join(f'{k}={values[k]}' for k in swept)] = DetectorSettings.from_values(values)
+    elif base:
+        out['yours'] = DetectorSettings.from_values(base)
+    if not out:
+        msg = "nothing to score: --candidates none needs --params, --set or --sweep"
+        raise WindrowError(msg)
+    return out
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,179 @@
+"""windrow_centerline_demo: the main job, end to end, on a built-in sample slice.
+
+Builds a short simulated bag slice (both sensors, a gently curved windrow) unless it is
+there already, starts the node in its own process on loopback DDS, replays the slice
+through it at the recorded rate, and prints the hardware-in-the-loop figures and the
+lateral error against the ground truth; writes a PNG of one frame and of error and latency
+over time. With --real DIR the real frames are packed into a slice and replayed instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+import sys
+import time
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from windrow_centerline import topics
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.hil import table, write_report
+from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET, error_summary, lateral_errors
+from windrow_centerline.io.bagread import PATH_TYPE, open_reader, read_paths
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
+
+if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
+    from windrow_centerline.ros.replay import Recorder
+
+SAMPLE = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
+# Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
+MAX_RMSE = 0.10
+
+
+def ensure_slice(out: Path, real: Path | None) -> tuple[Path, Path]:
+    """(bag, urdf) of the slice to replay; built when missing."""
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.sim.slices import write_real_slice, write_scenario_slice  # noqa: PLC0415
+
+    if real is not None:
+        bag = out / 'real_frames_slice'
+        if not bag.exists():
+            print(f'packing the real frames of {real} into {bag} ...')
+            write_real_slice(bag, real, 2.0, 'mcap')
+        return bag, real / 'vario700_sensorrig_msa.urdf'
+    bag = out / f"sample_{SAMPLE['scenario']}_{SAMPLE['seconds']:g}s_seed{SAMPLE['seed']}"
+    if not bag.exists():
+        started = time.perf_counter()
+        print(f'building the sample slice {bag} (a {SAMPLE["seconds"]:g} s drive along a curving windrow) ...')
+        write_scenario_slice(bag, build(SAMPLE['scenario'], SAMPLE['seconds'], SAMPLE['seed']), SAMPLE['seed'],
+                             'mcap')
+        print(f'  done in {time.perf_counter() - started:.0f} s')
+    return bag, config_file(DEFAULT_URDF)
+
+
+def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
+    """The Ouster cloud nearest ``stamp_near`` in the vehicle frame (for the figure)."""
+    from windrow_centerline.io.cloud import CloudLayout, decode_xyz  # noqa: PLC0415
+    from windrow_centerline.io.urdf import load_urdf  # noqa: PLC0415
+
+    with open_reader(bag) as reader:
+        connections = [c for c in reader.connections if c.topic == topics.OUSTER_TOPIC]
+        best = None
+        for connection, _, raw in reader.messages(connections=connections):
+            message = reader.deserialize(raw, connection.msgtype)
+            stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+            if best is None or abs(stamp - stamp_near) < abs(best[0] - stamp_near):
+                best = (stamp, message)
+    if best is None:
+        return np.empty((0, 3))
+    message = best[1]
+    points = decode_xyz(CloudLayout.from_msg(message), message.data)
+    return load_urdf(urdf).transform('base_link', message.header.frame_id).apply(points)
+
+
+def guidance_figures(recorder: Recorder, truths: dict) -> dict:
+    """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
+    from windrow_centerline.evaluation.guidance import lookahead_errors  # noqa: PLC0415
+    from windrow_centerline.params import SPECS  # noqa: PLC0415
+
+    lookahead = SPECS['lookahead_distance'].default
+    answered = {s for t in recorder.times.values() for s in t.answered}
+    published = [s for s in recorder.guidance if s in answered]
+    errors = lookahead_errors({s: g[0] for s, g in recorder.guidance.items()}, truths, lookahead, published)
+    if errors.size == 0:
+        return {}
+    return {'lookahead_m': lookahead, 'frames': int(errors.size), 'rmse': float(np.sqrt(np.mean(errors**2))),
+            'max': float(np.max(np.abs(errors))), 'share': len(published) / max(1, len(answered)),
+            'states': ' -> '.join(recorder.states)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
+    parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
+    parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
+    args = parser.parse_args(argv)
+    apply_loopback_environment()
+    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
+
+    tune_process()
+    import rclpy  # noqa: PLC0415 (after the DDS environment is set)
+
+    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+
+    try:
+        bag, urdf = ensure_slice(args.out, args.real)
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_demo: {err}', file=sys.stderr)
+        return 2
+    rclpy.init()
+    try:
+        with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=args.out) as node:
+            print(f'node started (log: {node.log_path}); replaying {bag} at 1x ...')
+            report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=1.0), sensor_topics([]))
+            recorder.close()
+            if not node.running():
+                print('the node stopped:\n' + node.log(), file=sys.stderr)
+                return 1
+    finally:
+        rclpy.try_shutdown()
+    print('\nhardware-in-the-loop (after a 1 s warm-up that is not counted):')
+    print(table(report))
+    ok = all(row['dropped'] == 0 and row['frames_in'] > 0 for row in report.values())
+    accuracy = {}
+    errors_over_time, latency_over_time = {}, {}
+    with open_reader(bag) as reader:
+        truths = read_paths(reader, topics.TRUTH) if any(c.topic == topics.TRUTH and c.msgtype == PATH_TYPE
+                                                         for c in reader.connections) else {}
+    start = min((min(t.sent) for t in recorder.times.values() if t.sent), default=0.0)
+    for sensor, times in recorder.times.items():
+        stamps = sorted(s for s in times.sent if s in times.answered)
+        latency_over_time[sensor] = (np.array(stamps) - start,
+                                     np.array([(times.answered[s] - times.sent[s]) * 1e3 for s in stamps]))
+        if truths:
+            per_frame = [lateral_errors(times.lines[s], truths[s]) for s in stamps if s in truths]
+            accuracy[sensor] = error_summary(per_frame, len(times.sent))
+            errors_over_time[sensor] = (np.array(stamps) - start,
+                                        np.array([np.nanmean(e) if np.isfinite(e).any() else np.nan for e in per_frame]))
+    if accuracy:
+        print('\nlateral error against the ground truth, rows 4-10 m ahead:')
+        over_label = f'over {MAX_ERROR_TARGET * 100:g} cm'
+        print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {over_label:>10s} {'bias cm':>8s} "
+              f"{'frames with a line':>19s}")
+        for sensor, row in accuracy.items():
+            over = f"{row['over_bound']}/{row['points']}"
+            print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} {over:>10s} "
+                  f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
+            ok &= row['rmse'] < MAX_RMSE
+    guidance = guidance_figures(recorder, truths)
+    if guidance:
+        print(f"\nguidance (the node's ~/guidance, {guidance['lookahead_m']:g} m ahead, against the truth): "
+              f"lateral error RMSE {guidance['rmse'] * 100:.2f} cm, max {guidance['max'] * 100:.2f} cm over "
+              f"{guidance['frames']} clouds; published on "
+              f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (the first detection is the "
+              "warm-up's, stamped an hour earlier, so the timed replay starts lost; lost when the replay ends)")
+        ok &= guidance['rmse'] < MAX_RMSE
+    write_report(report, args.out / 'demo_report.json', args.out / 'demo_report.csv',
+                 {'bag': str(bag), 'accuracy': accuracy, 'guidance': guidance})
+    middle = sorted(recorder.times['ouster'].answered)[len(recorder.times['ouster'].answered) // 2] \
+        if recorder.times.get('ouster') and recorder.times['ouster'].answered else start
+    lines = {}
+    for sensor, times in recorder.times.items():
+        if times.lines:
+            nearest = min(times.lines, key=lambda s: abs(s - middle))
+            lines[sensor] = times.lines[nearest]
+    from windrow_centerline.evaluation.plots import demo_figure  # noqa: PLC0415
+
+    figure = args.out / 'demo.png'
+    demo_figure(figure, one_frame_cloud(bag, urdf, middle), lines, truths.get(middle), errors_over_time,
+                latency_over_time, f'{bag.name}: lateral error and latency')
+    print(f'\nfigure: {figure}   report: {args.out / "demo_report.json"}, {args.out / "demo_report.csv"}')
+    print('OK' if ok else 'FAILED: frames dropped or the centerline is far off (see above)')
+    return 0 if ok else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""windrow_centerline_guidance: the guidance pipeline on simulated drives, against the truth.
+
+Each scenario is rendered frame by frame (both sensors) and run through the detector and
+the Follower with the default parameters, offline: look-ahead lateral error of the tracked
+line, jitter of the look-ahead point (tracked vs each sensor's own line vs the fused line),
+share of in-view frames not lost, travel from the windrow leaving the grid to 'lost', and
+frames not lost without a windrow in view.
+"""
+
+from __future__ import annotations
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+from pathlib import Path
+import sys
+
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.guidance import DEFAULT_SET, bag_guidance, scenario_guidance
+from windrow_centerline.sim.scenarios import NAMES
+
+
+def _run(job: tuple) -> tuple[str, dict]:
+    if job[1] is None:
+        return Path(job[0]).name, bag_guidance(Path(job[0]))
+    return job[0], scenario_guidance(*job)
+
+
+def _cm(value: float) -> str:
+    return f'{value * 100:5.1f}'
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_guidance', description=__doc__.split('\n')[0])
+    parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
+    parser.add_argument('--bags', nargs='+', default=[], metavar='BAG',
+                        help='bags to run instead of the scenarios (truth where they have it; travel at vehicle_speed)')
+    parser.add_argument('--seconds', type=float, default=6.0)
+    parser.add_argument('--empty-metres', type=float, default=100.0,
+                        help="also drive this far over the 'empty' field (0: not)")
+    parser.add_argument('--rate', type=float, default=10.0, help='frames per second of each sensor')
+    parser.add_argument('--seed', type=int, default=3)
+    parser.add_argument('--odometry', action='store_true',
+                        help="feed the tractor's true speed and yaw rate as odometry (default: vehicle_speed only)")
+    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--json', help='also write the figures here')
+    args = parser.parse_args(argv)
+    if args.bags:
+        jobs = [(bag, None, None, None, None) for bag in args.bags]
+    else:
+        jobs = [(name, args.seconds, args.seed, args.rate, args.odometry) for name in args.scenarios]
+        if args.empty_metres > 0:
+            jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate, args.odometry))
+    try:
+        with ProcessPoolExecutor(max(1, args.workers)) as pool:
+            results = dict(pool.map(_run, jobs))
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_guidance: {err}', file=sys.stderr)
+        return 2
+    print(f"{'scenario':13s} {'look-ahead RMSE/max cm':>22s} {'fused cm':>8s} "
+          f"{'jitter mm: tracked fused ouster zed':>36s} {'in view detected':>16s} {'lost after m':>12s} {'false':>5s}")
+    for name, s in results.items():
+        j = s['jitter']
+        jitter = ' '.join(f"{j.get(k, float('nan')) * 1000:6.1f}" for k in ('tracked', 'fused', 'ouster_line', 'zed_line'))
+        print(f"{name:13s} {_cm(s['lookahead_rmse']):>14s} {_cm(s['lookahead_max']):>7s} {_cm(s['fused_rmse']):>8s} "
+              f"{jitter:>36s} {s['detected_share_in_view']:16.2f} {s['lost_after_m']:12.2f} "
+              f"{s['not_lost_without_windrow']:5d}")
+    if args.json:
+        with open(args.json, 'w') as out:
+            json.dump(results, out, indent=2, default=float)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

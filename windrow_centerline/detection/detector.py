@@ -1,0 +1,356 @@
+"""The windrow detector on one cloud: height grid, ridges per row and the one followed, row
+centroids, the line through them, ridge points.
+
+Reproduces the reference C++ node (Gunreben et al. 2025) step by step, vectorized:
+points in the target frame are binned into a (forward row, lateral cell) grid (grid.py); per
+row, cells whose height exceeds the row's ``height_threshold_percentile`` pull the
+lateral centre towards them with weight (height - threshold); the row centres are
+smoothed with a shrinking moving average (fit.py); the ridge points are the highest
+``ridge_keep_percent`` of points near each centerline point (DetectorSettings.paper()).
+
+The defaults change what the figures showed to fall short: heights above a ground model
+(ground.py), ridges per row (the one followed kept), each ridge's centre from its points in a
+symmetric window (``row_centroid: points``) tilted by the ground beside its edges
+(``edge_ground_tilt``; centroid.py), and a robust fit of the row centres instead of the
+average, which also gives the rows hidden behind a nearer part of the windrow
+(``shadow_point_ratio``); on a grid wider than ``line_window``, a second pass over the points near
+the first pass's line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import time
+from typing import MutableMapping
+
+import numpy as np
+
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection.centroid import point_centroids
+from windrow_centerline.detection.fit import fit_line
+from windrow_centerline.detection.grid import (
+    HeightGrid,
+    RegionPoints,
+    build_grid,
+    cell_centres,
+    nearest_marked,
+    region_points,
+)
+from windrow_centerline.detection.ground import ground_lines, height_reference, row_tilts
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.params import DetectorSettings
+
+# A row's cells this near its centre [m] are the windrow's crest, this far or further its ground
+# (windrows are 1-2 m wide): see shadowed_rows.
+_SHADOW_CREST = 0.6
+_SHADOW_GROUND = 1.2
+
+
+@dataclass(frozen=True)
+class Detection:
+    centerline: Centerline
+    ridge_points: np.ndarray  # (P, 3) float32, target frame
+    points_in_grid: int
+    # per grid row: how much the ground line's cross slope differs from the cloud's mean cross
+    # slope (NaN: no line); a LiDAR cloud's lends a stereo cloud the ground's roughness
+    row_tilt: np.ndarray | None = None
+
+
+class _StageClock:
+    """Adds the time of each stage to ``timings[stage]`` (milliseconds) when asked to."""
+
+    def __init__(self, timings: MutableMapping[str, float] | None) -> None:
+        self.timings = timings
+        self.last = time.perf_counter()
+
+    def lap(self, stage: str) -> None:
+        if self.timings is None:
+            return
+        now = time.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + (now - self.last) * 1e3
+        self.last = now
+
+
+def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
+    """Label each row's runs of adjacent cells above the threshold. Bridged into one run: a
+    single cell below it between two above (a hole in the cloud), and any cells without enough
+    points between two above (the crest or a flank in shadow: no evidence of ground between).
+    -1 elsewhere; labels count up row by row, near to far, left to right."""
+    bridged = above.copy()
+    bridged[:, 1:-1] |= above[:, :-2] & above[:, 2:]
+    n_cells = above.shape[1]
+    left, right = nearest_marked(usable)
+    rows = np.arange(above.shape[0])[:, None]
+    padded = np.concatenate([above, np.zeros((above.shape[0], 1), dtype=bool)], axis=1)  # index -1 / n: False
+    bridged |= ~usable & padded[rows, left] & padded[rows, np.where(right < n_cells, right, -1)]
+    starts = bridged.copy()
+    starts[:, 1:] &= ~bridged[:, :-1]
+    labels = np.cumsum(starts.ravel()).reshape(above.shape) - 1
+    return np.where(bridged, labels, -1)
+
+
+def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row, the ``percentile`` of its usable cells' ``relief`` (heights above the reference),
+    the cells above it and their weights (relief - threshold); rows without usable cells have
+    an infinite threshold and no cell above it."""
+    heights = np.where(usable, relief, np.inf)
+    n_usable = usable.sum(axis=1)
+    ranked = np.sort(heights, axis=1)
+    pick = np.minimum((n_usable * percentile).astype(np.int64), n_usable - 1)
+    threshold = np.take_along_axis(ranked, np.maximum(pick, 0)[:, None], axis=1)[:, 0]
+    above = usable & (n_usable > 0)[:, None] & (heights > threshold[:, None])
+    with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
+        weights = np.where(above, heights - threshold[:, None], 0.0)
+    return threshold, above, weights
+
+
+def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarray, usable: np.ndarray,
+                  settings: DetectorSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+    """(labels, above, weights, cut_off) of the cells above the row thresholds: ridge_selection
+    all (the paper) labels each row's cells as one ridge; nearest labels each run of them
+    (_ridge_runs), keeps of ``above`` and ``weights`` only the cells that stand out of the
+    ground and their flanks, and marks in ``cut_off`` the ridge cells at the grid's sides (all:
+    None)."""
+    if settings.ridge_selection == 'all':
+        return np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None
+    # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
+    # of it and one flank cell either side, not the stubble above the row's median next to it.
+    core = above & (np.nan_to_num(above_ground, nan=-np.inf) >= settings.min_ridge_height / 2)
+    flank = np.zeros_like(core)
+    flank[:, 1:] |= core[:, :-1]
+    flank[:, :-1] |= core[:, 1:]
+    above = above & (core | flank)
+    weights = np.where(above, weights, 0.0)
+    # a ridge still 60 % of its crest high at the grid's side is cut off there: its centroid
+    # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
+    edge = np.zeros_like(core)
+    edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
+    return _ridge_runs(above, usable), above, weights, above & edge
+
+
+def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.ndarray, prior: np.ndarray | None,
+                    n_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Of the ``kept`` ridges, per row that has one: (rows, the ridge nearest ``prior`` (NaN or
+    None: the vehicle's centre), how many ridges the row has, the lateral of the nearest other
+    one or NaN)."""
+    rows_of_kept = ridge_row[kept]
+    wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
+    distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
+    order = np.lexsort((distance, rows_of_kept))
+    rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
+    neighbour = np.full(rows.size, np.nan)
+    has_second = ridges > 1
+    neighbour[has_second] = ridge_lateral[kept[order[first[has_second] + 1]]]
+    return rows, kept[order[first]], ridges, neighbour
+
+
+def row_centroids(grid: HeightGrid, settings: DetectorSettings,
+                  prior: np.ndarray | None = None, region: RegionPoints | None = None,
+                  ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None) -> Centerline:
+    """Per forward row: height-weighted lateral centroid of the cells above the row threshold
+    (row_centroid cells), or of their points (points; needs ``region``, the grid's points).
+
+    ridge_selection all (the paper): one centroid of all those cells. nearest: each run of
+    adjacent cells is a ridge of its own, and the row keeps the one nearest ``prior`` (the
+    lateral position per row of the line being followed; NaN or None: the vehicle's centre).
+    Ridges whose crest is less than min_ridge_height above the row's ground line are dropped.
+    ``ground_line``: ground_lines(grid, settings), if already at hand. ``lent_tilt``: for
+    ground_model lidar_rows, another (LiDAR) cloud's Detection.row_tilt.
+    """
+    usable = grid.counts >= settings.min_points_per_cell
+    n_rows, n_cells = usable.shape
+    cell_lateral = cell_centres(settings)
+    # The ground line across each row: the reference for the crest height whatever ground_model
+    # says, so a cross slope is not taken for a ridge.
+    if ground_line is None:
+        ground_line = ground_lines(grid, settings)
+    above_ground = grid.heights - ground_line
+    reference = height_reference(grid, ground_line, settings, lent_tilt)
+    threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
+
+    labels, above, weights, cut_off = _ridge_labels(above, weights, above_ground, usable, settings)
+    inside = labels >= 0
+    label = labels[inside]
+    n_labels = int(label.max()) + 1 if label.size else 0
+    row_index = np.broadcast_to(np.arange(n_rows)[:, None], labels.shape)[inside]
+    cell_weight = weights[inside]
+
+    def per_ridge(values: np.ndarray) -> np.ndarray:
+        return np.bincount(label, weights=values, minlength=n_labels)
+
+    weight_sum = per_ridge(cell_weight)
+    ridge_row = np.full(n_labels, -1, dtype=np.int64)
+    ridge_row[label] = row_index
+    crest = np.full(n_labels, -np.inf)
+    np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
+    keep = weight_sum > 0
+    if settings.min_ridge_height > 0:
+        keep &= crest >= settings.min_ridge_height
+    if cut_off is not None:
+        at_side = np.full(n_labels, -np.inf)
+        np.maximum.at(at_side, label, np.where(cut_off[inside], above_ground[inside], -np.inf))
+        keep &= ~(at_side > 0.6 * crest)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        ridge_lateral = per_ridge(cell_weight * np.broadcast_to(cell_lateral, labels.shape)[inside]) / weight_sum
+        ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
+        ridge_forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
+    ridge_points = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
+    if settings.row_centroid == 'points' and region is not None:
+        ridge_lateral, point_forward = point_centroids(region, grid, labels, reference, threshold, cell_lateral,
+                                                       ridge_lateral, settings)
+        ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
+
+    rows, chosen, ridges, neighbour = _nearest_ridges(np.flatnonzero(keep), ridge_row, ridge_lateral, prior, n_rows)
+    if rows.size < settings.min_line_rows:
+        return Centerline.empty(settings.forward_axis)
+    lateral = ridge_lateral[chosen]
+    # a row's points are not spread evenly along it (rings, range, shadow): its centre is read
+    # where they lie, not at the row's middle (the paper's cells keep the middle)
+    forward = ridge_forward[chosen] if settings.row_centroid == 'points' and region is not None \
+        else settings.row_centres[rows]
+    # only a fit has something better to give a shadowed row (the moving average is the paper's)
+    shadow_ratio = 0.0 if settings.centerline_fit == 'moving_average' else settings.shadow_point_ratio
+    shadowed = shadowed_rows(grid.counts[rows], lateral, cell_lateral, shadow_ratio, settings.min_points_per_cell)
+    return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
+                      ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour, shadowed)
+
+
+def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.ndarray, ratio: float,
+                  min_points: int = 1) -> np.ndarray:
+    """Per row (``row_counts``: its cells' point counts; ``lateral``: its centre), whether its
+    cells within _SHADOW_CREST of the centre hold, per cell, fewer than ``ratio`` times the
+    points of its cells _SHADOW_GROUND or further out that have ``min_points`` (cells outside
+    the sensor's view do not count as ground). A windrow faces the sensor and gets more
+    points than the ground beside it; far fewer means a nearer, taller part hides it, and the
+    centroid is only the edges that show past that part (0: never)."""
+    if ratio <= 0 or row_counts.size == 0:
+        return np.zeros(lateral.shape, dtype=bool)
+    distance = np.abs(cell_lateral[None, :] - lateral[:, None])
+    crest, ground = distance <= _SHADOW_CREST, (distance >= _SHADOW_GROUND) & (row_counts >= min_points)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        crest_mean = np.where(crest, row_counts, 0).sum(axis=1) / crest.sum(axis=1)
+        ground_mean = np.where(ground, row_counts, 0).sum(axis=1) / ground.sum(axis=1)
+    return (ground_mean > 0) & (crest_mean < ratio * ground_mean)  # NaN (no such cells) compares False
+
+
+def ridge_points(
+    region: RegionPoints, grid: HeightGrid, centerline: Centerline, settings: DetectorSettings
+) -> np.ndarray:
+    """Points within ridge_radius (in the ground plane) of a centerline point and at least as
+    high as the ridge_keep_percent highest points of the cell under it.
+
+    Like the reference, a point near two centerline points is listed under both.
+    """
+    if len(centerline) == 0 or region.points.shape[0] == 0:
+        return np.empty((0, 3), dtype=np.float32)
+    n_lateral, n_forward = settings.lateral_cells, settings.forward_cells
+    cell_lateral = np.trunc((centerline.lateral - settings.lateral_min) / settings.lateral_resolution)
+    cell_forward = np.trunc((centerline.forward - settings.forward_min) / settings.forward_resolution)
+    height32 = region.points[:, 2]
+    # z threshold per centerline point: the k-th highest z in its cell (one pass per row).
+    z_floor = np.full(len(centerline), np.inf, dtype=np.float32)
+    for k in range(len(centerline)):
+        if not (0 <= cell_lateral[k] < n_lateral and 0 <= cell_forward[k] < n_forward):
+            continue
+        cell = int(cell_forward[k]) * n_lateral + int(cell_lateral[k])
+        cell_heights = height32[grid.cell_of_point == cell]
+        n = cell_heights.size
+        if n == 0:
+            continue
+        keep = min(max(1, int(n * settings.ridge_keep_percent / 100.0)), n)
+        z_floor[k] = np.partition(cell_heights, n - keep)[n - keep]
+    # A centerline point lies in its row (at its middle, or where the row's points lie), so a
+    # point can only be near those of its own row and, within half a row of radius, of the row
+    # beside its nearer end; the radius reaches 0.7 rows on square cells: both rows beside it.
+    row_of = np.full(n_forward + 2, -1, dtype=np.int64)
+    row_of[centerline.rows + 1] = np.arange(len(centerline))
+    position = (region.forward - settings.forward_min) / settings.forward_resolution
+    own = np.clip(np.floor(position), -1, n_forward).astype(np.int64)
+    radius = settings.ridge_radius
+    if radius <= 0.5 * settings.forward_resolution:
+        candidates = (own, np.where(position - own >= 0.5, own + 1, own - 1))
+    else:
+        candidates = (own - 1, own, own + 1)
+    chosen_point, chosen_line = [], []
+    for candidate_row in candidates:
+        line = row_of[np.clip(candidate_row, -1, n_forward) + 1]
+        has_line = np.flatnonzero(line >= 0)
+        line = line[has_line]
+        d_lateral = region.lateral[has_line] - centerline.lateral[line]
+        d_forward = region.forward[has_line] - centerline.forward[line]
+        hit = (np.sqrt(d_lateral * d_lateral + d_forward * d_forward) <= radius) & (
+            height32[has_line] >= z_floor[line]
+        )
+        chosen_point.append(has_line[hit])
+        chosen_line.append(line[hit])
+    point_index = np.concatenate(chosen_point)
+    line_index = np.concatenate(chosen_line)
+    order = np.lexsort((point_index, line_index))  # by centerline point, then cloud order
+    return region.points[point_index[order]]
+
+
+def detect(
+    points: np.ndarray,
+    transform: RigidTransform,
+    settings: DetectorSettings,
+    timings: MutableMapping[str, float] | None = None,
+    *,
+    with_ridge: bool = True,
+    prior: np.ndarray | None = None,
+    lent_tilt: np.ndarray | None = None,
+) -> Detection:
+    """The whole detector on one cloud's (..., 3) sensor-frame points.
+
+    ``timings``, when given, gets the milliseconds of each stage added under
+    'transform', 'grid', 'centroid', 'ridge'. ``prior``: the followed line's lateral position
+    per grid row (see row_centroids). ``lent_tilt``: a LiDAR cloud's row_tilt, for
+    ground_model lidar_rows (see GroundLender).
+    """
+    clock = _StageClock(timings)
+    region = region_points(points, transform, settings)
+    clock.lap('transform')
+    grid = build_grid(region, settings)
+    clock.lap('grid')
+    points_in_grid = grid.points_in_grid
+
+    def line_of(grid: HeightGrid, region: RegionPoints) -> tuple[np.ndarray, Centerline]:
+        ground_line = ground_lines(grid, settings)
+        return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+
+    ground_line, centerline = line_of(grid, region)
+    # a grid wider than line_window: again, over the points near that line (each row's ground
+    # from beside the windrow, see points_near_line)
+    if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
+        first = centerline
+        region = points_near_line(region, first, settings.line_window / 2)
+        grid = build_grid(region, settings)
+        ground_line, centerline = line_of(grid, region)
+        centerline = with_neighbours(centerline, first)
+    tilt = row_tilts(grid, ground_line, settings)
+    clock.lap('centroid')
+    ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
+    clock.lap('ridge')
+    return Detection(centerline, ridge, points_in_grid, tilt)
+
+
+def points_near_line(region: RegionPoints, line: Centerline, half_width: float) -> RegionPoints:
+    """The points within ``half_width`` (laterally) of ``line``, straight between its points and
+    level beyond its ends: on a wide grid, the windrow with the ground beside it. Each row's
+    ground line and threshold then come from there: ground metres away, on an uneven field,
+    lies higher or lower and tilts otherwise than the ground under the windrow."""
+    centre = np.interp(region.forward, line.forward, line.lateral)
+    keep = np.abs(region.lateral - centre) <= half_width
+    return RegionPoints(region.points[keep], region.lateral[keep], region.forward[keep], region.height[keep])
+
+
+def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
+    """``line`` (a pass near ``first``) with the ridges and neighbours each row had in ``first``,
+    which saw the whole grid: a neighbouring windrow lies outside the second pass's points."""
+    if len(first) == 0 or any(v is None for v in (first.ridge_count, first.neighbour, line.ridge_count, line.neighbour)):
+        return line
+    at = np.minimum(np.searchsorted(first.rows, line.rows), len(first) - 1)
+    found = first.rows[at] == line.rows
+    return replace(line, ridge_count=np.where(found, first.ridge_count[at], line.ridge_count),
+                   neighbour=np.where(found, first.neighbour[at], line.neighbour))

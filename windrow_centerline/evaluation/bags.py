@@ -1,0 +1,242 @@
+"""Offline evaluation of bags: the detector on every cloud, sensors paired by recording time,
+the paper's agreement score (and the reference analyzer's), and error against ground truth.
+
+No DDS: bags are read with rosbags and the clouds parsed from their CDR bytes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+import math
+from pathlib import Path
+
+import numpy as np
+
+from windrow_centerline import topics
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection.lending import GroundLender
+from windrow_centerline.evaluation.metrics import (
+    DISTANCE_BANDS,
+    banded_summaries,
+    crest_variation,
+    error_summary,
+    lateral_errors,
+)
+from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, pair_by_time
+from windrow_centerline.params import DetectorSettings
+
+PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
+SCORES = ('paper', 'analyzer')
+
+
+@dataclass(frozen=True)
+class FrameLine:
+    sensor: str
+    stamp: float
+    recorded: float
+    line: np.ndarray  # (K, 3) in the target frame: x lateral, y forward
+    rows: np.ndarray  # (K,) the grid row of each point: the sensors' points are paired by it
+    truth: np.ndarray | None
+    shadowed: np.ndarray | None = None  # (K,) bool: the row lay in the shadow of a nearer part (the fit gave it)
+    crest: np.ndarray | None = None  # (K,) the ridge's highest cell above the row's ground line [m]
+
+    def in_band(self, low: float, high: float) -> FrameLine:
+        """The points from ``low`` to ``high`` [m] ahead."""
+        keep = (self.line[:, 1] >= low) & (self.line[:, 1] < high)
+        return replace(self, line=self.line[keep], rows=self.rows[keep],
+                       shadowed=None if self.shadowed is None else self.shadowed[keep],
+                       crest=None if self.crest is None else self.crest[keep])
+
+
+def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = None,
+              target_frame: str = 'base_link') -> list[FrameLine]:
+    """Every cloud of the bag through the detector; sensors named as the node names them."""
+    out = []
+    lender = GroundLender()  # in recording order, as the node gets them
+    for cloud in BagClouds(bag, urdf_path, target_frame):
+        line = lender.detect(cloud.points, cloud.mount, settings, cloud.sensor, cloud.stamp, with_ridge=False).centerline
+        out.append(FrameLine(cloud.sensor, cloud.stamp, cloud.recorded * 1e-9, line.xyz(), line.rows, cloud.truth,
+                             line.shadowed, line.crest))
+    return out
+
+
+def analyzer_score(zed: np.ndarray, ouster: np.ndarray) -> float | None:
+    """The reference analyzer's score: 1 - mean distance (ground plane) from each ZED centerline
+    point to the nearest Ouster point, floored at 0; None without points."""
+    if len(zed) == 0 or len(ouster) == 0:
+        return None
+    distance = np.linalg.norm(zed[:, None, :2] - ouster[None, :, :2], axis=2).min(axis=1)
+    return max(0.0, 1.0 - float(distance.mean()))
+
+
+def paper_score_of(a: FrameLine, b: FrameLine) -> float | None:
+    """The paper's score 1 - |mean lateral offset| over the grid rows both lines have."""
+    from windrow_centerline.detection.agreement import paper_score  # noqa: PLC0415
+
+    return paper_score(_as_centerline(a), _as_centerline(b))
+
+
+def _as_centerline(frame: FrameLine) -> Centerline:
+    points = np.asarray(frame.line, dtype=np.float64).reshape(-1, 3)
+    return Centerline(np.asarray(frame.rows), points[:, 1], points[:, 0], points[:, 2], points[:, 0])
+
+
+def pairs(lines: list[FrameLine], first: str = 'ouster', second: str = 'zed') -> list[tuple[FrameLine, FrameLine]]:
+    """Each ``first`` frame with the nearest ``second`` frame in recording time, within 50 ms."""
+    a = [f for f in lines if f.sensor == first]
+    b = [f for f in lines if f.sensor == second]
+    return [(a[i], b[j]) for i, j in pair_by_time([f.recorded for f in a], [f.recorded for f in b], PAIR_MAX_DIFF)]
+
+
+def _stats(values: list[float]) -> dict[str, float]:
+    array = np.asarray(values, dtype=np.float64)
+    if array.size == 0:
+        return {k: float('nan') for k in ('mean', 'std', 'median', 'min', 'max')}
+    return {'mean': float(array.mean()), 'std': float(array.std()), 'median': float(np.median(array)),
+            'min': float(array.min()), 'max': float(array.max())}
+
+
+def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: int = 3) -> dict:
+    """The paper's Section 4.2 summary over the paired frames."""
+    scored = []
+    for ouster, zed in pairs(lines):
+        value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+        if value is not None:
+            scored.append((value, ouster, zed))
+    ranked = sorted(scored, key=lambda item: item[0])
+    start = min((f.recorded for f in lines), default=0.0)
+    describe = lambda item: {'score': item[0], 'time': item[1].recorded - start, 'recorded': item[1].recorded,  # noqa: E731
+                             'ouster_stamp': item[1].stamp, 'zed_stamp': item[2].stamp}
+    summary = {'score': score, 'frames': len(scored), **_stats([s for s, _, _ in scored]),
+               'worst': [describe(item) for item in ranked[:extremes]],
+               'best': [describe(item) for item in ranked[::-1][:extremes]],
+               'lateral_position': {}, 'bands': {}, 'rows': rows_summary(lines)}
+    for sensor in ('ouster', 'zed'):
+        points = [f.line for f in lines if f.sensor == sensor and len(f.line)]
+        lateral = np.concatenate([p[:, 0] for p in points]) if points else np.empty(0)
+        summary['lateral_position'][sensor] = {'mean': float(lateral.mean()) if lateral.size else float('nan'),
+                                               'std': float(lateral.std()) if lateral.size else float('nan')}
+    for low, high in DISTANCE_BANDS:
+        band_scores = []
+        for _, ouster, zed in scored:
+            value = paper_score_of(ouster.in_band(low, high), zed.in_band(low, high))
+            if value is not None:
+                band_scores.append(value)
+        summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
+    summary['series'] = [(item[1].recorded, item[0]) for item in scored]
+    return summary
+
+
+def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
+    """Per sensor: frames, frames with a line, centerline rows and how many of them lay in shadow."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        frames = [f for f in lines if f.sensor == sensor]
+        out[sensor] = {'frames': len(frames), 'frames_with_line': sum(1 for f in frames if len(f.line)),
+                       'rows': sum(len(f.line) for f in frames),
+                       'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames
+                                             if f.shadowed is not None)}
+    return out
+
+
+def section_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    """Per sensor, how regular the windrow's section is along the row: the median over frames of
+    the crest height and of its variation (crest_variation), with the 10th-90th percentiles.
+    Compare with the simulated scenarios' figures (README) to see which accuracy row is yours."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        heights, variations = [], []
+        for f in lines:
+            if f.sensor != sensor or f.crest is None:
+                continue
+            variation = crest_variation(f.line[:, 1], f.crest)
+            if variation is not None:
+                heights.append(float(np.nanmean(f.crest)))
+                variations.append(variation)
+        if variations:
+            out[sensor] = {'frames': len(variations), 'crest_height': float(np.median(heights)),
+                           'crest_variation': float(np.median(variations)),
+                           'crest_variation_p10_p90': [float(np.percentile(variations, 10)),
+                                                       float(np.percentile(variations, 90))]}
+    return out
+
+
+def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    """Per sensor, error against the bag's ground truth: overall and per distance band."""
+    out = {}
+    for sensor in sorted({f.sensor for f in lines}):
+        frames = [f for f in lines if f.sensor == sensor and f.truth is not None]
+        if not frames:
+            continue
+        errors = [lateral_errors(f.line, f.truth) for f in frames]
+        forward = [f.line.reshape(-1, 3)[:, 1] for f in frames]
+        out[sensor] = {**error_summary(errors, len(frames)), 'bands': banded_summaries(errors, forward, len(frames))}
+    return out
+
+
+def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], score: str = 'paper',
+                      fmt: str = 'mcap', urdf_path: Path | None = None, node_name: str = topics.NODE_NAME) -> int:
+    """The input clouds with the rig, each frame's centerline and markers as the node publishes
+    them, and the pair scores, as a bag to open in Foxglove or RViz. Returns the number of result
+    messages written."""
+    from windrow_centerline.io import bagwrite, messages  # noqa: PLC0415
+
+    types = bagwrite.TYPES
+    by_stamp = {(f.sensor, round(f.stamp, 6)): f for f in lines}
+    sensors = sorted({f.sensor for f in lines})
+    written = 0
+    clouds = BagClouds(bag, urdf_path)
+    with bagwrite.open_bag(Path(destination), fmt) as out:
+        for sensor in sensors:
+            out.add(topics.of_node(topics.centerline(sensor), node_name), 'nav_msgs/msg/Path', bagwrite.qos(True, 10))
+        out.add(topics.of_node(topics.MARKERS, node_name), 'visualization_msgs/msg/MarkerArray', bagwrite.qos(True, 10))
+        out.add(topics.of_node(topics.AGREEMENT, node_name), 'std_msgs/msg/Float64', bagwrite.qos(True, 10))
+        for cloud in clouds:
+            if topics.TF_STATIC not in out.connections:  # the rig is known once reading has begun
+                out.add_rig(clouds.tree, clouds.urdf_text, cloud.recorded * 1e-9)
+            if cloud.topic not in out.connections:
+                out.add(cloud.topic, CLOUD_TYPE, bagwrite.qos(False, 10))
+            out.write_raw(cloud.topic, cloud.recorded, cloud.raw)
+            frame = by_stamp.get((cloud.sensor, round(cloud.stamp, 6)))
+            if frame is None:
+                continue
+            stamped = messages.header_at(types, cloud.stamp, 'base_link')
+            out.write(topics.of_node(topics.centerline(cloud.sensor), node_name), cloud.recorded,
+                      messages.path(types, frame.line, stamped))
+            out.write(topics.of_node(topics.MARKERS, node_name), cloud.recorded, messages.marker_array(
+                types, messages.centerline_markers(types, cloud.sensor, sensors.index(cloud.sensor), frame.line,
+                                                   stamped, 0.5)))
+            written += 2
+        for ouster, zed in pairs(lines):
+            value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+            if value is not None:
+                out.write(topics.of_node(topics.AGREEMENT, node_name), int(max(ouster.recorded, zed.recorded) * 1e9),
+                          messages.float64(types, value))
+                written += 1
+    return written
+
+
+def evaluate_job(job: tuple[str, dict, str | None, str]) -> dict:
+    """One (bag, parameter values, URDF or None, score) of a sweep: the bag's summaries and lines."""
+    bag, values, urdf, score = job
+    lines = bag_lines(Path(bag), DetectorSettings.from_values(values), Path(urdf) if urdf else None)
+    return {'bag': bag, 'values': values, 'agreement': agreement_summary(lines, score), 'truth': truth_summary(lines),
+            'section': section_summary(lines), 'lines': lines}
+
+
+def combined_rmse(result: dict) -> float:
+    """Ground-truth RMSE over the sensors, or NaN without truth."""
+    rows = [row for row in result['truth'].values() if math.isfinite(row['rmse'])]
+    return float(np.sqrt(np.mean([row['rmse'] ** 2 for row in rows]))) if rows else float('nan')
+
+
+def rank(results: list[dict], combos: list[dict]) -> list[tuple[int, float, float, dict]]:
+    """Per settings: mean over the bags of ground-truth RMSE and agreement; by RMSE where known."""
+    rows = []
+    for index, values in enumerate(combos):
+        mine = [r for r in results if r['values'] == values]
+        rmse = float(np.nanmean([combined_rmse(r) for r in mine])) if any(r['truth'] for r in mine) else float('nan')
+        score = float(np.nanmean([r['agreement']['mean'] for r in mine]))
+        rows.append((index, rmse, score, values))
+    has_truth = any(math.isfinite(row[1]) for row in rows)
+    return sorted(rows, key=lambda row: (row[1] if has_truth else -row[2]))

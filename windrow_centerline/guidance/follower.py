@@ -1,0 +1,300 @@
+"""From per-sensor centerlines to what a steering controller follows (no rclpy).
+
+The Follower keeps each sensor's latest line, fuses the fresh ones row by row, feeds
+every frame's rows to the LineTracker, decides the windrow state (detected /
+uncertain / lost, with hysteresis) and reads the guidance off the tracked line at
+the look-ahead distance. Signs: ``lateral`` is the target's coordinate on the target
+frame's lateral axis (Vario base_link x: right; REP-103 y: left); ``heading`` and
+``curvature`` are counter-clockwise positive (REP-103 yaw), so a positive curvature
+steers left.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Sequence
+
+import numpy as np
+
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.guidance.fusion import FusedLine, fuse, row_sigmas
+from windrow_centerline.guidance.tracking import LineTracker
+from windrow_centerline.params import DetectorSettings, GuidanceSettings
+
+DETECTED, UNCERTAIN, LOST = 'detected', 'uncertain', 'lost'
+STATES = (DETECTED, UNCERTAIN, LOST)
+# Odometry older than this [s] is not used for prediction (vehicle_speed is, again).
+ODOMETRY_MAX_AGE = 1.0
+# Frames stamped further than lost_timeout, and at least this [s], from the last one (either way)
+# start anew: see Follower.jumped.
+MIN_STAMP_JUMP = 0.5
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """The look-ahead target on the tracked line and the errors a controller steers by."""
+
+    stamp: float
+    lateral: float  # [m] on the target frame's lateral axis
+    forward: float  # [m], the look-ahead distance
+    heading: float  # [rad] of the windrow at the target, relative to forward, CCW positive
+    curvature: float  # [1/m] pure pursuit: 2 * left offset / distance^2, CCW positive
+    lateral_sigma: float  # [m] standard deviation of ``lateral``
+
+
+def lookahead(tracker: LineTracker, distance: float, stamp: float) -> Guidance:
+    lateral = float(tracker.lateral_at(np.array([distance]))[0])
+    sign = tracker.lateral_sign
+    left = -sign * lateral  # how far left of the vehicle's forward axis the target lies
+    heading = -sign * math.atan(tracker.slope_at(distance))
+    curvature = 2.0 * left / (left * left + distance * distance)
+    return Guidance(stamp, lateral, distance, heading, curvature, tracker.lateral_sigma_at(distance))
+
+
+class WindrowState:
+    """detected / uncertain / lost with hysteresis.
+
+    lost -> detected after ``confirm_frames`` frames in a row see the windrow; detected ->
+    uncertain on a frame that does not (or when the look-ahead is too uncertain); uncertain
+    -> lost after ``lost_distance`` of travel or ``lost_timeout`` without seeing it.
+    """
+
+    def __init__(self, settings: GuidanceSettings) -> None:
+        self.settings = settings
+        self.state = LOST
+        self.streak = 0
+        self.last_seen: tuple[float, float] | None = None  # (stamp, odometer)
+        self.changes = 0
+        self.reason = 'no windrow seen yet'
+
+    def _set(self, state: str, reason: str) -> None:
+        if state != self.state:
+            self.changes += 1
+        self.state, self.reason = state, reason
+
+    def on_frame(self, stamp: float, odometer: float, seen: bool, lateral_sigma: float) -> str:
+        s = self.settings
+        if seen:
+            self.streak += 1
+            self.last_seen = (stamp, odometer)
+            if self.state == LOST and self.streak < s.confirm_frames:
+                self.reason = f'confirming: {self.streak} of {s.confirm_frames} frames'
+            elif lateral_sigma > s.uncertain_sigma:
+                self._set(UNCERTAIN, f'look-ahead uncertain: +-{lateral_sigma:.3f} m')
+            else:
+                self._set(DETECTED, 'windrow in view')
+            return self.state
+        self.streak = 0
+        if self.state == LOST:
+            self.reason = 'no windrow in view'
+            return self.state
+        since_stamp, since_odometer = self.last_seen if self.last_seen else (stamp, odometer)
+        travelled, waited = odometer - since_odometer, stamp - since_stamp
+        if travelled >= s.lost_distance or waited >= s.lost_timeout:
+            self._set(LOST, f'not seen for {travelled:.2f} m / {waited:.2f} s')
+        else:
+            self._set(UNCERTAIN, f'not seen for {travelled:.2f} m')
+        return self.state
+
+    def on_silence(self, reason: str) -> None:
+        self.streak = 0
+        self._set(LOST, reason)
+
+
+@dataclass
+class SensorLine:
+    line: Centerline
+    sigma: np.ndarray
+    stamp: float
+    received: float
+
+
+@dataclass(frozen=True)
+class FollowResult:
+    """What one frame produced."""
+
+    fused: FusedLine
+    fused_sensors: tuple[str, ...]
+    state: str
+    guidance: Guidance | None  # None while lost
+
+
+@dataclass
+class FollowerStats:
+    frames: int = 0
+    rows_used: int = 0
+    rows_rejected: int = 0
+    rows_in_shadow: int = 0  # rows left out because a nearer part of the windrow hid them (detector.shadowed_rows)
+    neighbour_rows: int = 0  # rows of the latest frames that held another ridge
+    neighbour_lateral: float = math.nan  # median lateral of the nearest other ridge, latest frame
+    stale: dict[str, str] = field(default_factory=dict)
+
+
+class Follower:
+    """The per-frame guidance pipeline for a set of sensors; feed it centerlines in arrival order."""
+
+    def __init__(self, sensors: Sequence[str], detector_settings: DetectorSettings, settings: GuidanceSettings) -> None:
+        self.sensors = list(sensors)
+        self.latest: dict[str, SensorLine] = {}
+        self.odometry: tuple[float, float, float] | None = None  # (speed, yaw rate, received)
+        self.odometer = 0.0
+        self.stamp: float | None = None  # the newest stamp of any sensor
+        self.stats = FollowerStats()
+        self.detector_settings = detector_settings
+        self.settings = settings
+        self.tracker = self._new_tracker()
+        self.windrow = WindrowState(settings)
+
+    def _new_tracker(self) -> LineTracker:
+        s = self.settings
+        sign = 1.0 if self.detector_settings.forward_axis == 'y' else -1.0
+        return LineTracker(s.track_offset_noise, s.track_heading_noise, s.track_curvature_noise, sign)
+
+    def configure(self, detector_settings: DetectorSettings, settings: GuidanceSettings) -> None:
+        """New settings; a changed grid or frame restarts the track."""
+        restart = detector_settings.forward_axis != self.detector_settings.forward_axis
+        self.detector_settings, self.settings = detector_settings, settings
+        self.windrow.settings = settings
+        state, covariance, stamp = self.tracker.state, self.tracker.covariance, self.tracker.stamp
+        self.tracker = self._new_tracker()
+        if not restart:
+            self.tracker.state, self.tracker.covariance, self.tracker.stamp = state, covariance, stamp
+        else:
+            self.windrow.on_silence('settings changed')
+            self.latest.clear()
+
+    def on_odometry(self, speed: float, yaw_rate: float, received: float) -> None:
+        self.odometry = (speed, yaw_rate, received)
+
+    def odometry_fresh(self, now: float) -> bool:
+        return self.odometry is not None and now - self.odometry[2] <= ODOMETRY_MAX_AGE
+
+    def motion(self, received: float) -> tuple[float, float]:
+        """(forward speed, yaw rate) to predict with: fresh odometry, else the assumed speed."""
+        if self.odometry_fresh(received):
+            return self.odometry[0], self.odometry[1]
+        return self.settings.vehicle_speed, 0.0
+
+    def jumped(self, stamp: float, sensor: str | None = None) -> bool:
+        """Whether ``stamp`` lies further than lost_timeout (and MIN_STAMP_JUMP) from the newest
+        stamp, forward or back, and (given ``sensor``) from that sensor's own last one: a replay
+        started again or looped, a recording resumed, a clock set. Nothing was seen in between;
+        carried across the gap at the vehicle's speed the line would be kilometres off, and the
+        ridge nearest it could be a neighbouring windrow. (A sensor whose clock runs steadily
+        off the others' has not jumped: its lines are left out as stale, see fresh_sensors.)"""
+        limit = max(self.settings.lost_timeout, MIN_STAMP_JUMP)
+        if self.stamp is None or abs(stamp - self.stamp) <= limit:
+            return False
+        if sensor is None:
+            return True
+        own = self.latest.get(sensor)  # its last line (none yet, or none since a jump: no own jump)
+        return own is not None and abs(stamp - own.stamp) > limit
+
+    def prior(self, stamp: float, received: float, sensor: str | None = None) -> np.ndarray | None:
+        """The followed line's lateral position at each grid row centre at ``stamp``, for the
+        detector to keep the right ridge of ``sensor``'s cloud; None while no track or across a
+        jump of the stamps."""
+        if not self.tracker.started or self.windrow.state == LOST or self.jumped(stamp, sensor):
+            return None
+        state, _ = self.tracker.predicted(stamp, *self.motion(received))
+        return self.tracker.lateral_at(self.detector_settings.row_centres, state)
+
+    def fresh_sensors(self, received: float) -> list[str]:
+        """Sensors whose latest line is recent (received) and not lagging (stamped) behind."""
+        if not self.latest:
+            return []
+        newest = max(entry.stamp for entry in self.latest.values())
+        limit = self.settings.stale_after
+        fresh, self.stats.stale = [], {}
+        for name in self.sensors:
+            entry = self.latest.get(name)
+            if entry is None:
+                self.stats.stale[name] = 'no cloud yet'
+            elif received - entry.received > limit:
+                self.stats.stale[name] = f'last cloud {received - entry.received:.2f} s ago'
+            elif newest - entry.stamp > limit:
+                self.stats.stale[name] = f'stamps {newest - entry.stamp:.2f} s behind'
+            else:
+                fresh.append(name)
+        return fresh
+
+    def on_line(self, sensor: str, line: Centerline, stamp: float, received: float) -> FollowResult:
+        """One sensor's centerline of the cloud stamped ``stamp`` (received at ``received``, any
+        monotonic clock).
+
+        Its rows are gated against the predicted track; the inliers replace the sensor's latest
+        line; the fresh sensors' lines are fused row by row, and the fused rows update the track.
+        A row in shadow is left out: its centroid is only what showed past a nearer part. A
+        frame stamped far from the last (``jumped``) loses the windrow and starts a new track; a
+        sensor stamped steadily behind the others (stale, see fresh_sensors) moves neither the
+        track nor the state, and its frames give no guidance.
+        Updating with the fused rows rather than with each sensor in turn keeps the sensors'
+        small mutual offsets from zig-zagging the track; as each line takes part in about as many
+        updates as there are fresh sensors, its variance is counted that many times.
+        """
+        s = self.settings
+        if self.jumped(stamp, sensor):  # a new start: the windrow is found again, the track begun anew
+            self.windrow.on_silence(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
+            self.tracker.reset()
+            self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale
+            self.stamp = None
+        sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
+        speed, yaw_rate = self.motion(received)
+        if self.stamp is not None and stamp > self.stamp:
+            self.odometer += speed * (stamp - self.stamp)
+        self.stamp = stamp if self.stamp is None else max(self.stamp, stamp)
+
+        forward = line.forward_raw if line.forward_raw is not None else line.forward
+        predicted_state, predicted_covariance = self.tracker.predicted(stamp, speed, yaw_rate)
+        in_shadow = line.shadowed if line.shadowed is not None else np.zeros(len(line), dtype=bool)
+        used = self.tracker.gate(forward, line.lateral_raw, sigma, s.outlier_gate,
+                                 predicted_state, predicted_covariance) & ~in_shadow
+        self.latest[sensor] = SensorLine(line.take(used), sigma[used], stamp, received)
+        fresh = self.fresh_sensors(received)
+        fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
+        if sensor not in fresh:
+            # stamped further behind the newest than stale_after (its clock runs off the
+            # others'): its line is kept, but neither the track nor the state moves on its time
+            self._count(line, used, in_shadow)
+            return FollowResult(fused, tuple(fresh), self.windrow.state, None)
+
+        seen = int(used.sum()) >= s.min_rows
+        if seen or (self.tracker.started and len(fused)):
+            self.tracker.update(stamp, fused.forward_raw, fused.lateral_raw, fused.sigma * np.sqrt(len(fresh)),
+                                None, speed, yaw_rate)
+        previous = self.windrow.state
+        sigma_ahead = self.tracker.lateral_sigma_at(s.lookahead_distance) if self.tracker.started else math.inf
+        state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead)
+        if state == LOST and (previous != LOST or not seen):
+            self.tracker.reset()  # a new windrow starts a new track
+        self._count(line, used, in_shadow)
+        guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state != LOST else None
+        return FollowResult(fused, tuple(fresh), state, guidance)
+
+    def _count(self, line: Centerline, used: np.ndarray, in_shadow: np.ndarray) -> None:
+        self.stats.frames += 1
+        self.stats.rows_used += int(used.sum())
+        self.stats.rows_in_shadow += int(in_shadow.sum())
+        self.stats.rows_rejected += int(used.size - used.sum() - in_shadow.sum())
+        if line.neighbour is not None and line.neighbour.size:
+            others = line.neighbour[np.isfinite(line.neighbour)]
+            self.stats.neighbour_rows = int(others.size)
+            self.stats.neighbour_lateral = float(np.median(others)) if others.size else math.nan
+
+    def check_inputs(self, received: float) -> str:
+        """Called without a frame (a timer): when every sensor is silent the windrow is lost."""
+        if self.latest and not self.fresh_sensors(received) and self.windrow.state != LOST:
+            self.windrow.on_silence('no sensor is sending: ' + '; '.join(
+                f'{k}: {v}' for k, v in self.stats.stale.items()))
+            self.tracker.reset()
+        return self.windrow.state
+
+    def tracked_centerline(self) -> Centerline:
+        """The tracked line at the grid's row centres (height 0: it is a line on the ground); empty while lost."""
+        d = self.detector_settings
+        if self.windrow.state == LOST or not self.tracker.started:
+            return Centerline.empty(d.forward_axis)
+        forward = self.detector_settings.row_centres
+        lateral = self.tracker.lateral_at(forward)
+        return Centerline(np.arange(forward.size), forward, lateral, np.zeros_like(forward), lateral, d.forward_axis)

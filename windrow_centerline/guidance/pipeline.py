@@ -1,0 +1,55 @@
+"""One cloud through the whole core: the followed line's prior, the detector with a LiDAR's ground
+lent to stereo clouds, the follower's update. The node's callback, the offline guidance
+evaluation and the benchmark all run a cloud through this, and nothing else."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import time
+from typing import MutableMapping, Sequence
+
+import numpy as np
+
+from windrow_centerline.detection.detector import Detection
+from windrow_centerline.detection.lending import GroundLender
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance.follower import Follower, FollowResult
+from windrow_centerline.params import DetectorSettings, GuidanceSettings
+
+
+@dataclass(frozen=True)
+class CloudResult:
+    detection: Detection  # the cloud's centerline and ridge points
+    follow: FollowResult  # the fused line, the windrow state and the guidance after it
+
+
+class CloudPipeline:
+    """The per-cloud pipeline for a set of sensors; feed it clouds in arrival order."""
+
+    def __init__(self, sensors: Sequence[str], detector_settings: DetectorSettings,
+                 guidance_settings: GuidanceSettings) -> None:
+        self.follower = Follower(sensors, detector_settings, guidance_settings)
+        self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
+
+    @property
+    def detector_settings(self) -> DetectorSettings:
+        return self.follower.detector_settings
+
+    def configure(self, detector_settings: DetectorSettings, guidance_settings: GuidanceSettings) -> None:
+        """New settings from the next cloud on (see Follower.configure)."""
+        self.follower.configure(detector_settings, guidance_settings)
+
+    def process(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
+                timings: MutableMapping[str, float] | None = None, with_ridge: bool = True) -> CloudResult:
+        """The cloud of ``sensor`` stamped ``stamp`` (received at ``received``, any monotonic
+        clock): ``points`` (..., 3) in its frame, ``mount`` target <- sensor. ``timings`` gets the
+        milliseconds of each detector stage and of 'guidance'."""
+        # the followed line tells the detector which ridge is ours when there are several
+        prior = self.follower.prior(stamp, received, sensor)
+        detection = self.lender.detect(points, mount, self.follower.detector_settings, sensor, stamp,
+                                       timings=timings, with_ridge=with_ridge, prior=prior)
+        started = time.perf_counter()
+        follow = self.follower.on_line(sensor, detection.centerline, stamp, received)
+        if timings is not None:
+            timings['guidance'] = (time.perf_counter() - started) * 1e3
+        return CloudResult(detection, follow)

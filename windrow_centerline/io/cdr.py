@@ -1,0 +1,105 @@
+"""sensor_msgs/PointCloud2 straight from its serialized CDR bytes, without a message object.
+
+A subscription that takes the serialized message (rclpy ``raw=True``) or a bag's raw record
+skips the per-message conversion of the multi-megabyte ``data`` field into Python: the
+layout is read here with struct, and ``data`` stays a view into the bytes. Every length
+is checked against the buffer; damage raises CloudFormatError.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+import struct
+
+from windrow_centerline.errors import CloudFormatError
+from windrow_centerline.io.cloud import CloudLayout, Field
+
+# Field names and lengths are short in every real driver; longer is damage, not data.
+_MAX_NAME = 256
+_MAX_FIELDS = 256
+
+
+@dataclass(frozen=True)
+class CloudRecord:
+    stamp_sec: int
+    stamp_nanosec: int
+    frame_id: str
+    layout: CloudLayout
+    data: memoryview
+
+    @property
+    def stamp(self) -> float:
+        return self.stamp_sec + self.stamp_nanosec * 1e-9
+
+
+class _Cursor:
+    """Reads CDR primitives; alignment is relative to the payload after the 4-byte header."""
+
+    def __init__(self, buffer: memoryview, little: bool) -> None:
+        self.buffer = buffer
+        self.position = 4
+        self.order = '<' if little else '>'
+
+    def _take(self, size: int, what: str) -> int:
+        start = self.position
+        if start + size > len(self.buffer):
+            msg = f'serialized PointCloud2 is truncated in {what} (needs {start + size} bytes, has {len(self.buffer)})'
+            raise CloudFormatError(msg)
+        self.position = start + size
+        return start
+
+    def align(self, size: int) -> None:
+        self.position += (-(self.position - 4)) % size
+
+    def number(self, code: str, what: str) -> int:
+        size = struct.calcsize(code)
+        self.align(size)
+        return struct.unpack_from(self.order + code, self.buffer, self._take(size, what))[0]
+
+    def string(self, what: str) -> str:
+        length = self.number('I', what)
+        if length == 0 or length > _MAX_NAME:
+            msg = f'serialized PointCloud2 has a bad string length {length} in {what}'
+            raise CloudFormatError(msg)
+        start = self._take(length, what)
+        return bytes(self.buffer[start:start + length - 1]).decode('utf-8', errors='replace')
+
+    def octets(self, what: str) -> memoryview:
+        length = self.number('I', what)
+        start = self._take(length, what)
+        return self.buffer[start:start + length]
+
+
+def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
+    """Header, layout and a view of ``data`` from a CDR-serialized sensor_msgs/PointCloud2."""
+    buffer = memoryview(raw).cast('B') if not isinstance(raw, memoryview) else raw.cast('B')
+    if len(buffer) < 4:
+        msg = f'serialized PointCloud2 of {len(buffer)} bytes has no CDR header'
+        raise CloudFormatError(msg)
+    kind = buffer[1]
+    if buffer[0] != 0 or kind not in (0, 1):
+        msg = f'not a plain CDR message (encapsulation {bytes(buffer[:2]).hex()})'
+        raise CloudFormatError(msg)
+    cursor = _Cursor(buffer, little=kind == 1)
+    sec = cursor.number('i', 'header.stamp')
+    nanosec = cursor.number('I', 'header.stamp')
+    frame_id = cursor.string('header.frame_id')
+    height = cursor.number('I', 'height')
+    width = cursor.number('I', 'width')
+    count = cursor.number('I', 'fields')
+    if count > _MAX_FIELDS:
+        msg = f'serialized PointCloud2 claims {count} fields'
+        raise CloudFormatError(msg)
+    fields = []
+    for index in range(count):
+        name = cursor.string(f'fields[{index}].name')
+        offset = cursor.number('I', f'fields[{index}].offset')
+        datatype = cursor.number('B', f'fields[{index}].datatype')
+        field_count = cursor.number('I', f'fields[{index}].count')
+        fields.append(Field(name, offset, datatype, field_count))
+    is_bigendian = bool(cursor.number('B', 'is_bigendian'))
+    point_step = cursor.number('I', 'point_step')
+    row_step = cursor.number('I', 'row_step')
+    data = cursor.octets('data')
+    layout = CloudLayout(tuple(fields), point_step, row_step, height, width, is_bigendian)
+    return CloudRecord(sec, nanosec, frame_id, layout, data)

@@ -1,0 +1,67 @@
+"""Every topic name the package reads, writes or records, in one place.
+
+The node's outputs are relative to its name (``~/...``); ``of_node`` gives the absolute name a
+subscriber, a recorder or a results bag uses.
+"""
+
+from __future__ import annotations
+
+NODE_NAME = 'windrow_centerline'
+
+# Default input topics of the sensors the rig carries; any other sensor name gets /<name>/points.
+DEFAULT_SENSOR_TOPICS = {
+    'ouster': '/ouster/points',
+    'zed': '/zed/zed_node/point_cloud/cloud_registered',
+}
+OUSTER_TOPIC = DEFAULT_SENSOR_TOPICS['ouster']
+ZED_TOPIC = DEFAULT_SENSOR_TOPICS['zed']
+
+# The rig, latched, as robot_state_publisher and the dataset's bags carry it.
+ROBOT_DESCRIPTION = '/robot_description'
+TF_STATIC = '/tf_static'
+STATIC_TOPICS = (ROBOT_DESCRIPTION, TF_STATIC)
+CLOCK = '/clock'  # the replay's recording time, for use_sim_time
+
+# The simulator's ground truth in the bag slices: one Path per cloud, stamped like that cloud.
+TRUTH = '/ground_truth/centerline'
+TRUTH_EDGES = ('/ground_truth/left_edge', '/ground_truth/right_edge')
+
+# The node's outputs (relative to its name).
+MARKERS = '~/markers'
+FUSED = '~/fused/centerline'
+TRACKED = '~/tracked/centerline'
+GUIDANCE = '~/guidance'
+LATERAL_ERROR = '~/lateral_error'
+HEADING_ERROR = '~/heading_error'
+CURVATURE = '~/curvature'
+STATE = '~/state'
+AGREEMENT = '~/agreement'
+DIAGNOSTICS = '/diagnostics'
+
+
+def centerline(sensor: str) -> str:
+    """The node's centerline Path of one sensor."""
+    return f'~/{sensor}/centerline'
+
+
+def ridge_points(sensor: str) -> str:
+    """The node's ridge points of one sensor."""
+    return f'~/{sensor}/ridge_points'
+
+
+def of_node(topic: str, node_name: str = NODE_NAME) -> str:
+    """The absolute name of one of the node's topics (``~/x`` -> ``/<node_name>/x``)."""
+    return f'/{node_name}/{topic[2:]}' if topic.startswith('~/') else topic
+
+
+def sensor_for_topic(topic: str) -> str:
+    """The sensor name the node gives a default input topic; else the topic's first part."""
+    for sensor, default in DEFAULT_SENSOR_TOPICS.items():
+        if default == topic:
+            return sensor
+    return topic.strip('/').split('/')[0]
+
+
+def sensor_topic_default(sensor: str) -> str:
+    """The input topic a sensor listens on unless ``<sensor>.input_topic`` says otherwise."""
+    return DEFAULT_SENSOR_TOPICS.get(sensor, f'/{sensor}/points')
