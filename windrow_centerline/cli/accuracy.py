@@ -46,6 +46,9 @@ from windrow_centerline.io.files import write_atomically
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, check_irregularity
 
+BOUND_CM = f'{MAX_ERROR_TARGET * 100:g}'
+LEVEL = f'{100 * SEED_SPREAD_LEVEL:g} %'
+
 
 def _figures(summary: dict) -> str:
     """RMSE (to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre),
@@ -56,6 +59,58 @@ def _figures(summary: dict) -> str:
 
 def _percent(share: float) -> str:
     return f'{share * 100:.1f}' if np.isfinite(share) else '-'
+
+
+def print_figures(args: argparse.Namespace, candidates: dict, summaries: dict, whole: list, width: int) -> None:
+    """The figures per scenario (and band) and settings, the set's, and how lumpy each windrow read."""
+    seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
+    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
+          f'{irregularity_text(args.meander, args.section)}')
+    print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {BOUND_CM} cm off / all')
+    print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
+    for name in args.scenarios:
+        for label, summary in zip(candidates, summaries[name]):
+            cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
+            print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
+            if args.bands:
+                for band in summary['ouster']['bands']:
+                    cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
+                    print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    for label, summary in zip(candidates, whole):
+        cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
+        print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    reading = 'default' if 'default' in candidates else next(iter(candidates))
+    reading_index = list(candidates).index(reading)
+    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][reading_index][s]['crest_variation'])
+                                              for s in ('ouster', 'zed'))
+                      for name in args.scenarios)
+    print(f'windrow crest variation along the rows ({reading}; median of the frames, Ouster / ZED %; '
+          f'windrow_centerline_eval reads a bag the same way): {lumps}')
+
+
+def _spread_note(args: argparse.Namespace) -> str:
+    return f'; in brackets the middle {LEVEL} over the seeds drawn again' if len(args.seeds) > 1 else ''
+
+
+def print_targets(args: argparse.Namespace, verdicts: dict, candidates: dict, whole: list, width: int) -> None:
+    """How many scenarios meet each target per settings, and the set's RMSE and points over the bound."""
+    print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
+          f'no point over {BOUND_CM} cm), scenarios met of {len(args.scenarios)}{_spread_note(args)}:')
+    for label, per_sensor in verdicts.items():
+        print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
+    if whole:
+        print(f'the {len(args.scenarios)} scenarios as one set (RMSE, points over {BOUND_CM} cm{_spread_note(args)}):')
+        for label, summary in zip(candidates, whole):
+            print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
+
+
+def print_against_default(args: argparse.Namespace, compared: dict, width: int) -> None:
+    print(f'RMSE against the defaults on the same frames, cm (in brackets the middle {LEVEL} over the '
+          f'seeds drawn again{"" if len(args.seeds) > 1 else ": one seed, none"}):')
+    for label, per_sensor in compared.items():
+        print(f'  {label:{width}s} ' + '; '.join(
+            f'{sensor} ' + ', '.join(f'{name} {_difference_text(d)}' for name, d in per_scenario.items())
+            for sensor, per_scenario in per_sensor.items()))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,54 +156,17 @@ def main(argv: list[str] | None = None) -> int:
     summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
     # the targets are set on the scenario set: its frames as one sample, too
     whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []
-    seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
-    print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
-          f'{irregularity_text(args.meander, args.section)}')
-    bound_cm = f'{MAX_ERROR_TARGET * 100:g}'
-    print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {bound_cm} cm off / all')
     width = max(10, *map(len, candidates))
-    print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
-    for name in args.scenarios:
-        for label, summary in zip(candidates, summaries[name]):
-            cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
-            print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
-            if args.bands:
-                for band in summary['ouster']['bands']:
-                    cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
-                    print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
-    for label, summary in zip(candidates, whole):
-        cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
-        print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
-    reading = 'default' if 'default' in candidates else next(iter(candidates))
-    reading_index = list(candidates).index(reading)
-    lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][reading_index][s]['crest_variation'])
-                                              for s in ('ouster', 'zed'))
-                      for name in args.scenarios)
-    print(f'windrow crest variation along the rows ({reading}; median of the frames, Ouster / ZED %; '
-          f'windrow_centerline_eval reads a bag the same way): {lumps}')
+    print_figures(args, candidates, summaries, whole, width)
     verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
                                                sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}
                 for index, label in enumerate(candidates)}
-    level = f'{100 * SEED_SPREAD_LEVEL:g} %'
-    spread = f'; in brackets the middle {level} over the seeds drawn again' if len(args.seeds) > 1 else ''
-    print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
-          f'no point over {bound_cm} cm), scenarios met of {len(args.scenarios)}{spread}:')
-    for label, per_sensor in verdicts.items():
-        print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
-    if whole:
-        print(f'the {len(args.scenarios)} scenarios as one set (RMSE, points over {bound_cm} cm{spread}):')
-        for label, summary in zip(candidates, whole):
-            print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
+    print_targets(args, verdicts, candidates, whole, width)
     compared = {}
     if 'default' in candidates and len(candidates) > 1:
         compared = against_default(results, args.scenarios, args.seeds, list(candidates))
-        print(f'RMSE against the defaults on the same frames, cm (in brackets the middle {level} over the '
-              f'seeds drawn again{"" if len(args.seeds) > 1 else ": one seed, none"}):')
-        for label, per_sensor in compared.items():
-            print(f'  {label:{width}s} ' + '; '.join(
-                f'{sensor} ' + ', '.join(f'{name} {_difference_text(d)}' for name, d in per_scenario.items())
-                for sensor, per_scenario in per_sensor.items()))
+        print_against_default(args, compared, width)
     if args.json:
         write_atomically(Path(args.json), json.dumps(
             {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,

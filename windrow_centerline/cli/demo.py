@@ -21,7 +21,7 @@ from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET, error_summary, lateral_errors
-from windrow_centerline.io.bagread import PATH_TYPE, open_reader, read_paths
+from windrow_centerline.io.bagread import open_reader, read_paths
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
 
@@ -90,12 +90,9 @@ def guidance_figures(recorder: Recorder, truths: dict) -> dict:
             'states': ' -> '.join(recorder.states)}
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
-    parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
-    parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
-    args = parser.parse_args(argv)
-    apply_loopback_environment()
+def replay_through_node(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorder] | None:
+    """The node in its own process on loopback DDS, the slice replayed through it at 1x after a 1 s
+    warm-up: (HIL report, recorder), or None when the node stopped (its log printed)."""
     from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
 
     tune_process()
@@ -104,30 +101,24 @@ def main(argv: list[str] | None = None) -> int:
     from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
     from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
 
-    try:
-        bag, urdf = ensure_slice(args.out, args.real)
-    except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_demo: {err}', file=sys.stderr)
-        return 2
     rclpy.init()
     try:
-        with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=args.out) as node:
+        with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=out) as node:
             print(f'node started (log: {node.log_path}); replaying {bag} at 1x ...')
             report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=1.0), sensor_topics([]))
             recorder.close()
             if not node.running():
                 print('the node stopped:\n' + node.log(), file=sys.stderr)
-                return 1
+                return None
     finally:
         rclpy.try_shutdown()
-    print('\nhardware-in-the-loop (after a 1 s warm-up that is not counted):')
-    print(table(report))
-    ok = all(row['dropped'] == 0 and row['frames_in'] > 0 for row in report.values())
-    accuracy = {}
-    errors_over_time, latency_over_time = {}, {}
-    with open_reader(bag) as reader:
-        truths = read_paths(reader, topics.TRUTH) if any(c.topic == topics.TRUTH and c.msgtype == PATH_TYPE
-                                                         for c in reader.connections) else {}
+    return report, recorder
+
+
+def recorded_accuracy(recorder: Recorder, truths: dict) -> tuple[dict, dict, dict, float]:
+    """Per sensor the error_summary of the lines the node published against the truth, the mean
+    error and the latency over time (s since the first cloud sent), and that first time."""
+    accuracy, errors_over_time, latency_over_time = {}, {}, {}
     start = min((min(t.sent) for t in recorder.times.values() if t.sent), default=0.0)
     for sensor, times in recorder.times.items():
         stamps = sorted(s for s in times.sent if s in times.answered)
@@ -138,38 +129,73 @@ def main(argv: list[str] | None = None) -> int:
             accuracy[sensor] = error_summary(per_frame, len(times.sent))
             errors_over_time[sensor] = (np.array(stamps) - start,
                                         np.array([np.nanmean(e) if np.isfinite(e).any() else np.nan for e in per_frame]))
+    return accuracy, errors_over_time, latency_over_time, start
+
+
+def print_accuracy(accuracy: dict) -> None:
+    print('\nlateral error against the ground truth, rows 4-10 m ahead:')
+    over_label = f'over {MAX_ERROR_TARGET * 100:g} cm'
+    print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {over_label:>10s} {'bias cm':>8s} "
+          f"{'frames with a line':>19s}")
+    for sensor, row in accuracy.items():
+        over = f"{row['over_bound']}/{row['points']}"
+        print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} {over:>10s} "
+              f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
+
+
+def print_guidance(guidance: dict) -> None:
+    print(f"\nguidance (the node's ~/guidance, {guidance['lookahead_m']:g} m ahead, against the truth): "
+          f"lateral error RMSE {guidance['rmse'] * 100:.2f} cm, max {guidance['max'] * 100:.2f} cm over "
+          f"{guidance['frames']} clouds; published on "
+          f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (the first detection is the "
+          "warm-up's, stamped an hour earlier, so the timed replay starts lost; lost when the replay ends)")
+
+
+def draw(figure: Path, bag: Path, urdf: Path, recorder: Recorder, truths: dict, errors_over_time: dict,
+         latency_over_time: dict, start: float) -> None:
+    """One frame from the middle of the replay with each sensor's line, and error and latency over time."""
+    from windrow_centerline.evaluation.plots import demo_figure  # noqa: PLC0415
+
+    ouster = recorder.times.get('ouster')
+    middle = sorted(ouster.answered)[len(ouster.answered) // 2] if ouster and ouster.answered else start
+    lines = {sensor: times.lines[min(times.lines, key=lambda s: abs(s - middle))]
+             for sensor, times in recorder.times.items() if times.lines}
+    demo_figure(figure, one_frame_cloud(bag, urdf, middle), lines, truths.get(middle), errors_over_time,
+                latency_over_time, f'{bag.name}: lateral error and latency')
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
+    parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
+    parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
+    args = parser.parse_args(argv)
+    apply_loopback_environment()
+    try:
+        bag, urdf = ensure_slice(args.out, args.real)
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_demo: {err}', file=sys.stderr)
+        return 2
+    replayed = replay_through_node(bag, urdf, args.out)
+    if replayed is None:
+        return 1
+    report, recorder = replayed
+    print('\nhardware-in-the-loop (after a 1 s warm-up that is not counted):')
+    print(table(report))
+    ok = all(row['dropped'] == 0 and row['frames_in'] > 0 for row in report.values())
+    with open_reader(bag) as reader:
+        truths = read_paths(reader, topics.TRUTH)
+    accuracy, errors_over_time, latency_over_time, start = recorded_accuracy(recorder, truths)
     if accuracy:
-        print('\nlateral error against the ground truth, rows 4-10 m ahead:')
-        over_label = f'over {MAX_ERROR_TARGET * 100:g} cm'
-        print(f"{'sensor':10s} {'RMSE cm':>8s} {'p95 cm':>8s} {'max cm':>8s} {over_label:>10s} {'bias cm':>8s} "
-              f"{'frames with a line':>19s}")
-        for sensor, row in accuracy.items():
-            over = f"{row['over_bound']}/{row['points']}"
-            print(f"{sensor:10s} {row['rmse'] * 100:8.2f} {row['p95'] * 100:8.2f} {row['max'] * 100:8.2f} {over:>10s} "
-                  f"{row['bias'] * 100:8.2f} {row['frames_with_line'] * 100:18.0f}%")
-            ok &= row['rmse'] < MAX_RMSE
+        print_accuracy(accuracy)
+        ok &= all(row['rmse'] < MAX_RMSE for row in accuracy.values())
     guidance = guidance_figures(recorder, truths)
     if guidance:
-        print(f"\nguidance (the node's ~/guidance, {guidance['lookahead_m']:g} m ahead, against the truth): "
-              f"lateral error RMSE {guidance['rmse'] * 100:.2f} cm, max {guidance['max'] * 100:.2f} cm over "
-              f"{guidance['frames']} clouds; published on "
-              f"{guidance['share'] * 100:.0f}% of the clouds; state {guidance['states']} (the first detection is the "
-              "warm-up's, stamped an hour earlier, so the timed replay starts lost; lost when the replay ends)")
+        print_guidance(guidance)
         ok &= guidance['rmse'] < MAX_RMSE
     write_report(report, args.out / 'demo_report.json', args.out / 'demo_report.csv',
                  {'bag': str(bag), 'accuracy': accuracy, 'guidance': guidance})
-    middle = sorted(recorder.times['ouster'].answered)[len(recorder.times['ouster'].answered) // 2] \
-        if recorder.times.get('ouster') and recorder.times['ouster'].answered else start
-    lines = {}
-    for sensor, times in recorder.times.items():
-        if times.lines:
-            nearest = min(times.lines, key=lambda s: abs(s - middle))
-            lines[sensor] = times.lines[nearest]
-    from windrow_centerline.evaluation.plots import demo_figure  # noqa: PLC0415
-
     figure = args.out / 'demo.png'
-    demo_figure(figure, one_frame_cloud(bag, urdf, middle), lines, truths.get(middle), errors_over_time,
-                latency_over_time, f'{bag.name}: lateral error and latency')
+    draw(figure, bag, urdf, recorder, truths, errors_over_time, latency_over_time, start)
     print(f'\nfigure: {figure}   report: {args.out / "demo_report.json"}, {args.out / "demo_report.csv"}')
     print('OK' if ok else 'FAILED: frames dropped or the centerline is far off (see above)')
     return 0 if ok else 1

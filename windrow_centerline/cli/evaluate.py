@@ -20,7 +20,6 @@ import json
 from pathlib import Path
 import sys
 
-
 from windrow_centerline import params
 from windrow_centerline.cli.arguments import sweep_combinations, values_from
 from windrow_centerline.errors import SettingsError, WindrowError

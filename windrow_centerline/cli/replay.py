@@ -9,7 +9,7 @@ from pathlib import Path
 import sys
 import threading
 
-from windrow_centerline import params
+from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.io.files import write_atomically
@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
                         help='HIL at each rate in turn; reports the highest at which no frame was dropped')
     parser.add_argument('--sensor', action='append', default=[], metavar='NAME=TOPIC',
                         help='node sensor NAME listens on TOPIC (defaults: ouster, zed)')
-    parser.add_argument('--node-name', default=params.NODE_NAME)
+    parser.add_argument('--node-name', default=topics.NODE_NAME)
     parser.add_argument('--json', type=Path, help='HIL report as JSON')
     parser.add_argument('--csv', type=Path, help='HIL report as CSV')
     parser.add_argument('--warmup', type=float, default=None,
