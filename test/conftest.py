@@ -61,7 +61,8 @@ def slices(tmp_path_factory, real_dir):
     }
 
 
-SLOW_FOLDERS = ('ros',)  # every test there starts the node in a process of its own or replays to one
+# Every test of these modules starts the node in a process of its own or replays a bag to one.
+SLOW_MODULES = {'test_node', 'test_faults', 'test_guidance_node', 'test_replay'}
 SLOW_FIXTURES = {'slices'}  # simulated and real bag slices, written once per session
 
 
@@ -69,6 +70,6 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Mark `slow` what starts node processes or needs the slices (render-heavy tests carry the
     mark themselves), so `pytest -m "not slow"` is the quick run."""
     for item in items:
-        folder = Path(str(item.fspath)).parent.name
-        if folder in SLOW_FOLDERS or SLOW_FIXTURES & set(getattr(item, 'fixturenames', ())):
+        module = Path(str(item.fspath)).stem
+        if module in SLOW_MODULES or SLOW_FIXTURES & set(getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.slow)

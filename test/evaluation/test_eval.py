@@ -193,6 +193,7 @@ def test_section_summary_by_hand():
     assert lines[0].in_band(8.0, 10.0).crest == pytest.approx([0.4, 0.44])
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 def test_section_tells_an_irregular_windrow_from_a_regular_one(slices, tmp_path):
     from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
     from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
@@ -215,6 +216,7 @@ def eval_command(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
     from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
     from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415

@@ -163,6 +163,7 @@ def test_rows_in_shadow_do_not_reach_the_track():
     np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=1e-3)
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 def test_hundred_metres_of_empty_field_never_detected():
     # 100 m at 10 km/h; both sensors at 3 Hz: 216 frames of stubble, 1 % cross slope, roughness
     scenario = build('empty', 100.0 / (10 / 3.6), seed=8)
@@ -174,6 +175,7 @@ def test_hundred_metres_of_empty_field_never_detected():
     assert guidance_summary(records, scenario.drive.speed)['not_lost_without_windrow'] == 0
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 @pytest.mark.parametrize('odometry', [False, True])
 def test_headland_turn_is_lost_and_detected_guidance_stays_on_the_windrow(odometry):
     # straight on for 2.5 s, then a left turn of 90 degrees in 4 s (radius 7 m at 10 km/h)
@@ -197,6 +199,7 @@ def test_odometry_is_used_while_fresh_then_the_assumed_speed():
     assert follower.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 @pytest.mark.parametrize('jump', [3600.0, -60.0])
 def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
     # A replay's warm-up then its timed run (stamps an hour apart), or a bag looped (a minute
@@ -246,6 +249,7 @@ def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
     assert follower.on_line('ouster', line(0.1), 1.0, 1.05).guidance.lateral == pytest.approx(0.1, abs=0.01)
 
 
+@pytest.mark.slow  # a long simulated drive rendered frame by frame
 def test_guidance_with_a_stereo_clock_five_seconds_behind_is_the_lidars_alone():
     # The curve with the ZED's stamps 5 s behind (its clock not synchronised): the guidance on
     # the Ouster's frames is what the Ouster alone gives, not lost on every other frame.

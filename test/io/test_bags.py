@@ -63,7 +63,7 @@ def test_slice_has_the_datasets_topics_rates_and_truth(slices, kind):
         assert some[:, 1].min() < 0 < 10 < some[:, 1].max()
         assert np.all(np.abs(some[some[:, 1] < 10, 0]) < 1.5)  # within the grid where it is read
         description = next(reader.deserialize(raw, 'std_msgs/msg/String')
-                           for _, _, raw in raw_messages(reader, [topics['/robot_description']]))
+                           for _, _, raw in raw_messages(reader, [connections['/robot_description']]))
         assert '<robot' in description.data and 'os_sensor' in description.data
 
 
@@ -100,6 +100,7 @@ def test_humble_metadata_is_read(slices, tmp_path):
     assert len(cloud_records(bag)) == len(cloud_records(Path(slices['db3']['path'])))
 
 
+@pytest.mark.slow  # simulates and writes slices
 def test_pairing_uses_recording_time_when_the_ouster_stamps_from_its_own_clock(tmp_path):
     bag = tmp_path / 'sensor_clock'
     write_scenario_slice(bag, build('straight', 0.5, 1), 1, 'mcap',
@@ -174,6 +175,7 @@ def test_jazzy_version_9_bags_are_read(tmp_path):
     assert cloud_records(tmp_path / 'jazzy') == [(topics.OUSTER_TOPIC, 5.0, pytest.approx(4.99))]
 
 
+@pytest.mark.slow  # simulates and writes slices
 def test_make_slice_command(tmp_path):
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415

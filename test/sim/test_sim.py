@@ -392,6 +392,7 @@ def test_accuracy_pools_the_errors_of_all_seeds():
     assert len(frames[0].errors) == 2 and len(frames[1].forward) == 2
 
 
+@pytest.mark.slow  # renders several drives
 def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     # The paper's params file scored as 'yours' next to the built-in paper candidate: the same
     # frames and settings, so the same figures (and far from the defaults' on the 6 % slope).
