@@ -99,7 +99,7 @@ def point_cloud(types: MessageTypes, layout: CloudLayout, data: bytes, stamped: 
 def xyz_cloud(types: MessageTypes, points: np.ndarray, stamped: Message) -> Message:
     """An unorganized x y z float32 PointCloud2 of (P, 3) points."""
     count = int(points.shape[0])
-    layout = CloudLayout(1, count, XYZ_FIELDS, XYZ_POINT_STEP, XYZ_POINT_STEP * count, False)
+    layout = CloudLayout(XYZ_FIELDS, XYZ_POINT_STEP, XYZ_POINT_STEP * count, height=1, width=count)
     return point_cloud(types, layout, encode_xyz(points), stamped, is_dense=True)
 
 
