@@ -10,10 +10,12 @@ windrow_centerline:
       input_topic: /zed/zed_node/point_cloud/cloud_registered
     # Sensors whose clouds are stereo depth (stereo_ground_model, noise growing with range squared); the others are LiDARs.
     stereo_sensors: [zed]
-    # URDF with the rig extrinsics; empty: robot_description, else the packaged rig URDF.
+    # URDF with the rig extrinsics; empty: the robot_description parameter, else the /robot_description topic.
     urdf_file: ''
     # URDF text (as robot_state_publisher takes it), used when urdf_file is empty.
     robot_description: ''
+    # Without urdf_file and robot_description: how long [s] to wait for /robot_description before the packaged rig is used.
+    robot_description_timeout: 5.0
     # Vehicle frame the grid and all outputs are in.
     target_frame: base_link
     # Target-frame axis pointing forward: y (Vario 700 base_link, x lateral) or x (REP-103, y lateral).

@@ -31,6 +31,9 @@ def test_wheel_installs_share_files(wheel, repo):
     assert data + 'windrow_centerline/package.xml' in names
     for config in (repo / 'config').iterdir():
         assert f'{data}windrow_centerline/config/{config.name}' in names
+    for launch in (repo / 'launch').glob('*.launch.py'):
+        assert f'{data}windrow_centerline/launch/{launch.name}' in names
+    assert 'windrow_centerline/parameters.yaml' in names  # the parameter table the node reads
     entry_points = wheel.read('windrow_centerline-0.1.0.dist-info/entry_points.txt').decode()
     for executable in EXECUTABLES:
         assert f'{executable} = ' in entry_points

@@ -17,12 +17,18 @@ input and frames:
   urdf_file:
     type: string
     default: ""
-    description: "URDF with the rig extrinsics; empty: robot_description, else the packaged rig URDF."
+    description: "URDF with the rig extrinsics; empty: the robot_description parameter, else the /robot_description topic."
     applies: [read_only]
   robot_description:
     type: string
     default: ""
     description: "URDF text (as robot_state_publisher takes it), used when urdf_file is empty."
+    applies: [read_only]
+  robot_description_timeout:
+    type: double
+    default: 5.0
+    description: "Without urdf_file and robot_description: how long [s] to wait for /robot_description before the packaged rig is used."
+    range: [0.0, 600.0]
     applies: [read_only]
   target_frame:
     type: string

@@ -18,6 +18,7 @@ from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, decode_x
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros.compat import SIMULATE_HUMBLE
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.sim.frames import sensor_frame, zed_model_for
 from windrow_centerline.sim.scenarios import build
@@ -45,17 +46,25 @@ def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS, l
                   lent_tilt=None if lent_by is None else lent_by.row_tilt)
 
 
-@pytest.fixture(scope='module')
-def node(ros, tmp_path_factory):
+# The node's tests run twice: with this rclpy's APIs, and with those Humble's rclpy lacks taken
+# away (post-set parameter callbacks, the message info of a subscription callback).
+API_SETS = {'this rclpy': {}, 'as on Humble': {SIMULATE_HUMBLE: '1'}}
+
+
+@pytest.fixture(scope='module', params=list(API_SETS))
+def node(ros, tmp_path_factory, request):
     from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
 
     args = ['-p', f'urdf_file:={URDF}', '-p', 'diagnostics_period:=0.2']
-    with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path_factory.mktemp('node')) as process:
+    env = {**loopback_environment(), **API_SETS[request.param]}
+    with NodeProcess(args, env=env, log_dir=tmp_path_factory.mktemp('node')) as process:
         probe = Probe(TOPICS)
         assert probe.wait_for_node(30.0, process), process.log()
+        probe.humble = bool(API_SETS[request.param])
         yield probe, process
         probe.destroy_node()
     assert 'Traceback' not in process.log()
+    assert ('no post-set parameter callbacks' in process.log()) == bool(API_SETS[request.param])
 
 
 def send(probe, sensor, layout, data, frame_id=None, seconds=None):
@@ -193,6 +202,11 @@ def test_diagnostics_by_value(node):
     assert int(values['messages_processed']) >= 5
     assert 0 < float(values['processing_ms_mean']) <= float(values['processing_ms_max'])
     assert float(values['input_rate_hz']) > 0
+    # the figures that need the message info: counted, or said to be missing (never just absent)
+    if probe.humble:
+        assert values['messages_lost'] == values['transport_ms_mean'] == 'not available on this distribution'
+    else:
+        assert values['messages_lost'] == '0' and float(values['transport_ms_mean']) >= 0
 
 
 def test_refused_parameter_changes_say_why(node):
@@ -339,3 +353,65 @@ def test_unused_field_layouts_are_fine(node):
     data = points.astype('<f8').tobytes()
     _, path = send(probe, 'ouster', layout, data)
     np.testing.assert_allclose(path_xyz(path)[:, 0], -0.2, atol=1e-4)
+
+
+def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
+    # Neither urdf_file nor robot_description: clouds wait (counted, said) for /robot_description,
+    # then follow it, and a newer one replaces it (here with the sensor 10 cm further right).
+    from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
+    from std_msgs.msg import String  # noqa: PLC0415
+
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    rig = config_file(DEFAULT_URDF).read_text()
+    moved = rig.replace('<origin xyz="0.10 0.26 2.98"', '<origin xyz="0.20 0.26 2.98"')
+    assert moved != rig
+    args = ['-p', 'robot_description_timeout:=120.0', '-p', 'diagnostics_period:=0.2']
+    with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
+        probe = Probe(TOPICS, probe_name='rig_probe')
+        latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=QoSReliabilityPolicy.RELIABLE)
+        describe = probe.create_publisher(String, topics.ROBOT_DESCRIPTION, latched)
+        try:
+            assert probe.wait_for_node(30.0, process), process.log()
+            layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
+            probe.publish_cloud('ouster', layout, data, FRAMES['ouster'], 50.0)
+
+            def waiting() -> bool:
+                latest = probe.latest_diagnostics('ouster')
+                return latest is not None and latest[2].get('rejected_waiting_for_robot_description') == '1'
+            assert probe.spin_until(waiting, ANSWER_TIMEOUT), process.log()
+            assert 'waiting for /robot_description' in probe.latest_diagnostics('ouster')[2]['last_rejection']
+            describe.publish(String(data=rig))
+            assert probe.spin_until(lambda: 'rig from /robot_description' in process.log(), ANSWER_TIMEOUT)
+            _, path = send(probe, 'ouster', layout, data)
+            np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+            describe.publish(String(data=moved))
+            assert probe.spin_until(lambda: process.log().count('rig from /robot_description') == 2,
+                                    ANSWER_TIMEOUT)
+            _, path = send(probe, 'ouster', layout, data)
+            shifted = path_xyz(path)[:, 0] - path_xyz(send(probe, 'ouster', layout, data)[1])[:, 0]
+            assert np.all(shifted == 0)  # the same rig cloud after cloud
+            assert np.mean(path_xyz(path)[:, 0]) == pytest.approx(
+                np.mean(expected('ouster', layout, data).centerline.xyz()[:, 0]) + 0.10, abs=0.03)
+            assert 'sensor frame os_sensor resolved' in process.log()
+        finally:
+            probe.destroy_node()
+
+
+def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    with NodeProcess(['-p', 'robot_description_timeout:=0.5', '-p', 'diagnostics_period:=0.2'],
+                     env=loopback_environment(), log_dir=tmp_path) as process:
+        probe = Probe(TOPICS, probe_name='packaged_probe')
+        try:
+            assert probe.wait_for_node(30.0, process), process.log()
+            layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
+            assert probe.spin_until(lambda: 'describes one particular tractor' in process.log(), ANSWER_TIMEOUT)
+            _, path = send(probe, 'ouster', layout, data)
+            np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+            statuses = [s for array in probe.diagnostics for s in array.status if s.name.endswith('extrinsics')]
+            assert statuses and 'describes one particular tractor' in statuses[-1].message
+        finally:
+            probe.destroy_node()

@@ -11,6 +11,8 @@ from typing import Mapping, MutableMapping
 from windrow_centerline.resources import FASTDDS_PROFILE, config_file
 
 DEFAULT_DOMAIN_ID = 73
+# Distributions from before ROS_AUTOMATIC_DISCOVERY_RANGE (Iron): loopback is ROS_LOCALHOST_ONLY=1 there.
+DISTROS_WITH_LOCALHOST_ONLY = ('humble',)
 
 
 def loopback_environment(
@@ -21,6 +23,8 @@ def loopback_environment(
     a profile already set is kept."""
     env = dict(os.environ if base is None else base)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    if env.get('ROS_DISTRO') in DISTROS_WITH_LOCALHOST_ONLY:  # they know no discovery range
+        env['ROS_LOCALHOST_ONLY'] = '1'
     if domain_id is not None:
         env['ROS_DOMAIN_ID'] = str(domain_id)
     env.setdefault('ROS_DOMAIN_ID', str(DEFAULT_DOMAIN_ID))

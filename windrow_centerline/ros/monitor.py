@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections import Counter, deque
 from dataclasses import dataclass, field
 
+# What a figure reads where rclpy does not give what it needs (Humble: no message info).
+NOT_AVAILABLE = 'not available on this distribution'
 # Level names match diagnostic_msgs/DiagnosticStatus (OK=0, WARN=1, ERROR=2, STALE=3).
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
@@ -35,6 +37,7 @@ class SensorMonitor:
     stamps_backwards: int = 0
     largest_jump_back: float = 0.0
     transport_ms: deque = field(default_factory=deque)
+    message_info: bool = True  # whether rclpy hands the callback the publisher's sequence and times
 
     def _push(self, queue: deque, value: float) -> None:
         queue.append(value)
@@ -107,14 +110,17 @@ class SensorMonitor:
             'messages_processed': str(self.processed),
             'messages_rejected': str(sum(self.rejected.values())),
         }
+        unknown = None if self.message_info else NOT_AVAILABLE
         values.update({
-            'messages_lost': str(self.lost),
-            'publisher_restarts': str(self.publisher_restarts),
+            'messages_lost': unknown or str(self.lost),
+            'publisher_restarts': unknown or str(self.publisher_restarts),
             'stamps_repeated': str(self.stamps_repeated),
             'stamps_backwards': str(self.stamps_backwards),
             'largest_stamp_jump_back_s': f'{self.largest_jump_back:.3f}',
         })
-        if self.transport_ms:
+        if unknown:
+            values['transport_ms_mean'] = unknown
+        elif self.transport_ms:
             values['transport_ms_mean'] = f'{sum(self.transport_ms) / len(self.transport_ms):.3f}'
         for stage, recent in self.stage_ms.items():
             values[f'stage_ms_{stage}'] = f'{sum(recent) / len(recent):.3f}'

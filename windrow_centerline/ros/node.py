@@ -47,7 +47,7 @@ from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.ros import messages
+from windrow_centerline.ros import compat, messages
 from windrow_centerline.ros.monitor import SensorMonitor
 
 _ROS_TYPES = {
@@ -92,12 +92,19 @@ class StartupError(WindrowError):
     """Configuration that keeps the node from starting; the message says what to fix."""
 
 
-def load_extrinsics(urdf_file: str, robot_description: str) -> UrdfTree:
-    if urdf_file:
-        return load_urdf(urdf_file)
-    if robot_description:
-        return parse_urdf(robot_description, 'robot_description')
-    return load_urdf(config_file(DEFAULT_URDF))
+class WaitingForRig(UrdfError):
+    """No extrinsics yet: neither urdf_file nor robot_description is set, and no /robot_description came."""
+
+
+PACKAGED_RIG_WARNING = ('the packaged URDF is used: it describes one particular tractor (the Leipzig Vario 700 '
+                        'rig); set urdf_file or publish /robot_description for yours')
+
+
+def checked_rig(tree: UrdfTree, target_frame: str) -> UrdfTree:
+    if not tree.has_frame(target_frame):
+        msg = f"target_frame '{target_frame}' is not in {tree.source}; frames there: {', '.join(tree.frames())}"
+        raise UrdfError(msg)
+    return tree
 
 
 class WindrowCenterlineNode(Node):
@@ -124,17 +131,26 @@ class WindrowCenterlineNode(Node):
         except SettingsError as err:
             raise StartupError(f'invalid parameters: {err}') from err
         self.target_frame: str = values['target_frame']
+        # the rig: urdf_file, else the robot_description parameter, else the /robot_description topic
+        # (the packaged rig after robot_description_timeout without one)
+        self.urdf: UrdfTree | None = None
+        self.rig_note = ''  # what the extrinsics diagnostics warn of
         try:
-            self.urdf = load_extrinsics(values['urdf_file'], values['robot_description'])
+            if values['urdf_file']:
+                self.urdf = checked_rig(load_urdf(values['urdf_file']), self.target_frame)
+            elif values['robot_description']:
+                self.urdf = checked_rig(parse_urdf(values['robot_description'], 'robot_description'), self.target_frame)
         except UrdfError as err:
             raise StartupError(f'{err} (set urdf_file to the rig URDF)') from err
-        for warning in self.urdf.warnings:
+        for warning in self.urdf.warnings if self.urdf else ():
             self.get_logger().warning(warning)
-        if not self.urdf.has_frame(self.target_frame):
-            raise StartupError(
-                f"target_frame '{self.target_frame}' is not in {self.urdf.source}; "
-                f"frames there: {', '.join(self.urdf.frames())}")
         self._extrinsics: dict[str, RigidTransform | UrdfError] = {}
+        if self.urdf is None:
+            latched_in = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+                                    reliability=QoSReliabilityPolicy.RELIABLE)
+            self.create_subscription(String, topics.ROBOT_DESCRIPTION, self.on_robot_description, latched_in)
+            self.rig_note = f'waiting for {topics.ROBOT_DESCRIPTION}'
+            self.rig_timer = self.create_timer(values['robot_description_timeout'], self.on_robot_description_timeout)
         # urdf_file is watched: a changed file is reloaded, a missing or broken one keeps the last good
         self.urdf_file: str = values['urdf_file']
         self.urdf_stamp = self._file_stamp(self.urdf_file)
@@ -164,8 +180,12 @@ class WindrowCenterlineNode(Node):
             self.sensors[sensor] = state
             topic = values[params.sensor_topic_param(sensor)]
             # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
-            self.create_subscription(
-                PointCloud2, topic, lambda raw, info, s=state: self.on_cloud(s, raw, info), qos, raw=True)
+            if compat.has_message_info():
+                callback = lambda raw, info, s=state: self.on_cloud(s, raw, info)  # noqa: E731
+            else:  # Humble: the message only; its sequence numbers and transport time are not known
+                callback = lambda raw, s=state: self.on_cloud(s, raw)  # noqa: E731
+                state.monitor.message_info = False
+            self.create_subscription(PointCloud2, topic, callback, qos, raw=True)
             kind = 'stereo' if sensor in self.settings.stereo_sensors else 'LiDAR'
             self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
                                    f'{self.settings.for_sensor(sensor).ground_model})')
@@ -193,10 +213,17 @@ class WindrowCenterlineNode(Node):
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
         self._warm_up()
-        self.add_on_set_parameters_callback(self.validate_parameters)
-        self.add_post_set_parameters_callback(self.apply_parameters)
+        self._pending_changes: list[Parameter] = []  # validated and set, not yet applied (Humble)
+        if compat.has_post_set_parameters_callback():
+            self.add_on_set_parameters_callback(self.validate_parameters)
+            self.add_post_set_parameters_callback(self.apply_parameters)
+        else:  # Humble: applied from the next cloud or diagnostics tick, once rclpy has set them
+            self.add_on_set_parameters_callback(self.validate_and_defer)
+            self.get_logger().info('rclpy has no post-set parameter callbacks: changes apply from the next cloud')
+        rig = self.urdf.source if self.urdf else f'the {topics.ROBOT_DESCRIPTION} topic, when it comes'
         self.get_logger().info(
-            f'extrinsics from {self.urdf.source}, target_frame {self.target_frame}, grid '
+            f'extrinsics from {rig}, '
+            f'target_frame {self.target_frame}, grid '
             f'x [{self.settings.x_min}, {self.settings.x_max}] y [{self.settings.y_min}, '
             f'{self.settings.y_max}], forward axis {self.settings.forward_axis}')
 
@@ -239,6 +266,19 @@ class WindrowCenterlineNode(Node):
             return SetParametersResult(successful=False, reason=str(err))
         return SetParametersResult(successful=True)
 
+    def validate_and_defer(self, changes: list[Parameter]) -> SetParametersResult:
+        """Humble's one callback: validate as validate_parameters; a valid change is applied by
+        apply_pending once rclpy has set it."""
+        result = self.validate_parameters(changes)
+        if result.successful:
+            self._pending_changes.extend(changes)
+        return result
+
+    def apply_pending(self) -> None:
+        if self._pending_changes:
+            changes, self._pending_changes = self._pending_changes, []
+            self.apply_parameters(changes)
+
     def apply_parameters(self, changes: list[Parameter]) -> None:
         values = self._values_with([])
         self.settings = params.DetectorSettings.from_values(values)
@@ -252,12 +292,17 @@ class WindrowCenterlineNode(Node):
     # ----- clouds ------------------------------------------------------------------------
 
     def extrinsics(self, frame: str) -> RigidTransform:
+        if frame == self.target_frame:  # already in the target frame: no extrinsics needed
+            return RigidTransform.identity()
+        if self.urdf is None:
+            raise WaitingForRig(f'waiting for {topics.ROBOT_DESCRIPTION} (or set urdf_file)')
         cached = self._extrinsics.get(frame)
         if cached is None:
             try:
                 if not frame:
                     raise UrdfError('cloud has an empty header.frame_id')
                 cached = self.urdf.transform(self.target_frame, frame)
+                self.get_logger().info(f'sensor frame {frame} resolved in {self.urdf.source}')
             except UrdfError as err:
                 cached = err
             self._extrinsics[frame] = cached
@@ -265,9 +310,36 @@ class WindrowCenterlineNode(Node):
             raise cached
         return cached
 
+    def use_rig(self, tree: UrdfTree, note: str = '') -> None:
+        """New extrinsics from the next cloud on."""
+        self.urdf, self._extrinsics, self.rig_note = tree, {}, note
+        self.urdf_reloads += 1
+        for warning in tree.warnings:
+            self.get_logger().warning(warning)
+
+    def on_robot_description(self, message: String) -> None:
+        """The rig as robot_state_publisher publishes it; a newer one replaces the last."""
+        try:
+            tree = checked_rig(parse_urdf(message.data, topics.ROBOT_DESCRIPTION), self.target_frame)
+        except UrdfError as err:
+            self.rig_note = f'{err}; ' + ('still using the extrinsics before' if self.urdf else 'still waiting')
+            self.get_logger().error(self.rig_note)
+            return
+        self.rig_timer.cancel()
+        self.use_rig(tree)
+        self.get_logger().info(f'rig from {topics.ROBOT_DESCRIPTION}: {len(tree.frames())} frames')
+
+    def on_robot_description_timeout(self) -> None:
+        self.rig_timer.cancel()
+        if self.urdf is None:
+            self.use_rig(load_urdf(config_file(DEFAULT_URDF)), f'no {topics.ROBOT_DESCRIPTION} came: '
+                         + PACKAGED_RIG_WARNING)
+            self.get_logger().warning(self.rig_note)
+
     def on_cloud(self, sensor: SensorState, raw: bytes, info: dict | None = None) -> None:
         """One serialized PointCloud2 of ``sensor`` (``info``: rclpy's message info)."""
         started = time.perf_counter()
+        self.apply_pending()
         sensor.monitor.on_input(time.monotonic())
         if info:
             sensor.monitor.on_sequence(info.get('publication_sequence_number'))
@@ -291,7 +363,8 @@ class WindrowCenterlineNode(Node):
             else:
                 sensor.monitor.ground = settings.ground_model
         except WindrowError as err:
-            reason = 'frame' if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other'
+            reason = ('waiting_for_robot_description' if isinstance(err, WaitingForRig) else 'frame'
+                      if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other')
             self._reject(sensor, reason, str(err))
             return
         except Exception as err:  # noqa: BLE001 - the node must outlive any one bad message
@@ -417,14 +490,17 @@ class WindrowCenterlineNode(Node):
                                           f'{state}: {windrow.reason}', values)
 
     def publish_diagnostics(self) -> None:
+        self.apply_pending()
         self.check_urdf()
         now = time.monotonic()
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
+        source = self.urdf.source if self.urdf else topics.ROBOT_DESCRIPTION
+        problem = self.urdf_problem or self.rig_note
         array.status.append(messages.diagnostic_status(
-            f'{self.get_name()}: extrinsics', self.urdf.source, 1 if self.urdf_problem else 0,
-            self.urdf_problem or f'{len(self._extrinsics)} sensor frames resolved',
-            {'source': self.urdf.source, 'target_frame': self.target_frame, 'reloads': str(self.urdf_reloads),
+            f'{self.get_name()}: extrinsics', source, 1 if problem else 0,
+            problem or f'{len(self._extrinsics)} sensor frames resolved',
+            {'source': source, 'target_frame': self.target_frame, 'reloads': str(self.urdf_reloads),
              **{f'frame_{frame}': ('ok' if isinstance(t, RigidTransform) else str(t))
                 for frame, t in self._extrinsics.items()}}))
         array.status.append(self.guidance_status(now))

@@ -1,0 +1,76 @@
+"""The launch files and the RViz view, checked without the launch package (no wheel of it exists):
+they import only launch and launch_ros, name executables and parameters that exist, install, and
+the view shows topics the node and the drivers publish."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+import re
+
+import pytest
+import yaml
+
+from windrow_centerline import params, topics
+
+REPO = Path(__file__).resolve().parents[1]
+LAUNCH_FILES = sorted((REPO / 'launch').glob('*.launch.py'))
+
+
+def entry_points() -> set[str]:
+    return set(re.findall(r"'(windrow_centerline_\w+) = ", (REPO / 'setup.py').read_text()))
+
+
+def calls(tree: ast.AST, name: str) -> list[ast.Call]:
+    return [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, 'id', None) == name]
+
+
+def keyword(call: ast.Call, name: str) -> ast.expr | None:
+    return next((k.value for k in call.keywords if k.arg == name), None)
+
+
+def test_there_are_the_two_launch_files():
+    assert [p.name for p in LAUNCH_FILES] == ['windrow_centerline.launch.py', 'windrow_centerline_replay.launch.py']
+
+
+@pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
+def test_launch_file_imports_only_launch_and_names_what_exists(path):
+    tree = ast.parse(path.read_text())
+    imported = {n.module.split('.')[0] for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    imported |= {a.name.split('.')[0] for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert imported <= {'launch', 'launch_ros'}, imported
+    assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description' for n in tree.body)
+    constants = {n.targets[0].id: n.value.value for n in tree.body
+                 if isinstance(n, ast.Assign) and isinstance(n.value, ast.Constant)}
+
+    def value(expr: ast.expr) -> object:
+        return constants[expr.id] if isinstance(expr, ast.Name) else ast.literal_eval(expr)
+
+    ours = [c for c in calls(tree, 'Node') if value(keyword(c, 'package')) == 'windrow_centerline']
+    assert ours, 'no node of this package'
+    for node in ours:
+        assert value(keyword(node, 'executable')) in entry_points()
+        for item in ast.walk(keyword(node, 'parameters')):
+            if isinstance(item, ast.Dict):
+                for key in item.keys:
+                    assert ast.literal_eval(key) in params.SPECS, ast.literal_eval(key)
+    named = [s.value for s in ast.walk(tree) if isinstance(s, ast.Constant) and isinstance(s.value, str)]
+    for executable in (s for s in named if s.startswith('windrow_centerline_') and ' ' not in s):
+        assert executable in entry_points(), executable
+    for config in ('windrow_centerline.yaml', 'fastdds_large_clouds.xml', 'windrow_centerline.rviz'):
+        if config in named:
+            assert (REPO / 'config' / config).is_file()
+
+
+def test_setup_installs_the_launch_files():
+    assert "('share/' + package_name + '/launch', glob('launch/*.launch.py'))" in (REPO / 'setup.py').read_text()
+
+
+def test_the_rviz_view_shows_our_topics():
+    view = yaml.safe_load((REPO / 'config' / 'windrow_centerline.rviz').read_text())
+    manager = view['Visualization Manager']
+    assert manager['Global Options']['Fixed Frame'] == 'base_link'
+    shown = {d['Topic']['Value'] for d in manager['Displays'] if 'Topic' in d}
+    node_topics = {topics.of_node(t) for t in (topics.centerline('ouster'), topics.centerline('zed'), topics.FUSED,
+                                               topics.TRACKED, topics.MARKERS, topics.GUIDANCE)}
+    assert shown == node_topics | set(topics.DEFAULT_SENSOR_TOPICS.values())

@@ -1,0 +1,31 @@
+"""What the running rclpy offers of the APIs that came after Humble, detected once.
+
+Humble's rclpy (3.3) has no post-set parameter callbacks and hands a subscription callback the
+message only, without its MessageInfo (publisher sequence number, transport time). The node asks
+here and falls back: parameters are still validated as a whole and applied atomically, and the
+figures that need the message info say they are not available.
+"""
+
+from __future__ import annotations
+
+import os
+
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+# Tests set this to run the node as Humble's rclpy would, on a newer one.
+SIMULATE_HUMBLE = 'WINDROW_SIMULATE_HUMBLE'
+
+
+def _simulated() -> bool:
+    return os.environ.get(SIMULATE_HUMBLE) == '1'
+
+
+def has_post_set_parameters_callback() -> bool:
+    """Whether parameters can be applied after they are set (Iron and newer)."""
+    return hasattr(Node, 'add_post_set_parameters_callback') and not _simulated()
+
+
+def has_message_info() -> bool:
+    """Whether a subscription callback can take the MessageInfo as its second argument (Iron and newer)."""
+    return hasattr(Subscription, 'CallbackType') and not _simulated()
