@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test benchmark hil soak guidance params clean
+.PHONY: demo test test-main test-kilted test-oldest benchmark hil soak guidance params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -17,8 +17,38 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(VENV)/bin/windrow_centerline_demo
 
-test: $(STAMP)
+# The whole suite: everything on the pinned Jazzy wheels, the node once more on Kilted's, the core
+# once more with the oldest numpy and matplotlib (each environment made on first use).
+test: test-main test-kilted test-oldest
+
+test-main: $(STAMP)
 	$(PY) -m pytest
+
+KILTED := .venv-kilted
+OLDEST := .venv-oldest
+
+$(KILTED)/.installed: requirements-kilted.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(KILTED)
+	$(KILTED)/bin/python -m pip install --quiet --upgrade "pip>=23"
+	$(KILTED)/bin/python -m pip install --quiet -r requirements-kilted.txt
+	$(KILTED)/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+$(OLDEST)/.installed: requirements-oldest.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv $(OLDEST)
+	$(OLDEST)/bin/python -m pip install --quiet --upgrade "pip>=23"
+	$(OLDEST)/bin/python -m pip install --quiet -r requirements-oldest.txt
+	$(OLDEST)/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+	touch $@
+
+test-kilted: $(KILTED)/.installed
+	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py
+
+# no ROS there: the layers below ros/ and the tests that need nothing of ROS
+test-oldest: $(OLDEST)/.installed
+	$(OLDEST)/bin/python -m pytest -m "not slow" test/detection test/guidance test/sim test/evaluation \
+	    test/io/test_cloud.py test/io/test_urdf.py test/io/test_bags.py test/io/test_bag_errors.py \
+	    test/test_params.py test/test_layering.py test/test_docs.py
 
 benchmark: $(STAMP)
 	$(VENV)/bin/windrow_centerline_benchmark --real ../shared/real
@@ -42,4 +72,4 @@ params: $(STAMP)
 	$(VENV)/bin/windrow_centerline_params --update-table docs/parameters.md
 
 clean:
-	rm -rf $(VENV) build *.egg-info
+	rm -rf $(VENV) $(KILTED) $(OLDEST) build *.egg-info

@@ -363,3 +363,52 @@ def test_seed_spread_by_hand():
     assert compared['spread'] == pytest.approx([0.01, 0.03])
     same = rmse_difference(reference, reference)
     assert same['difference'] == 0.0 and same['spread'] == [0.0, 0.0]
+
+
+def _quaternion_matrix(q) -> np.ndarray:
+    x, y, z, w = q.x, q.y, q.z, q.w
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def _decoded(folder: Path) -> dict[str, list]:
+    """Every message of the bag's mcap file, decoded by the mcap reader Foxglove's tools use."""
+    from mcap.reader import make_reader  # noqa: PLC0415
+    from mcap_ros2.decoder import DecoderFactory  # noqa: PLC0415
+
+    out: dict[str, list] = {}
+    with open(folder / f'{folder.name}.mcap', 'rb') as stream:
+        for _, channel, _, decoded in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            out.setdefault(channel.topic, []).append(decoded)
+    return out
+
+
+def test_results_bag_and_slice_open_in_the_viewers_readers(slices, tmp_path):
+    # the mcap readers (as Foxglove reads a file) decode every message of the simulated slice and
+    # of its results bag; /tf_static links each cloud's frame to base_link as the URDF does
+    from windrow_centerline.io.urdf import load_urdf  # noqa: PLC0415
+    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
+
+    source = Path(slices['mcap']['path'])
+    result = eval_command(source, '--out', tmp_path / 'results.mcap')
+    assert result.returncode == 0, result.stderr
+    tree = load_urdf(config_file(DEFAULT_URDF))
+    for folder in (source, tmp_path / 'results'):
+        messages = _decoded(folder)
+        links = {t.child_frame_id: (t.header.frame_id, t.transform) for t in messages['/tf_static'][0].transforms}
+        for cloud_topic, frame in (('/ouster/points', 'os_sensor'), ('/zed/zed_node/point_cloud/cloud_registered',
+                                                                   'zed_left_camera_frame')):
+            assert messages[cloud_topic][0].header.frame_id == frame
+            chain, at = np.eye(4), frame
+            while at != 'base_link':
+                parent, transform = links[at]
+                step = np.eye(4)
+                step[:3, :3] = _quaternion_matrix(transform.rotation)
+                step[:3, 3] = [transform.translation.x, transform.translation.y, transform.translation.z]
+                chain, at = step @ chain, parent
+            np.testing.assert_allclose(chain, tree.transform('base_link', frame).matrix(), atol=1e-9)
+    truth_in, truth_out = (len(_decoded(f)['/ground_truth/centerline']) for f in (source, tmp_path / 'results'))
+    assert truth_out == truth_in > 0  # the truth comes along
+    assert len(messages['/windrow_centerline/markers']) == len(messages['/ouster/points']) + len(
+        messages['/zed/zed_node/point_cloud/cloud_registered'])

@@ -117,7 +117,8 @@ def test_empty_cloud():
 
 
 def test_rclpy_message_data_is_read_in_place():
-    from std_msgs.msg import Header  # noqa: PLC0415
+    # the core's own environment (the oldest numpy, no ROS) has no rclpy: there this one is not for it
+    Header = pytest.importorskip('std_msgs.msg', reason='ROS message packages absent (the core-only run)').Header
 
     from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
 

@@ -366,9 +366,10 @@ def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
     rig = config_file(DEFAULT_URDF).read_text()
     moved = rig.replace('<origin xyz="0.10 0.26 2.98"', '<origin xyz="0.20 0.26 2.98"')
     assert moved != rig
-    args = ['-p', 'robot_description_timeout:=120.0', '-p', 'diagnostics_period:=0.2']
+    # a node name of its own: the module's other node is running too
+    args = ['-r', '__node:=rig_node', '-p', 'robot_description_timeout:=120.0', '-p', 'diagnostics_period:=0.2']
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
-        probe = Probe(TOPICS, probe_name='rig_probe')
+        probe = Probe(TOPICS, node_name='rig_node', probe_name='rig_probe')
         latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=QoSReliabilityPolicy.RELIABLE)
         describe = probe.create_publisher(String, topics.ROBOT_DESCRIPTION, latched)
@@ -402,16 +403,16 @@ def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
 def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
     from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
 
-    with NodeProcess(['-p', 'robot_description_timeout:=0.5', '-p', 'diagnostics_period:=0.2'],
-                     env=loopback_environment(), log_dir=tmp_path) as process:
-        probe = Probe(TOPICS, probe_name='packaged_probe')
+    args = ['-r', '__node:=packaged_node', '-p', 'robot_description_timeout:=0.5', '-p', 'diagnostics_period:=0.2']
+    with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
+        probe = Probe(TOPICS, node_name='packaged_node', probe_name='packaged_probe')
         try:
             assert probe.wait_for_node(30.0, process), process.log()
             layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
             assert probe.spin_until(lambda: 'describes one particular tractor' in process.log(), ANSWER_TIMEOUT)
             _, path = send(probe, 'ouster', layout, data)
             np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
-            statuses = [s for array in probe.diagnostics for s in array.status if s.name.endswith('extrinsics')]
+            statuses = [s for array in probe.diagnostics for s in array.status if s.name == 'packaged_node: extrinsics']
             assert statuses and 'describes one particular tractor' in statuses[-1].message
         finally:
             probe.destroy_node()

@@ -22,7 +22,8 @@ from windrow_centerline.evaluation.metrics import (
     error_summary,
     lateral_errors,
 )
-from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, pair_by_time
+from windrow_centerline.io import bagwrite, messages
+from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, open_reader, pair_by_time, raw_messages
 from windrow_centerline.params import DetectorSettings
 
 PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
@@ -179,8 +180,6 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
     """The input clouds with the rig, each frame's centerline and markers as the node publishes
     them, and the pair scores, as a bag to open in Foxglove or RViz. Returns the number of result
     messages written."""
-    from windrow_centerline.io import bagwrite, messages  # noqa: PLC0415
-
     types = bagwrite.TYPES
     by_stamp = {(f.sensor, round(f.stamp, 6)): f for f in lines}
     sensors = sorted({f.sensor for f in lines})
@@ -213,7 +212,18 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
                 out.write(topics.of_node(topics.AGREEMENT, node_name), int(max(ouster.recorded, zed.recorded) * 1e9),
                           messages.float64(types, value))
                 written += 1
+        _copy_truth(bag, out)
     return written
+
+
+def _copy_truth(bag: Path, out: bagwrite.BagOutput) -> None:
+    """The simulator's ground-truth Paths of the input, as they are (to see the lines against them)."""
+    with open_reader(bag) as reader:
+        truth = [c for c in reader.connections if c.topic in (topics.TRUTH, *topics.TRUTH_EDGES)]
+        for connection in truth:
+            out.add(connection.topic, connection.msgtype, bagwrite.qos(True, 10))
+        for topic, recorded, raw in raw_messages(reader, truth):
+            out.write_raw(topic, recorded, raw)
 
 
 def evaluate_job(job: tuple[str, dict, str | None, str]) -> dict:
