@@ -74,3 +74,21 @@ def test_the_rviz_view_shows_our_topics():
     node_topics = {topics.of_node(t) for t in (topics.centerline('ouster'), topics.centerline('zed'), topics.FUSED,
                                                topics.TRACKED, topics.MARKERS, topics.GUIDANCE)}
     assert shown == node_topics | set(topics.DEFAULT_SENSOR_TOPICS.values())
+
+
+def test_the_foxglove_layout_shows_our_topics():
+    import json  # noqa: PLC0415
+
+    layout = json.loads((REPO / 'config' / 'windrow_centerline.foxglove.json').read_text())
+    panels = layout['configById']
+    assert {panel.split('!')[0] for panel in panels} == {'3D', 'Plot'}
+    known = {topics.of_node(t) for t in (topics.centerline('ouster'), topics.centerline('zed'), topics.FUSED,
+                                         topics.TRACKED, topics.MARKERS, topics.GUIDANCE, topics.LATERAL_ERROR,
+                                         topics.AGREEMENT)} | set(topics.DEFAULT_SENSOR_TOPICS.values()) | {topics.TRUTH}
+    shown = set(panels['3D!windrow']['topics'])
+    plotted = {path['value'].split('.')[0] for name, panel in panels.items() if name.startswith('Plot')
+               for path in panel['paths']}
+    assert shown | plotted <= known, (shown | plotted) - known
+    assert topics.of_node(topics.AGREEMENT) in plotted and topics.of_node(topics.LATERAL_ERROR) in plotted
+    placed = json.dumps(layout['layout'])
+    assert all(name in placed for name in panels)  # every panel is on the page
