@@ -27,18 +27,12 @@ test-main: $(STAMP)
 KILTED := .venv-kilted
 OLDEST := .venv-oldest
 
-$(KILTED)/.installed: requirements-kilted.txt setup.py setup.cfg package.xml
-	$(PYTHON) -m venv $(KILTED)
-	$(KILTED)/bin/python -m pip install --quiet --upgrade "pip>=23"
-	$(KILTED)/bin/python -m pip install --quiet -r requirements-kilted.txt
-	$(KILTED)/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
-	touch $@
-
-$(OLDEST)/.installed: requirements-oldest.txt setup.py setup.cfg package.xml
-	$(PYTHON) -m venv $(OLDEST)
-	$(OLDEST)/bin/python -m pip install --quiet --upgrade "pip>=23"
-	$(OLDEST)/bin/python -m pip install --quiet -r requirements-oldest.txt
-	$(OLDEST)/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
+# one more environment per requirements-NAME.txt, in .venv-NAME
+.venv-%/.installed: requirements-%.txt setup.py setup.cfg package.xml
+	$(PYTHON) -m venv .venv-$*
+	.venv-$*/bin/python -m pip install --quiet --upgrade "pip>=23"
+	.venv-$*/bin/python -m pip install --quiet -r $<
+	.venv-$*/bin/python -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $@
 
 test-kilted: $(KILTED)/.installed
