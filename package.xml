@@ -23,11 +23,11 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend version_gte="1.21">python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend version_gte="3.5">python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>ament_copyright</test_depend>

@@ -15,7 +15,9 @@ setup(
         ('share/' + package_name + '/config', glob('config/*')),
         ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
     ],
-    install_requires=['setuptools', 'numpy', 'pyyaml', 'rosbags'],
+    # the oldest the tests ran with: numpy 1.21.5, matplotlib 3.5.1 (Ubuntu 22.04's)
+    install_requires=['setuptools', 'numpy>=1.21', 'pyyaml', 'rosbags>=0.11'],
+    extras_require={'plots': ['matplotlib>=3.5']},
     zip_safe=True,
     maintainer='windrow_centerline developers',
     maintainer_email='windrow-centerline@users.noreply.github.com',
