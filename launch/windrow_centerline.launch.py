@@ -33,6 +33,7 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('rviz', default_value='false', description='also start RViz2 with the shipped view'),
         SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE',
                                PathJoinSubstitution([share, 'config', 'fastdds_large_clouds.xml'])),
+        SetEnvironmentVariable('OPENBLAS_NUM_THREADS', '1'),  # the core's products are too small to share
         Node(package=PACKAGE, executable='windrow_centerline_node', name='windrow_centerline', output='screen',
              parameters=[params_file, {'urdf_file': urdf_file,
                                        'robot_description': LaunchConfiguration('robot_description')}]),
