@@ -412,3 +412,14 @@ def test_results_bag_and_slice_open_in_the_viewers_readers(slices, tmp_path):
     assert truth_out == truth_in > 0  # the truth comes along
     assert len(messages['/windrow_centerline/markers']) == len(messages['/ouster/points']) + len(
         messages['/zed/zed_node/point_cloud/cloud_registered'])
+
+
+def test_drops_the_node_counted_are_accounted_for():
+    from windrow_centerline.evaluation.hil import unaccounted_drops  # noqa: PLC0415
+
+    def report(dropped: int, counted: int | None) -> dict:
+        return {'ouster': {'dropped': 0, 'counted_lost_by_node': 0},
+                'zed': {'dropped': dropped, 'counted_lost_by_node': counted}}
+    assert unaccounted_drops(report(5, 5)) == {} and unaccounted_drops(report(0, None)) == {}
+    assert unaccounted_drops(report(5, 3)) == {'zed': 2}
+    assert unaccounted_drops(report(5, None)) == {'zed': 5}  # a node that cannot say (Humble) explains none

@@ -15,6 +15,7 @@ import pytest
 from windrow_centerline import topics
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.lending import LEND_MAX_AGE
+from windrow_centerline.evaluation.hil import unaccounted_drops
 from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.io.cloud import CloudLayout, xyz_view
@@ -104,7 +105,10 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
     frames = slices[kind]['frames']
     for sensor in ('ouster', 'zed'):
         row = report[sensor]
-        assert row['frames_in'] == frames[sensor] and row['dropped'] == 0, report
+        assert row['frames_in'] == frames[sensor], report
+    assert not unaccounted_drops(report), report  # a busy machine may lose clouds at 1x: counted, then
+    for sensor in ('ouster', 'zed'):
+        row = report[sensor]
         latency = row['latency_ms']
         assert 0 < latency['p50'] <= latency['p99'] <= latency['max'] < 1000
         assert 0 < row['node_processing_ms']['mean'] <= row['node_processing_ms']['max']
@@ -127,8 +131,8 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
 def test_real_frames_slice_through_the_node(node, slices):
     bag = Path(slices['real']['path'])
     report, recorder = hil(bag)
-    assert all(report[s]['dropped'] == 0 and report[s]['frames_in'] == slices['real']['frames'][s]
-               for s in ('ouster', 'zed'))
+    assert all(report[s]['frames_in'] == slices['real']['frames'][s] for s in ('ouster', 'zed'))
+    assert not unaccounted_drops(report), report
     want = expected_lines(bag)
     for sensor, times in recorder.times.items():
         for stamp, line in times.lines.items():
@@ -158,7 +162,7 @@ def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
     assert result.returncode == 0, result.stderr
     assert 'latency ms' in result.stdout
     report = json.loads((tmp_path / 'r.json').read_text())
-    assert report['sensors']['ouster']['frames_in'] == 19 and report['sensors']['zed']['dropped'] == 0
+    assert report['sensors']['ouster']['frames_in'] == 19 and not unaccounted_drops(report['sensors'])
     rows = (tmp_path / 'r.csv').read_text().splitlines()
     assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
 

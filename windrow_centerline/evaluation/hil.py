@@ -22,6 +22,7 @@ class SensorTimes:
     lines: dict[float, np.ndarray] = field(default_factory=dict)
     node_ms_mean: float = float('nan')
     node_ms_max: float = float('nan')
+    node_lost: int | None = None  # clouds the node counted lost on the way (its diagnostics), if it says
 
     def latencies_ms(self) -> np.ndarray:
         return np.array([(self.answered[s] - self.sent[s]) * 1e3 for s in self.sent if s in self.answered])
@@ -43,8 +44,16 @@ def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dic
             'output_rate_hz': frames_out / duration if duration > 0 else float('nan'),
             'latency_ms': stats,
             'node_processing_ms': {'mean': times.node_ms_mean, 'max': times.node_ms_max},
+            'counted_lost_by_node': times.node_lost,
         }
     return report
+
+
+def unaccounted_drops(report: dict[str, dict]) -> dict[str, int]:
+    """Per sensor, the clouds neither answered nor counted lost by the node (a busy machine drops
+    clouds at 1x and the node says so; a drop it does not count is a fault)."""
+    return {name: row['dropped'] - (row['counted_lost_by_node'] or 0) for name, row in report.items()
+            if row['dropped'] > (row['counted_lost_by_node'] or 0)}
 
 
 def table(report: dict[str, dict]) -> str:

@@ -168,6 +168,8 @@ class Recorder:
                 with self.lock:
                     self.times[sensor].node_ms_mean = float(values.get('processing_ms_mean', 'nan'))
                     self.times[sensor].node_ms_max = float(values.get('processing_ms_max', 'nan'))
+                    lost = values.get('messages_lost', '')
+                    self.times[sensor].node_lost = int(lost) if lost.isdigit() else None
 
     def sent(self, sensor: str, stamp: float, at: float) -> None:
         with self.lock:
