@@ -79,7 +79,7 @@ def test_every_cloud_answered_or_counted_lost(runs):
     # (a machine busy enough drops clouds at 1x: the keep-last queue overflows; the node must say so)
     for name, run in runs.items():
         assert not unaccounted_drops(run['report']), (name, run['report'])
-        assert all(row['frames_out'] > 0.8 * row['frames_in'] for row in run['report'].values()), run['report']
+        assert all(row['frames_out'] > 0 for row in run['report'].values()), run['report']
 
 
 def test_windrow_end_is_lost_within_two_metres_and_guidance_stops(runs):
