@@ -36,7 +36,7 @@ OLDEST := .venv-oldest
 	touch $@
 
 test-kilted: $(KILTED)/.installed
-	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py
+	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py test/ros/test_reference_node.py
 
 # no ROS there: the layers below ros/ and the tests that need nothing of ROS
 test-oldest: $(OLDEST)/.installed

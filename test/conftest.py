@@ -62,7 +62,7 @@ def slices(tmp_path_factory, real_dir):
 
 
 # Every test of these modules starts the node in a process of its own or replays a bag to one.
-SLOW_MODULES = {'test_node', 'test_faults', 'test_guidance_node', 'test_replay'}
+SLOW_MODULES = {'test_node', 'test_faults', 'test_guidance_node', 'test_replay', 'test_reference_node'}
 SLOW_FIXTURES = {'slices'}  # simulated and real bag slices, written once per session
 
 

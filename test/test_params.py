@@ -73,9 +73,12 @@ def test_params_file_loads_back_to_the_defaults(repo):
     import yaml  # noqa: PLC0415 (PyYAML comes with the ROS wheels)
 
     loaded = yaml.safe_load((repo / 'config' / 'windrow_centerline.yaml').read_text())
-    values = loaded['windrow_centerline']['ros__parameters']
+    values = loaded[params.PARAMS_FILE_KEY]['ros__parameters']  # the node in any namespace
     for spec in params.PARAMETERS:
-        assert values[spec.name] == spec.default, spec.name
+        if spec.group == params.REFERENCE_GROUP:
+            assert spec.name not in values, spec.name  # set on the command line only
+        else:
+            assert values[spec.name] == spec.default, spec.name
     assert values['ouster'] == {'input_topic': '/ouster/points'}
 
 

@@ -290,3 +290,30 @@ outputs:
     description: "Period [s] of /diagnostics."
     range: [0.05, 60.0]
     applies: [read_only]
+reference node:
+  input_topic:
+    type: string
+    default: ""
+    description: "Set: the reference node's one-sensor mode on this PointCloud2 topic (the sensor: sensors if it names one, else the namespace); empty: off."
+    applies: [read_only]
+  output_centerline_topic:
+    type: string
+    default: "windrow_centerline"
+    description: "With input_topic: the reference's geometry_msgs/PoseArray centerline (identity orientations, reliable, depth 10)."
+    applies: [read_only]
+  output_ridge_points_topic:
+    type: string
+    default: "ridge_points"
+    description: "With input_topic: the reference's ridge points PointCloud2 (sensor-data QoS, not sent when empty)."
+    applies: [read_only]
+  output_markers_topic:
+    type: string
+    default: "windrow_markers"
+    description: "With input_topic: the reference's MarkerArray (a line strip and a sphere list of the centerline)."
+    applies: [read_only]
+  grid_resolution:
+    type: double
+    default: 0.1
+    description: "Accepted for the reference's launch and params files; unused there and here (cells are x_grid_resolution by y_grid_resolution)."
+    range: [0.0, 1000.0]
+    applies: [read_only]

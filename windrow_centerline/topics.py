@@ -39,6 +39,26 @@ AGREEMENT = '~/agreement'
 DIAGNOSTICS = '/diagnostics'
 
 
+# The reference C++ node (Gunreben et al.): run once per sensor in /ouster and /zed, its outputs
+# relative to that namespace (the defaults of the output_*_topic parameters); its agreement
+# analyzer listens on these two.
+REFERENCE_NODE_NAME = 'windrow_centerline_centroid_node'
+REFERENCE_ANALYZER_TOPICS = {'ouster': '/ouster/windrow_centerline', 'zed': '/zed/windrow_centerline'}
+
+
+def reference_node_keys() -> tuple[str, ...]:
+    """The keys a params file written for the reference node gives its section."""
+    return (REFERENCE_NODE_NAME, f'/**/{REFERENCE_NODE_NAME}', f'/ouster/{REFERENCE_NODE_NAME}',
+            f'/zed/{REFERENCE_NODE_NAME}')
+
+
+def sensor_for_namespace(namespace: str, topic: str) -> str:
+    """The sensor a one-sensor node is named after: its namespace's last part ('/ouster' ->
+    'ouster'); at the root, the one its input topic names."""
+    last = namespace.rstrip('/').rsplit('/', 1)[-1]
+    return last or sensor_for_topic(topic)
+
+
 def centerline(sensor: str) -> str:
     """The node's centerline Path of one sensor."""
     return f'~/{sensor}/centerline'

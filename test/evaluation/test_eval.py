@@ -423,3 +423,11 @@ def test_drops_the_node_counted_are_accounted_for():
     assert unaccounted_drops(report(5, 5)) == {} and unaccounted_drops(report(0, None)) == {}
     assert unaccounted_drops(report(5, 3)) == {'zed': 2}
     assert unaccounted_drops(report(5, None)) == {'zed': 5}  # a node that cannot say (Humble) explains none
+
+
+@pytest.mark.parametrize('key', ['/**/windrow_centerline', 'windrow_centerline_centroid_node',
+                                 '/ouster/windrow_centerline_centroid_node', '/**'])
+def test_params_files_of_this_node_in_any_namespace_and_of_the_reference_node(tmp_path, key):
+    path = tmp_path / 'params.yaml'
+    path.write_text(f'{key}:\n  ros__parameters:\n    y_max: 9.0\n    input_topic: /ouster/points\n')
+    assert params_file_values(path) == {'y_max': 9.0}  # the detector's values only

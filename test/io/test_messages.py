@@ -40,6 +40,10 @@ def stamped(types):
         t, messages.centerline_markers(t, 'ouster', 0, LINE, stamped(t), 0.5))),
     ('markers of no line', 'visualization_msgs/msg/MarkerArray', lambda t: messages.marker_array(
         t, messages.centerline_markers(t, 'zed', 1, LINE[:0], stamped(t), 1.0))),
+    ('reference markers', 'visualization_msgs/msg/MarkerArray', lambda t: messages.marker_array(
+        t, messages.centerline_markers(t, 'ouster', 0, LINE, stamped(t), 1.0, messages.REFERENCE_MARKER_NAMESPACES))),
+    ('pose array', 'geometry_msgs/msg/PoseArray', lambda t: messages.pose_array(t, LINE, stamped(t))),
+    ('empty pose array', 'geometry_msgs/msg/PoseArray', lambda t: messages.pose_array(t, LINE[:0], stamped(t))),
     ('guidance', 'geometry_msgs/msg/PoseStamped', lambda t: messages.pose_at(t, stamped(t), (0.2, 6.0, 0.0), 1.6)),
     ('score', 'std_msgs/msg/Float64', lambda t: messages.float64(t, 0.978)),
 ])
@@ -55,6 +59,12 @@ def test_a_path_is_oriented_along_the_line():
     np.testing.assert_allclose(yaw, np.arctan2(1.0, [0.05, 0.075, 0.1]))  # forward along +y, drifting right
     single = messages.path(bagwrite.TYPES, LINE[:1], stamped(bagwrite.TYPES)).poses[0].pose.orientation
     assert 2 * np.arctan2(single.z, single.w) == pytest.approx(np.pi / 2)  # alone: facing forward
+
+
+def test_the_reference_centerline_is_a_pose_array_of_unturned_poses():
+    poses = messages.pose_array(bagwrite.TYPES, LINE, stamped(bagwrite.TYPES)).poses
+    assert [(p.position.x, p.position.y, p.position.z) for p in poses] == [tuple(point) for point in LINE.tolist()]
+    assert {(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) for p in poses} == {(0, 0, 0, 1)}
 
 
 def test_markers_are_deleted_where_there_is_no_line():

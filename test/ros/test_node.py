@@ -102,6 +102,8 @@ def test_centerline_path_by_value(node):
     np.testing.assert_allclose(xyz[:, 0], 0.2, atol=1e-4)
     np.testing.assert_allclose(xyz[:, 1], np.arange(4.5, 10.0, 1.0))
     np.testing.assert_allclose(xyz, expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+    # two sensors, no input_topic: the reference node's outputs are not published
+    assert probe.count_publishers('/windrow_centerline') == probe.count_publishers('/ridge_points') == 0
     # Straight ahead along +y: yaw 90 degrees.
     for pose in path.poses:
         q = pose.pose.orientation

@@ -42,7 +42,8 @@ def parse_value(name: str, text: str) -> Any:
 
 
 def params_file_values(path: Path) -> dict[str, Any]:
-    """Detector values from a ROS params file (windrow_centerline: or /**: ros__parameters)."""
+    """Detector values from a ROS params file: its section for this node (any namespace), for
+    every node (/**), or for the reference node (its params files carry over)."""
     import yaml  # noqa: PLC0415
 
     try:
@@ -53,7 +54,8 @@ def params_file_values(path: Path) -> dict[str, Any]:
     if not isinstance(document, dict):
         msg = f'{path} is not a params file: its top level is a {type(document).__name__}, not a mapping'
         raise SettingsError(msg)
-    for key in (topics.NODE_NAME, f'/{topics.NODE_NAME}', '/**'):
+    for key in (params.PARAMS_FILE_KEY, topics.NODE_NAME, f'/{topics.NODE_NAME}', '/**',
+                *topics.reference_node_keys()):
         section = document.get(key, {}).get('ros__parameters') if isinstance(document.get(key), dict) else None
         if section is not None:
             return {k: v for k, v in section.items() if k in params.SPECS and params.SPECS[k].detector}

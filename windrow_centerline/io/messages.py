@@ -20,6 +20,8 @@ Message = Any  # an instance of whichever message class the types give
 SENSOR_COLOURS = ((0.0, 1.0, 1.0), (1.0, 0.55, 0.0), (0.6, 1.0, 0.2), (1.0, 0.2, 0.8))
 _MARKER_KINDS = (('centerline', 4, 0.1), ('points', 7, 0.2))  # ns suffix, Marker.LINE_STRIP / SPHERE_LIST, width
 _MARKER_ADD, _MARKER_DELETE = 0, 2
+# The reference node's ns of its line strip and sphere list (ids 0 and 1, as ours).
+REFERENCE_MARKER_NAMESPACES = ('windrow_centerline_centroid', 'windrow_points_centroid')
 
 
 class MessageTypes:
@@ -79,6 +81,14 @@ def path(types: MessageTypes, points: np.ndarray, stamped: Message, forward_axis
     return types('nav_msgs/msg/Path')(header=stamped, poses=poses)
 
 
+def pose_array(types: MessageTypes, points: np.ndarray, stamped: Message) -> Message:
+    """geometry_msgs/PoseArray, one pose per point (K, 3) with the identity orientation (the
+    reference node's centerline)."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return types('geometry_msgs/msg/PoseArray')(
+        header=stamped, poses=[_pose(types, xyz, (0.0, 0.0, 0.0, 1.0)) for xyz in points.tolist()])
+
+
 def pose_at(types: MessageTypes, stamped: Message, xyz: Sequence[float], yaw: float) -> Message:
     """geometry_msgs/PoseStamped at ``xyz``, turned by ``yaw`` about z."""
     return types('geometry_msgs/msg/PoseStamped')(
@@ -104,19 +114,22 @@ def xyz_cloud(types: MessageTypes, points: np.ndarray, stamped: Message) -> Mess
 
 
 def centerline_markers(types: MessageTypes, sensor: str, colour_index: int, points: np.ndarray, stamped: Message,
-                       lifetime: float) -> list[Message]:
+                       lifetime: float, namespaces: tuple[str, str] | None = None) -> list[Message]:
     """A line strip (ns ``<sensor>/centerline``) and a sphere list (``<sensor>/points``) of one
-    sensor's line (K, 3); DELETE markers where it has too few points for one."""
+    sensor's line (K, 3); DELETE markers where it has too few points for one. ``namespaces``:
+    other ns names for the two (the reference node's, REFERENCE_MARKER_NAMESPACES)."""
     red, green, blue = SENSOR_COLOURS[colour_index % len(SENSOR_COLOURS)]
+    if namespaces is None:
+        namespaces = tuple(f'{sensor}/{suffix}' for suffix, _, _ in _MARKER_KINDS)
     point_list = [_point(types, x, y, z) for x, y, z in np.asarray(points, dtype=np.float64).reshape(-1, 3).tolist()]
     whole = int(lifetime)
     vector = types('geometry_msgs/msg/Vector3')
     markers = []
-    for marker_id, (suffix, kind, width) in enumerate(_MARKER_KINDS):
+    for marker_id, ((suffix, kind, width), ns) in enumerate(zip(_MARKER_KINDS, namespaces)):
         shown = len(point_list) >= (2 if suffix == 'centerline' else 1)
         across = width if suffix == 'points' else 0.0  # a sphere's size on all axes, a line's width on x
         markers.append(types('visualization_msgs/msg/Marker')(
-            header=stamped, ns=f'{sensor}/{suffix}', id=marker_id, type=kind,
+            header=stamped, ns=ns, id=marker_id, type=kind,
             action=_MARKER_ADD if shown else _MARKER_DELETE,
             pose=_pose(types, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)),
             scale=vector(x=width, y=across, z=across),

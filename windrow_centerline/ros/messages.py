@@ -8,7 +8,7 @@ from typing import Mapping
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
 import numpy as np
 from sensor_msgs.msg import PointCloud2
@@ -41,6 +41,11 @@ def centerline_path(centerline: Centerline, header: Header) -> Path:
     return build.path(RCLPY, centerline.xyz(), header, centerline.forward_axis)
 
 
+def centerline_pose_array(centerline: Centerline, header: Header) -> PoseArray:
+    """The reference node's centerline: geometry_msgs/PoseArray, identity orientations."""
+    return build.pose_array(RCLPY, centerline.xyz(), header)
+
+
 def guidance_pose(guidance: Guidance, header: Header, forward_axis: str) -> PoseStamped:
     """The look-ahead target, oriented along the windrow there."""
     if forward_axis == 'y':
@@ -54,9 +59,9 @@ def xyz_cloud(points: np.ndarray, header: Header) -> PointCloud2:
 
 
 def centerline_markers(sensor: str, colour_index: int, centerline: Centerline, header: Header,
-                       lifetime: float) -> list[Marker]:
+                       lifetime: float, namespaces: tuple[str, str] | None = None) -> list[Marker]:
     """A line strip and a sphere list for one sensor; DELETE markers when it has no line."""
-    return build.centerline_markers(RCLPY, sensor, colour_index, centerline.xyz(), header, lifetime)
+    return build.centerline_markers(RCLPY, sensor, colour_index, centerline.xyz(), header, lifetime, namespaces)
 
 
 def cloud_message(layout: CloudLayout, data: bytes, header: Header) -> PointCloud2:

@@ -16,7 +16,7 @@ from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Odometry, Path
 import numpy as np
 from rcl_interfaces.msg import (
@@ -29,7 +29,7 @@ from rcl_interfaces.msg import (
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
+from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Float64, Header, String
 from visualization_msgs.msg import MarkerArray
@@ -44,6 +44,7 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import DETECTED, LOST, FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cdr import parse_pointcloud2
+from windrow_centerline.io.messages import REFERENCE_MARKER_NAMESPACES
 from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
@@ -88,6 +89,19 @@ class SensorState:
     latest_stamp: float | None = None
 
 
+@dataclass
+class ReferenceOutputs:
+    """The reference node's three outputs (its topic parameters, QoS and frames), in its one-sensor mode."""
+
+    poses: Any
+    ridge_points: Any
+    markers: Any
+
+
+# Parameters of the reference node that mean nothing here either (it declares them and never reads them).
+REFERENCE_UNUSED = ('grid_resolution',)
+
+
 class StartupError(WindrowError):
     """Configuration that keeps the node from starting; the message says what to fix."""
 
@@ -112,14 +126,23 @@ class WindrowCenterlineNode(Node):
         super().__init__(topics.NODE_NAME, **node_kwargs)
         for spec in params.PARAMETERS:
             self._declare(spec.name, spec.default, descriptor(spec))
-        self.sensor_names: list[str] = list(self.get_parameter('sensors').value)
+        listed: list[str] = list(self.get_parameter('sensors').value)
+        # input_topic set: the reference node's way, one sensor per node in its namespace
+        self.input_topic: str = self.get_parameter('input_topic').value
+        if self.input_topic:
+            self.sensor_names = listed if len(listed) == 1 else [
+                topics.sensor_for_namespace(self.get_namespace(), self.input_topic)]
+        else:
+            self.sensor_names = listed
         if not self.sensor_names or len(set(self.sensor_names)) != len(self.sensor_names):
             raise StartupError(f'sensors must be a non-empty list of distinct names, got {self.sensor_names}')
-        for sensor in self.sensor_names:
+        for sensor in self.sensor_names if not self.input_topic else ():
             name = params.sensor_topic_param(sensor)
             self._declare(name, topics.sensor_topic_default(sensor), ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_STRING, read_only=True,
                 description=f'PointCloud2 input topic of sensor {sensor}.'))
+        # diagnostics name the node with its namespace: one node per sensor publishes there too
+        self.status_prefix = self.get_fully_qualified_name().lstrip('/')
         values = self._current_values()
         for name, value in values.items():
             try:
@@ -178,7 +201,7 @@ class WindrowCenterlineNode(Node):
                 self.create_publisher(PointCloud2, topics.ridge_points(sensor), 5),
             )
             self.sensors[sensor] = state
-            topic = values[params.sensor_topic_param(sensor)]
+            topic = self.input_topic or values[params.sensor_topic_param(sensor)]
             # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
             if compat.has_message_info():
                 callback = lambda raw, info, s=state: self.on_cloud(s, raw, info)  # noqa: E731
@@ -192,6 +215,11 @@ class WindrowCenterlineNode(Node):
         lidars = set(self.sensor_names) - set(self.settings.stereo_sensors)
         if self.settings.stereo_ground_model == 'lidar_rows' and not lidars:
             self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
+        self.reference = self._reference_outputs(values) if self.input_topic else None
+        unused = [spec.name for spec in params.PARAMETERS if spec.group == params.REFERENCE_GROUP
+                  and spec.name != 'input_topic' and values[spec.name] != spec.default]
+        if self.reference is None and unused:
+            self.get_logger().info(f"{', '.join(unused)}: used only in the reference node's mode (input_topic set)")
         self.markers_pub = self.create_publisher(MarkerArray, topics.MARKERS, 10)
         self.fused_pub = self.create_publisher(Path, topics.FUSED, 10)
         self.tracked_pub = self.create_publisher(Path, topics.TRACKED, 10)
@@ -227,6 +255,21 @@ class WindrowCenterlineNode(Node):
             f'x [{self.settings.x_min}, {self.settings.x_max}] y [{self.settings.y_min}, '
             f'{self.settings.y_max}], forward axis {self.settings.forward_axis}')
 
+    def _reference_outputs(self, values: dict[str, Any]) -> ReferenceOutputs:
+        """The reference's publishers, on its topic parameters with its QoS, and what the log says of them."""
+        outputs = ReferenceOutputs(
+            self.create_publisher(PoseArray, values['output_centerline_topic'], 10),
+            self.create_publisher(PointCloud2, values['output_ridge_points_topic'], qos_profile_sensor_data),
+            self.create_publisher(MarkerArray, values['output_markers_topic'], 10))
+        names = [getattr(p, 'topic_name', '') for p in (outputs.poses, outputs.ridge_points, outputs.markers)]
+        self.get_logger().info(
+            f'reference node interface, one sensor ({self.sensor_names[0]}) on {self.input_topic}: PoseArray on '
+            f'{names[0]}, ridge points on {names[1]}, markers on {names[2]}')
+        self.get_logger().info('accepted as the reference accepts them, and meaning nothing here either: '
+                               + ', '.join(f'{name}={values[name]}' for name in REFERENCE_UNUSED)
+                               + ' (the grid is x_grid_resolution by y_grid_resolution)')
+        return outputs
+
     def _warm_up(self) -> None:
         """Run the core and the message builders once, so the first real cloud is not the slow one."""
         from windrow_centerline.sim.synthetic import RidgeScene  # noqa: PLC0415
@@ -235,6 +278,7 @@ class WindrowCenterlineNode(Node):
         detection = detect(points, RigidTransform.identity(), self.settings)
         header = messages.output_header(self.get_clock().now().to_msg(), self.target_frame)
         messages.centerline_path(detection.centerline, header)
+        messages.centerline_pose_array(detection.centerline, header)
         messages.xyz_cloud(detection.ridge_points, header)
         messages.centerline_markers('warmup', 0, detection.centerline, header, 1.0)
 
@@ -354,7 +398,9 @@ class WindrowCenterlineNode(Node):
             points = xyz_view(cloud.layout, cloud.data)
             stages['decode'] = (time.perf_counter() - started) * 1e3
             # Ridge points and markers cost a few ms a cloud: only made when someone listens.
-            want_ridge = self.publish_ridge and sensor.ridge_pub.get_subscription_count() > 0
+            reference = self.reference
+            want_ridge = self.publish_ridge and (sensor.ridge_pub.get_subscription_count() > 0 or (
+                reference is not None and reference.ridge_points.get_subscription_count() > 0))
             processed = self.pipeline.process(sensor.name, points, transform, cloud.stamp, time.monotonic(),
                                               timings=stages, with_ridge=want_ridge)
             if settings.ground_model == 'lidar_rows':
@@ -376,11 +422,14 @@ class WindrowCenterlineNode(Node):
         detection = processed.detection
         centerline = detection.centerline
         sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
-        if want_ridge:
-            sensor.ridge_pub.publish(messages.xyz_cloud(detection.ridge_points, header))
+        ridge = messages.xyz_cloud(detection.ridge_points, header) if want_ridge else None
+        if ridge is not None:
+            sensor.ridge_pub.publish(ridge)
         if self.markers_pub.get_subscription_count() > 0:
             self.markers_pub.publish(MarkerArray(markers=messages.centerline_markers(
                 sensor.name, sensor.colour, centerline, header, self.marker_lifetime)))
+        if reference is not None:
+            self.publish_reference(reference, centerline, ridge, header)
         sensor.latest = centerline
         sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
@@ -390,6 +439,17 @@ class WindrowCenterlineNode(Node):
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
                                     shadowed)
+
+    def publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
+                          header: Header) -> None:
+        """The reference node's outputs of one cloud: its PoseArray always, ridge points when there
+        are any, markers (its ns names, cyan) when someone listens."""
+        reference.poses.publish(messages.centerline_pose_array(centerline, header))
+        if ridge is not None and ridge.width > 0:
+            reference.ridge_points.publish(ridge)
+        if reference.markers.get_subscription_count() > 0:
+            reference.markers.publish(MarkerArray(markers=messages.centerline_markers(
+                self.sensor_names[0], 0, centerline, header, self.marker_lifetime, REFERENCE_MARKER_NAMESPACES)))
 
     def _reject(self, sensor: SensorState, reason: str, text: str) -> None:
         sensor.monitor.on_rejected(reason, text)
@@ -486,7 +546,7 @@ class WindrowCenterlineNode(Node):
             g = result.guidance
             values.update(lateral_error_m=f'{g.lateral:.4f}', heading_error_rad=f'{g.heading:.4f}',
                           curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
-        return messages.diagnostic_status(f'{self.get_name()}: guidance', 'guidance', level,
+        return messages.diagnostic_status(f'{self.status_prefix}: guidance', 'guidance', level,
                                           f'{state}: {windrow.reason}', values)
 
     def publish_diagnostics(self) -> None:
@@ -498,7 +558,7 @@ class WindrowCenterlineNode(Node):
         source = self.urdf.source if self.urdf else topics.ROBOT_DESCRIPTION
         problem = self.urdf_problem or self.rig_note
         array.status.append(messages.diagnostic_status(
-            f'{self.get_name()}: extrinsics', source, 1 if problem else 0,
+            f'{self.status_prefix}: extrinsics', source, 1 if problem else 0,
             problem or f'{len(self._extrinsics)} sensor frames resolved',
             {'source': source, 'target_frame': self.target_frame, 'reloads': str(self.urdf_reloads),
              **{f'frame_{frame}': ('ok' if isinstance(t, RigidTransform) else str(t))
@@ -507,5 +567,5 @@ class WindrowCenterlineNode(Node):
         for sensor in self.sensors.values():
             level, text, values = sensor.monitor.status(now)
             array.status.append(messages.diagnostic_status(
-                f'{self.get_name()}: {sensor.name}', sensor.name, level, text, values))
+                f'{self.status_prefix}: {sensor.name}', sensor.name, level, text, values))
         self.diagnostics_pub.publish(array)
