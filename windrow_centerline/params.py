@@ -201,7 +201,7 @@ DetectorSettings = _settings_class('DetectorSettings', _DetectorRules, 'detector
                                    'Everything the detector needs, validated as a whole; build a new one to change it.')
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=1024)
 def _sensor_settings(settings: DetectorSettings, stereo: bool) -> DetectorSettings:
     # cached: the node asks per cloud, and building settings validates every field
     if not stereo or settings.stereo_ground_model == settings.ground_model:

@@ -211,7 +211,7 @@ def test_accuracy_command_sets_the_irregularity(tmp_path, capsys):
     from windrow_centerline.cli.accuracy import main  # noqa: PLC0415
 
     common = ['--observation', 'perfect', '--scenarios', 'irregular', '--seeds', '0', '1', '--frames', '3',
-              '--candidates', 'default', '--workers', '1']
+              '--candidates', 'default', '--cluster', 'none']
     rmse, lumps = {}, {}
     for label, extra in (('own', []), ('off', ['--meander', '0', '--section', '0'])):
         out = tmp_path / f'{label}.json'
@@ -311,7 +311,7 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
 
     out = tmp_path / 'perfect.json'
     assert main(['--observation', 'perfect', '--scenarios', 'slope', '--seeds', '2', '--frames', '3',
-                 '--seconds', '3', '--workers', '1', '--bands', '--json', str(out)]) == 0
+                 '--seconds', '3', '--cluster', 'none', '--bands', '--json', str(out)]) == 0
     printed = capsys.readouterr().out
     assert 'seen by the true surface' in printed and printed.count('8-10 m') == 6  # each candidate's bands
     figures = json.loads(out.read_text())
@@ -343,7 +343,7 @@ def test_accuracy_command_pools_the_scenario_set(tmp_path, capsys):
 
     out = tmp_path / 'set.json'
     assert main(['--observation', 'perfect', '--scenarios', 'straight', 'slope', '--seeds', '2', '--frames', '2',
-                 '--seconds', '2', '--workers', '1', '--candidates', 'paper', 'default', '--json', str(out)]) == 0
+                 '--seconds', '2', '--cluster', 'none', '--candidates', 'paper', 'default', '--json', str(out)]) == 0
     printed = capsys.readouterr().out
     figures = json.loads(out.read_text())
     for label in ('paper', 'default'):
@@ -400,7 +400,7 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
 
     paper_file = Path(__file__).resolve().parents[2] / 'config' / 'windrow_centerline_paper.yaml'
     out = tmp_path / 'yours.json'
-    quick = ['--scenarios', 'slope', '--seeds', '2', '--frames', '2', '--seconds', '2', '--workers', '1']
+    quick = ['--scenarios', 'slope', '--seeds', '2', '--frames', '2', '--seconds', '2', '--cluster', 'none']
     assert main([*quick, '--candidates', 'paper', 'default', '--params', str(paper_file), '--json', str(out)]) == 0
     figures = json.loads(out.read_text())
     assert list(figures['settings']) == ['paper', 'default', 'yours']
@@ -417,7 +417,7 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     assert figures['settings']['centerline_fit=line'] == {'centerline_fit': 'line', 'ground_model': 'none'}
     # your settings equal to the defaults: no difference to them, over any draw of the seeds
     capsys.readouterr()
-    two_seeds = ['--scenarios', 'slope', '--seeds', '2', '3', '--frames', '2', '--seconds', '2', '--workers', '1']
+    two_seeds = ['--scenarios', 'slope', '--seeds', '2', '3', '--frames', '2', '--seconds', '2', '--cluster', 'none']
     assert main([*two_seeds, '--candidates', 'paper', 'default', '--set', 'fit_residual_sigma=0.02',
                  '--json', str(out)]) == 0
     printed = capsys.readouterr().out
@@ -437,3 +437,20 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     assert 'unknown candidate best' in capsys.readouterr().err
     assert main([*quick, '--set', 'x_grid_resolution=-1']) == 2
     assert 'x_grid_resolution must be >=' in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_accuracy_and_guidance_on_a_dask_cluster_give_the_same_figures(tmp_path):
+    pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
+    from windrow_centerline.cli.accuracy import main as accuracy  # noqa: PLC0415
+    from windrow_centerline.cli.guidance import main as guidance  # noqa: PLC0415
+
+    for tool, args in ((accuracy, ['--scenarios', 'slope', 'curve', '--seeds', '2', '--frames', '2', '--seconds', '2',
+                                   '--candidates', 'default']),
+                       (guidance, ['--scenarios', 'straight', '--seconds', '2', '--empty-metres', '0'])):
+        figures = {}
+        for cluster in ('none', 'local:2'):
+            out = tmp_path / f'{cluster.replace(":", "_")}.json'
+            assert tool([*args, '--cluster', cluster, '--json', str(out)]) == 0
+            figures[cluster] = out.read_text()
+        assert figures['none'] == figures['local:2']

@@ -12,7 +12,6 @@ the method's own error. Settings of one's own (``--params``,
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import json
 from pathlib import Path
 import sys
@@ -25,6 +24,7 @@ from windrow_centerline.cli.arguments import (
     sweep_combinations,
     values_from,
 )
+from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.accuracy import (
     CANDIDATES,
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--bands', action='store_true',
                         help=f'also print the figures per distance band ({bands}; the JSON always has them)')
     add_irregularity_arguments(parser)
-    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--cluster', help=CLUSTER_HELP)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
     irregularity = {'meander': args.meander, 'section': args.section}
@@ -151,8 +151,13 @@ def main(argv: list[str] | None = None) -> int:
     settings = tuple(candidates.values())
     jobs = [(name, args.seconds, seed, args.frames, args.observation, settings, irregularity)
             for seed in args.seeds for name in args.scenarios]
-    with ProcessPoolExecutor(max(1, args.workers)) as pool:
-        results = dict(pool.map(score_scenario, jobs))
+    try:
+        with Runner(args.cluster) as runner:
+            runner.announce()
+            results = dict(runner.map(score_scenario, [(job,) for job in jobs], 'scenario runs'))
+    except WindrowError as err:
+        print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
+        return 2
     summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
     # the targets are set on the scenario set: its frames as one sample, too
     whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []

@@ -2,18 +2,19 @@
 
   windrow_centerline_eval BAG... [--params YAML] [--set NAME=VALUE ...] [--score paper|analyzer]
                           [--json F] [--csv F] [--plots DIR] [--sweep NAME=V1,V2 ...] [--best-params YAML]
+                          [--cluster local[:N]|tcp://HOST:PORT|none] [--chunk SECONDS]
 
 Reads the bags directly (no DDS), runs the node's core with the node's parameters, pairs
 Ouster and ZED frames by recording time (nearest, at most 50 ms apart) and reports the
-agreement score; where a bag carries ground truth, the lateral error against it. A sweep
-evaluates every combination in parallel, ranks by ground-truth RMSE (else by agreement),
-and writes the best as a params file for the node.
+agreement score; where a bag carries ground truth, the lateral error against it. Each cloud
+is read once and every setting of a sweep run on it; the bags go in time chunks to the
+cluster's workers. A sweep ranks by ground-truth RMSE (else by agreement) and writes the
+best as a params file for the node.
 """
 
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import csv
 import io
 import json
@@ -22,8 +23,10 @@ import sys
 
 from windrow_centerline import params
 from windrow_centerline.cli.arguments import sweep_combinations, values_from
+from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.errors import SettingsError, WindrowError
-from windrow_centerline.evaluation.bags import SCORES, evaluate_job, rank
+from windrow_centerline.evaluation.bags import SCORES, rank
+from windrow_centerline.evaluation.sweep import CHUNK_SECONDS, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET
 from windrow_centerline.io.files import write_atomically
 
@@ -103,7 +106,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--score', choices=SCORES, default='paper',
                         help="paper: 1 - |mean lateral offset|; analyzer: 1 - mean ZED-to-nearest-Ouster distance")
     parser.add_argument('--urdf', type=Path, help="rig URDF (default: the bag's /robot_description, else packaged)")
-    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--cluster', help=CLUSTER_HELP)
+    parser.add_argument('--chunk', type=float, metavar='SECONDS',
+                        help=f'recording time per job, so a long bag spreads over the workers (default {CHUNK_SECONDS:g}, '
+                             'shorter where a bag would not give each worker two; 0: a bag a job)')
     parser.add_argument('--json', type=Path)
     parser.add_argument('--csv', type=Path)
     parser.add_argument('--plots', type=Path, metavar='DIR', help='PNGs: score over time, best/worst overlays, histogram')
@@ -121,16 +127,15 @@ def main(argv: list[str] | None = None) -> int:
     except WindrowError as err:
         print(f'windrow_centerline_eval: {err}', file=sys.stderr)
         return 2
-    jobs = [(str(bag), values, str(args.urdf) if args.urdf else None, args.score) for values in combos for bag in args.bags]
-    results = []
     try:
-        with ProcessPoolExecutor(max(1, min(args.workers, len(jobs)))) as pool:
-            for done, result in enumerate(pool.map(evaluate_job, jobs), 1):
-                results.append(result)
-                print(f'\r  evaluated {done} of {len(jobs)}', end='', file=sys.stderr, flush=True)
-        print(file=sys.stderr)
+        with Runner(args.cluster) as runner:
+            results, failed = evaluate(runner, args, combos)
     except WindrowError as err:
-        print(f'\nwindrow_centerline_eval: {err}', file=sys.stderr)
+        print(f'windrow_centerline_eval: {err}', file=sys.stderr)
+        return 2
+    for bag, reason in failed.items():
+        print(f'windrow_centerline_eval: {bag} left out: {reason}', file=sys.stderr)
+    if not results:
         return 2
     if len(combos) == 1:
         for result in results:
@@ -168,7 +173,42 @@ def main(argv: list[str] | None = None) -> int:
         for result in results[:len(args.bags)]:
             evaluation_figures(args.plots / Path(result['bag']).name, result)
         print(f'plots in {args.plots}')
-    return 0
+    return 2 if failed else 0
+
+
+def evaluate(runner: Runner, args: argparse.Namespace, combos: list[dict]) -> tuple[list[dict], dict[str, str]]:
+    """Every bag's chunks through every setting on the runner: the results (settings outer, bags
+    inner) and, per bag that could not be read, why."""
+    runner.announce()
+    failed: dict[str, str] = {}
+    chunks = []
+    planned = [(bag, runner.submit(plan_chunks, str(bag), args.chunk, runner.workers)) for bag in args.bags]
+    for bag, future in planned:  # planned on a worker: a bag it cannot read says so here
+        try:
+            chunks.extend(future.result())
+        except WindrowError as err:
+            failed[str(bag)] = str(err)
+    urdf = str(args.urdf) if args.urdf else None
+    keep_lines = bool(args.plots or args.out)  # only these draw or write the lines themselves
+    jobs = {runner.submit(evaluate_chunk, chunk, combos, urdf, args.score, keep_lines): chunk for chunk in chunks}
+    progress = Progress(sum(chunk.clouds for chunk in chunks), 'clouds')
+    done = []
+    for future in runner.as_completed(jobs):
+        chunk = jobs[future]
+        try:
+            result = future.result()
+        except Exception as err:  # noqa: BLE001 - a bag that fails leaves the others' results
+            failed.setdefault(chunk.bag, f'{type(err).__name__}: {err}' if not isinstance(err, WindrowError) else str(err))
+            progress.advance(chunk.clouds)
+            continue
+        done.append(result)
+        progress.advance(result.clouds)
+    progress.finish()
+    if done:
+        print(f'  peak memory per worker: {max(r.peak_memory_mb for r in done):.0f} MB', file=sys.stderr)
+    by_bag = combine([r for r in done if r.chunk.bag not in failed], len(combos))
+    per_bag = {bag: bag_summaries(results, combos, args.score) for bag, results in by_bag.items()}
+    return [per_bag[str(bag)][index] for index in range(len(combos)) for bag in args.bags if str(bag) in per_bag], failed
 
 
 if __name__ == '__main__':

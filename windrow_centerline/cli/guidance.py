@@ -10,11 +10,11 @@ frames not lost without a windrow in view.
 from __future__ import annotations
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
 import json
 from pathlib import Path
 import sys
 
+from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.guidance import DEFAULT_SET, bag_guidance, scenario_guidance
 from windrow_centerline.sim.scenarios import NAMES
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--seed', type=int, default=3)
     parser.add_argument('--odometry', action='store_true',
                         help="feed the tractor's true speed and yaw rate as odometry (default: vehicle_speed only)")
-    parser.add_argument('--workers', type=int, default=2)
+    parser.add_argument('--cluster', help=CLUSTER_HELP)
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
     if args.bags:
@@ -52,8 +52,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.empty_metres > 0:
             jobs.append(('empty', args.empty_metres / (10 / 3.6), args.seed, args.rate, args.odometry))
     try:
-        with ProcessPoolExecutor(max(1, args.workers)) as pool:
-            results = dict(pool.map(_run, jobs))
+        with Runner(args.cluster) as runner:
+            runner.announce()
+            results = dict(runner.map(_run, [(job,) for job in jobs], 'scenario runs'))
     except (WindrowError, OSError) as err:
         print(f'windrow_centerline_guidance: {err}', file=sys.stderr)
         return 2

@@ -300,18 +300,26 @@ def detect(
     with_ridge: bool = True,
     prior: np.ndarray | None = None,
     lent_tilt: np.ndarray | None = None,
+    grids: MutableMapping[tuple, tuple[RegionPoints, HeightGrid]] | None = None,
 ) -> Detection:
     """The whole detector on one cloud's (..., 3) sensor-frame points.
 
     ``timings``, when given, gets the milliseconds of each stage added under
     'transform', 'grid', 'centroid', 'ridge'. ``prior``: the followed line's lateral position
     per grid row (see row_centroids). ``lent_tilt``: a LiDAR cloud's row_tilt, for
-    ground_model lidar_rows (see GroundLender).
+    ground_model lidar_rows (see GroundLender). ``grids``: the first pass's points and grid of
+    this cloud by grid_key, shared by several settings run on it (filled as they are made).
     """
     clock = _StageClock(timings)
-    region = region_points(points, transform, settings)
-    clock.lap('transform')
-    grid = build_grid(region, settings)
+    key = grid_key(settings)
+    if grids is not None and key in grids:
+        region, grid = grids[key]
+    else:
+        region = region_points(points, transform, settings)
+        clock.lap('transform')
+        grid = build_grid(region, settings)
+        if grids is not None:
+            grids[key] = region, grid
     clock.lap('grid')
     points_in_grid = grid.points_in_grid
 
@@ -333,6 +341,12 @@ def detect(
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
     return Detection(centerline, ridge, points_in_grid, tilt)
+
+
+def grid_key(settings: DetectorSettings) -> tuple:
+    """What the first pass's points and grid depend on: settings equal in it share them."""
+    return (settings.x_min, settings.x_max, settings.y_min, settings.y_max, settings.x_grid_resolution,
+            settings.y_grid_resolution, settings.forward_axis, settings.use_median)
 
 
 def points_near_line(region: RegionPoints, line: Centerline, half_width: float) -> RegionPoints:

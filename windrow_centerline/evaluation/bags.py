@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 import math
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -89,6 +90,59 @@ def pairs(lines: list[FrameLine], first: str = 'ouster', second: str = 'zed') ->
     return [(a[i], b[j]) for i, j in pair_by_time([f.recorded for f in a], [f.recorded for f in b], PAIR_MAX_DIFF)]
 
 
+@dataclass(frozen=True)
+class FrameFigures:
+    """What the summaries need of one frame's line: kept instead of the line and its truth, so a
+    long bag's results stay small."""
+
+    sensor: str
+    stamp: float
+    recorded: float
+    rows: int  # centerline points
+    rows_in_shadow: int | None  # None: the detector did not say
+    lateral: np.ndarray  # (K,) the points' lateral positions
+    forward: np.ndarray  # (K,)
+    errors: np.ndarray | None  # (K,) against the truth (NaN where it has no windrow); None: no truth
+    crest_height: float | None  # mean crest of a frame whose crest variation is known
+    crest_variation: float | None
+
+
+@dataclass(frozen=True)
+class PairFigures:
+    """One Ouster frame and the ZED frame paired with it: the score, and the paper's per band."""
+
+    recorded: float  # the Ouster frame's
+    ouster_stamp: float
+    zed_stamp: float
+    score: float
+    bands: tuple[float | None, ...]  # per DISTANCE_BANDS
+
+
+def frame_figures(frame: FrameLine) -> FrameFigures:
+    line = frame.line.reshape(-1, 3)
+    variation = None if frame.crest is None else crest_variation(line[:, 1], frame.crest)
+    return FrameFigures(frame.sensor, frame.stamp, frame.recorded, len(line),
+                        None if frame.shadowed is None else int(np.count_nonzero(frame.shadowed)),
+                        line[:, 0].copy(), line[:, 1].copy(),
+                        None if frame.truth is None else lateral_errors(line, frame.truth),
+                        None if variation is None else float(np.nanmean(frame.crest)), variation)
+
+
+def pair_figures(lines: list[FrameLine], score: str = 'paper',
+                 keep: Callable[[FrameLine], bool] | None = None) -> list[PairFigures]:
+    """The scored pairs of ``lines`` (pairs without a score are left out; with ``keep``, only the
+    pairs of the Ouster frames it keeps)."""
+    out = []
+    for ouster, zed in pairs(lines):
+        if keep is not None and not keep(ouster):
+            continue
+        value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
+        if value is not None:
+            bands = tuple(paper_score_of(ouster.in_band(low, high), zed.in_band(low, high)) for low, high in DISTANCE_BANDS)
+            out.append(PairFigures(ouster.recorded, ouster.stamp, zed.stamp, value, bands))
+    return out
+
+
 def _stats(values: list[float]) -> dict[str, float]:
     array = np.asarray(values, dtype=np.float64)
     if array.size == 0:
@@ -97,82 +151,86 @@ def _stats(values: list[float]) -> dict[str, float]:
             'min': float(array.min()), 'max': float(array.max())}
 
 
-def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: int = 3) -> dict:
-    """The paper's Section 4.2 summary over the paired frames."""
-    scored = []
-    for ouster, zed in pairs(lines):
-        value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
-        if value is not None:
-            scored.append((value, ouster, zed))
-    ranked = sorted(scored, key=lambda item: item[0])
-    start = min((f.recorded for f in lines), default=0.0)
-    describe = lambda item: {'score': item[0], 'time': item[1].recorded - start, 'recorded': item[1].recorded,  # noqa: E731
-                             'ouster_stamp': item[1].stamp, 'zed_stamp': item[2].stamp}
-    summary = {'score': score, 'frames': len(scored), **_stats([s for s, _, _ in scored]),
-               'worst': [describe(item) for item in ranked[:extremes]],
-               'best': [describe(item) for item in ranked[::-1][:extremes]],
-               'lateral_position': {}, 'bands': {}, 'rows': rows_summary(lines)}
+def agreement_of(frames: list[FrameFigures], scored: list[PairFigures], score: str = 'paper',
+                 extremes: int = 3) -> dict:
+    """The paper's Section 4.2 summary over the scored pairs."""
+    ranked = sorted(scored, key=lambda pair: pair.score)
+    start = min((f.recorded for f in frames), default=0.0)
+    describe = lambda pair: {'score': pair.score, 'time': pair.recorded - start, 'recorded': pair.recorded,  # noqa: E731
+                             'ouster_stamp': pair.ouster_stamp, 'zed_stamp': pair.zed_stamp}
+    summary = {'score': score, 'frames': len(scored), **_stats([p.score for p in scored]),
+               'worst': [describe(p) for p in ranked[:extremes]],
+               'best': [describe(p) for p in ranked[::-1][:extremes]],
+               'lateral_position': {}, 'bands': {}, 'rows': rows_of(frames)}
     for sensor in ('ouster', 'zed'):
-        points = [f.line for f in lines if f.sensor == sensor and len(f.line)]
-        lateral = np.concatenate([p[:, 0] for p in points]) if points else np.empty(0)
+        points = [f.lateral for f in frames if f.sensor == sensor and f.rows]
+        lateral = np.concatenate(points) if points else np.empty(0)
         summary['lateral_position'][sensor] = {'mean': float(lateral.mean()) if lateral.size else float('nan'),
                                                'std': float(lateral.std()) if lateral.size else float('nan')}
-    for low, high in DISTANCE_BANDS:
-        band_scores = []
-        for _, ouster, zed in scored:
-            value = paper_score_of(ouster.in_band(low, high), zed.in_band(low, high))
-            if value is not None:
-                band_scores.append(value)
-        summary['bands'][f'{low:g}-{high:g} m'] = _stats(band_scores)
-    summary['series'] = [(item[1].recorded, item[0]) for item in scored]
+    for band, (low, high) in enumerate(DISTANCE_BANDS):
+        summary['bands'][f'{low:g}-{high:g} m'] = _stats([p.bands[band] for p in scored if p.bands[band] is not None])
+    summary['series'] = [(p.recorded, p.score) for p in scored]
     return summary
 
 
-def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
+def rows_of(frames: list[FrameFigures]) -> dict[str, dict[str, int]]:
     """Per sensor: frames, frames with a line, centerline rows and how many of them lay in shadow."""
     out = {}
-    for sensor in sorted({f.sensor for f in lines}):
-        frames = [f for f in lines if f.sensor == sensor]
-        out[sensor] = {'frames': len(frames), 'frames_with_line': sum(1 for f in frames if len(f.line)),
-                       'rows': sum(len(f.line) for f in frames),
-                       'rows_in_shadow': sum(int(np.count_nonzero(f.shadowed)) for f in frames
-                                             if f.shadowed is not None)}
+    for sensor in sorted({f.sensor for f in frames}):
+        mine = [f for f in frames if f.sensor == sensor]
+        out[sensor] = {'frames': len(mine), 'frames_with_line': sum(1 for f in mine if f.rows), 'rows': sum(f.rows for f in mine),
+                       'rows_in_shadow': sum(f.rows_in_shadow for f in mine if f.rows_in_shadow is not None)}
     return out
 
 
-def section_summary(lines: list[FrameLine]) -> dict[str, dict]:
+def section_of(frames: list[FrameFigures]) -> dict[str, dict]:
     """Per sensor, how regular the windrow's section is along the row: the median over frames of
     the crest height and of its variation (crest_variation), with the 10th-90th percentiles.
     Compare with the simulated scenarios' figures (README) to see which accuracy row is yours."""
     out = {}
-    for sensor in sorted({f.sensor for f in lines}):
-        heights, variations = [], []
-        for f in lines:
-            if f.sensor != sensor or f.crest is None:
-                continue
-            variation = crest_variation(f.line[:, 1], f.crest)
-            if variation is not None:
-                heights.append(float(np.nanmean(f.crest)))
-                variations.append(variation)
-        if variations:
-            out[sensor] = {'frames': len(variations), 'crest_height': float(np.median(heights)),
+    for sensor in sorted({f.sensor for f in frames}):
+        known = [f for f in frames if f.sensor == sensor and f.crest_variation is not None]
+        if known:
+            variations = [f.crest_variation for f in known]
+            out[sensor] = {'frames': len(known), 'crest_height': float(np.median([f.crest_height for f in known])),
                            'crest_variation': float(np.median(variations)),
                            'crest_variation_p10_p90': [float(np.percentile(variations, 10)),
                                                        float(np.percentile(variations, 90))]}
     return out
 
 
-def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
+def truth_of(frames: list[FrameFigures]) -> dict[str, dict]:
     """Per sensor, error against the bag's ground truth: overall and per distance band."""
     out = {}
-    for sensor in sorted({f.sensor for f in lines}):
-        frames = [f for f in lines if f.sensor == sensor and f.truth is not None]
-        if not frames:
-            continue
-        errors = [lateral_errors(f.line, f.truth) for f in frames]
-        forward = [f.line.reshape(-1, 3)[:, 1] for f in frames]
-        out[sensor] = {**error_summary(errors, len(frames)), 'bands': banded_summaries(errors, forward, len(frames))}
+    for sensor in sorted({f.sensor for f in frames}):
+        known = [f for f in frames if f.sensor == sensor and f.errors is not None]
+        if known:
+            errors = [f.errors for f in known]
+            out[sensor] = {**error_summary(errors, len(known)),
+                           'bands': banded_summaries(errors, [f.forward for f in known], len(known))}
     return out
+
+
+def summaries(frames: list[FrameFigures], scored: list[PairFigures], score: str = 'paper') -> dict:
+    """A bag's results under one setting: agreement (with the rows), truth and section."""
+    return {'agreement': agreement_of(frames, scored, score), 'truth': truth_of(frames), 'section': section_of(frames)}
+
+
+# The same summaries straight from lines (one bag read whole, as bag_lines gives them).
+def agreement_summary(lines: list[FrameLine], score: str = 'paper', extremes: int = 3) -> dict:
+    return agreement_of([frame_figures(f) for f in lines], pair_figures(lines, score), score, extremes)
+
+
+def rows_summary(lines: list[FrameLine]) -> dict[str, dict[str, int]]:
+    return rows_of([frame_figures(f) for f in lines])
+
+
+def section_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    return section_of([frame_figures(f) for f in lines])
+
+
+def truth_summary(lines: list[FrameLine]) -> dict[str, dict]:
+    return truth_of([frame_figures(f) for f in lines])
 
 
 def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], score: str = 'paper',
@@ -224,14 +282,6 @@ def _copy_truth(bag: Path, out: bagwrite.BagOutput) -> None:
             out.add(connection.topic, connection.msgtype, bagwrite.qos(True, 10))
         for topic, recorded, raw in raw_messages(reader, truth):
             out.write_raw(topic, recorded, raw)
-
-
-def evaluate_job(job: tuple[str, dict, str | None, str]) -> dict:
-    """One (bag, parameter values, URDF or None, score) of a sweep: the bag's summaries and lines."""
-    bag, values, urdf, score = job
-    lines = bag_lines(Path(bag), DetectorSettings.from_values(values), Path(urdf) if urdf else None)
-    return {'bag': bag, 'values': values, 'agreement': agreement_summary(lines, score), 'truth': truth_summary(lines),
-            'section': section_summary(lines), 'lines': lines}
 
 
 def combined_rmse(result: dict) -> float:

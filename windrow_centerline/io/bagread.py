@@ -16,13 +16,14 @@ from rosbags.typesys import Stores, get_typestore
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.io.cdr import parse_pointcloud2
+from windrow_centerline.io.cdr import parse_pointcloud2, path_positions
 from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 
 CLOUD_TYPE = 'sensor_msgs/msg/PointCloud2'
 PATH_TYPE = 'nav_msgs/msg/Path'
+_TRUTH_KEPT_NS = 2_000_000_000  # a truth Path recorded this long before the clouds being read is let go
 
 
 class BagReadError(WindrowError):
@@ -110,15 +111,27 @@ def with_header_stamp(raw: bytes, seconds: float) -> bytes:
     return bytes(out)
 
 
-def read_paths(reader: AnyReader, topic: str) -> dict[float, np.ndarray]:
-    """Every Path on ``topic``: header stamp (s) -> (K, 3) positions."""
+def path_of(reader: AnyReader, raw: bytes) -> tuple[float, np.ndarray]:
+    """(header.stamp [s], (K, 3) positions) of a serialized nav_msgs/Path: read in place where its
+    poses are laid out alike (the simulator's truth), else deserialized."""
+    fast = path_positions(raw)
+    if fast is not None:
+        return fast
+    message = reader.deserialize(raw, PATH_TYPE)
+    stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+    return stamp, np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
+                            for p in message.poses]).reshape(-1, 3)
+
+
+def read_paths(reader: AnyReader, topic: str, start_ns: int | None = None,
+               stop_ns: int | None = None) -> dict[float, np.ndarray]:
+    """Every Path on ``topic`` (recorded from ``start_ns`` to before ``stop_ns``): header stamp (s)
+    -> (K, 3) positions."""
     connections = [c for c in reader.connections if c.topic == topic]
     out: dict[float, np.ndarray] = {}
-    for _, _, raw in raw_messages(reader, connections):
-        message = reader.deserialize(raw, PATH_TYPE)
-        stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
-        out[round(stamp, 6)] = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
-                                         for p in message.poses]).reshape(-1, 3)
+    for _, _, raw in raw_messages(reader, connections, start_ns, stop_ns):
+        stamp, points = path_of(reader, raw)
+        out[round(stamp, 6)] = points
     return out
 
 
@@ -149,6 +162,22 @@ def rig_for(reader: AnyReader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
 
 
 @dataclass(frozen=True)
+class BagExtent:
+    """When a bag's messages were recorded, and how many of them are clouds."""
+
+    start_ns: int
+    end_ns: int  # just after the last message's recording time
+    clouds: int
+
+
+def bag_extent(bag: str | Path) -> BagExtent:
+    """From the bag's index and metadata, without reading its messages."""
+    with open_reader(bag) as reader:
+        clouds = sum(c.msgcount for c in reader.connections if c.msgtype == CLOUD_TYPE)
+        return BagExtent(int(reader.start_time), int(reader.end_time), clouds)
+
+
+@dataclass(frozen=True)
 class BagCloud:
     """One cloud of a bag, decoded (the points a view of ``raw``), with its sensor's mount."""
 
@@ -163,26 +192,51 @@ class BagCloud:
 
 
 class BagClouds:
-    """The PointCloud2 messages of a bag in recording order, each decoded once. ``tree`` and
-    ``urdf_text`` (the rig: urdf_path, else the bag's /robot_description, else the packaged one)
-    are set when iteration starts."""
+    """The PointCloud2 messages of a bag in recording order (recorded from ``start_ns`` to before
+    ``stop_ns``, if given), each decoded once. ``tree`` and ``urdf_text`` (the rig: urdf_path,
+    else the bag's /robot_description, else the packaged one) are set when iteration starts."""
 
-    def __init__(self, bag: str | Path, urdf_path: str | Path | None = None, target_frame: str = 'base_link') -> None:
+    def __init__(self, bag: str | Path, urdf_path: str | Path | None = None, target_frame: str = 'base_link',
+                 start_ns: int | None = None, stop_ns: int | None = None) -> None:
         self.bag = Path(bag)
         self.urdf_path = None if urdf_path is None else Path(urdf_path)
         self.target_frame = target_frame
+        self.start_ns, self.stop_ns = start_ns, stop_ns
         self.tree: UrdfTree | None = None
         self.urdf_text = ''
 
     def __iter__(self) -> Iterator[BagCloud]:
         with open_reader(self.bag) as reader:
             self.tree, self.urdf_text = rig_for(reader, self.urdf_path)
-            truths = read_paths(reader, topics.TRUTH)
             mounts: dict[str, RigidTransform] = {}
-            for topic, recorded, raw in raw_messages(reader, connections_of(reader, None, CLOUD_TYPE)):
-                cloud = parse_pointcloud2(raw)
-                if cloud.frame_id not in mounts:
-                    mounts[cloud.frame_id] = self.tree.transform(self.target_frame, cloud.frame_id)
-                yield BagCloud(topic, topics.sensor_for_topic(topic), cloud.stamp, recorded,
-                               xyz_view(cloud.layout, cloud.data), mounts[cloud.frame_id],
-                               truths.get(round(cloud.stamp, 6)), raw)
+            clouds = connections_of(reader, None, CLOUD_TYPE)
+            truth = [c for c in reader.connections if c.topic == topics.TRUTH and c.msgtype == PATH_TYPE]
+            cloud_topics = {c.topic for c in clouds}
+            # one pass: a cloud waits until the recording time moves on, for its truth recorded with it
+            truths: dict[float, tuple[int, np.ndarray]] = {}
+            waiting: list[tuple[str, int, bytes]] = []
+            for topic, recorded, raw in raw_messages(reader, clouds + truth, self.start_ns, self.stop_ns):
+                if waiting and recorded > waiting[-1][1]:
+                    yield from self._decoded(waiting, truths, mounts)
+                    waiting = []
+                if topic in cloud_topics:
+                    waiting.append((topic, recorded, raw))
+                else:
+                    stamp, points = path_of(reader, raw)
+                    truths[round(stamp, 6)] = recorded, points
+            yield from self._decoded(waiting, truths, mounts)
+
+    def _decoded(self, waiting: list[tuple[str, int, bytes]], truths: dict[float, tuple[int, np.ndarray]],
+                 mounts: dict[str, RigidTransform]) -> Iterator[BagCloud]:
+        for topic, recorded, raw in waiting:
+            cloud = parse_pointcloud2(raw)
+            if cloud.frame_id not in mounts:
+                mounts[cloud.frame_id] = self.tree.transform(self.target_frame, cloud.frame_id)
+            known = truths.get(round(cloud.stamp, 6))
+            yield BagCloud(topic, topics.sensor_for_topic(topic), cloud.stamp, recorded,
+                           xyz_view(cloud.layout, cloud.data), mounts[cloud.frame_id],
+                           None if known is None else known[1], raw)
+        if waiting:  # the truth of clouds read long ago is not needed again: memory stays flat
+            old = waiting[-1][1] - _TRUTH_KEPT_NS
+            for stamp in [k for k, (at, _) in truths.items() if at < old]:
+                del truths[stamp]

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import struct
 
+import numpy as np
+
 from windrow_centerline.errors import CloudFormatError
 from windrow_centerline.io.cloud import CloudLayout, Field
 
@@ -103,3 +105,50 @@ def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
     data = cursor.octets('data')
     layout = CloudLayout(tuple(fields), point_step, row_step, height, width, is_bigendian)
     return CloudRecord(sec, nanosec, frame_id, layout, data)
+
+
+def path_positions(raw: bytes | memoryview) -> tuple[float, np.ndarray] | None:
+    """(header.stamp [s], (K, 3) pose positions) of a CDR-serialized nav_msgs/Path whose poses'
+    frame ids are all as long as the first's (then every pose is laid out alike, read with
+    one strided view); None otherwise or on any damage, for a full deserializer to take."""
+    buffer = memoryview(raw).cast('B')
+    if len(buffer) < 16 or buffer[0] != 0 or buffer[1] not in (0, 1):
+        return None
+    little = buffer[1] == 1
+    order = '<' if little else '>'
+    try:
+        sec, nanosec, length = struct.unpack_from(order + 'iII', buffer, 4)
+        position = 4 + 12 + length
+        position += (-(position - 4)) % 4
+        (count,) = struct.unpack_from(order + 'I', buffer, position)
+        position += 4
+        if count == 0:
+            return sec + nanosec * 1e-9, np.empty((0, 3))
+        (first_length,) = struct.unpack_from(order + 'I', buffer, position + 8)
+    except struct.error:
+        return None
+
+    def point_offset(start: int) -> int:  # a PoseStamped at ``start`` (4-aligned): its position's doubles
+        end = start + 12 + first_length
+        return end + (-(end - 4)) % 8
+
+    first = point_offset(position)
+    second = first + 56  # a Pose is 7 doubles; the next PoseStamped starts 8-aligned from here on
+    stride = point_offset(second) - second + 56
+    needed = first + 56 + (count - 1) * stride
+    if needed > len(buffer) or count > len(buffer) // 64:
+        return None
+    dtype = np.dtype(order + 'f8')
+    points = np.empty((count, 3))
+    points[0] = np.frombuffer(buffer, dtype, 3, first)
+    if count > 1:
+        rest = np.lib.stride_tricks.as_strided(
+            np.frombuffer(buffer, dtype, offset=point_offset(second) - 0), shape=(count - 1, 3),
+            strides=(stride, 8), writeable=False)
+        lengths = np.lib.stride_tricks.as_strided(
+            np.frombuffer(buffer, np.dtype(order + 'u4'), offset=second + 8), shape=(count - 1,),
+            strides=(stride,), writeable=False)
+        if np.any(lengths != first_length):
+            return None
+        points[1:] = rest
+    return sec + nanosec * 1e-9, points
