@@ -414,7 +414,10 @@ def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
             assert probe.spin_until(lambda: 'describes one particular tractor' in process.log(), ANSWER_TIMEOUT)
             _, path = send(probe, 'ouster', layout, data)
             np.testing.assert_allclose(path_xyz(path), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
-            statuses = [s for array in probe.diagnostics for s in array.status if s.name == 'packaged_node: extrinsics']
-            assert statuses and 'describes one particular tractor' in statuses[-1].message
+            def warned() -> bool:  # the diagnostics after the switch (the ones before still say waiting)
+                statuses = [s for array in probe.diagnostics for s in array.status
+                            if s.name == 'packaged_node: extrinsics']
+                return bool(statuses) and 'describes one particular tractor' in statuses[-1].message
+            assert probe.spin_until(warned, ANSWER_TIMEOUT)
         finally:
             probe.destroy_node()

@@ -1,6 +1,6 @@
 """Where the offline tools run their jobs (--cluster): a Dask LocalCluster started in this process
 (``local`` or ``local:N`` workers, the default), a running Dask scheduler (``tcp://HOST:PORT``,
-its workers started with ``dask-worker``), or this process alone (``none``).
+its workers started with ``dask worker``), or this process alone (``none``).
 
 Dask is imported here only: the node never needs it. The jobs' bags must be readable at the
 same path on every worker; a job that cannot read its bag says which worker it ran on.
@@ -9,6 +9,7 @@ same path on every worker; a job that cannot read its bag says which worker it r
 from __future__ import annotations
 
 from concurrent.futures import Future
+import logging
 import os
 import sys
 import time
@@ -20,7 +21,7 @@ from windrow_centerline.io.bagread import BagReadError
 DEFAULT_CLUSTER = 'local'
 INSTALL_HINT = "pip install 'dask[distributed]' (the offline tools' requirements.txt pins it)"
 CLUSTER_HELP = ("where jobs run: local[:N] (a Dask LocalCluster of N worker processes, default the number of "
-                "cores), tcp://HOST:PORT (a running dask-scheduler; bags at the same path on its workers) or "
+                "cores), tcp://HOST:PORT (a running `dask scheduler`; bags at the same path on its workers) or "
                 "none (this process, no Dask)")
 
 
@@ -91,9 +92,10 @@ class Runner:
             raise ClusterError(msg) from err
         if self.spec.startswith('local'):
             workers = self._local_workers()
-            # loopback only, one thread per worker (the core is single-threaded numpy)
+            # loopback only, one thread per worker (the core is single-threaded numpy); a job's failure
+            # is reported by the tool, naming the bag, not logged again with Dask's traceback
             self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host='127.0.0.1',
-                                         dashboard_address='127.0.0.1:0')
+                                         dashboard_address='127.0.0.1:0', silence_logs=logging.CRITICAL)
             self.client = Client(self._cluster)
             self.workers = workers
             self.description = f'a local Dask cluster of {workers} workers'
