@@ -72,6 +72,8 @@ def test_the_core_pulls_in_no_ros_bags_or_plots(heavy):
 @pytest.mark.parametrize('module', ['windrow_centerline.ros.node', 'windrow_centerline.evaluation.sweep',
                                     'windrow_centerline.cli.evaluate'])
 def test_dask_is_the_offline_tools_own(module):
+    if module.startswith('windrow_centerline.ros'):
+        pytest.importorskip('rclpy', reason='rclpy is not installed in this environment (the core-only one)')
     # only where jobs go to a cluster (cli/cluster.py, when a Runner starts): never the node
     code = f"import sys; import {module}; print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))"
     result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120, check=True)

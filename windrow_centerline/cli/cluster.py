@@ -121,12 +121,12 @@ class Runner:
     def dashboard(self) -> str | None:
         return None if self.client is None else self.client.dashboard_link
 
-    def announce(self, stream: TextIO = sys.stderr) -> None:
-        """Where the jobs run, and the dashboard to watch them on."""
+    def announce(self, stream: TextIO | None = None) -> None:
+        """Where the jobs run, and the dashboard to watch them on (on stderr unless ``stream``)."""
         where = f'running on {self.description}'
         if self.dashboard:
             where += f'; dashboard {self.dashboard}'
-        print(where, file=stream, flush=True)
+        print(where, file=stream or sys.stderr, flush=True)
 
     def submit(self, function: Callable[..., Any], *args: Any) -> Any:
         """One job; failures to read a bag name the worker."""
@@ -166,10 +166,11 @@ class Runner:
 
 
 class Progress:
-    """One terminal line: done of total, rate, time left."""
+    """One terminal line: done of total, rate, time left (on stderr unless ``stream``: the one of
+    the moment, not of the import)."""
 
-    def __init__(self, total: int, unit: str, stream: TextIO = sys.stderr) -> None:
-        self.total, self.unit, self.stream = total, unit, stream
+    def __init__(self, total: int, unit: str, stream: TextIO | None = None) -> None:
+        self.total, self.unit, self.stream = total, unit, stream or sys.stderr
         self.done = 0
         self.started = time.monotonic()
 
