@@ -48,8 +48,8 @@ REFERENCE_ANALYZER_TOPICS = {'ouster': '/ouster/windrow_centerline', 'zed': '/ze
 
 def reference_node_keys() -> tuple[str, ...]:
     """The keys a params file written for the reference node gives its section."""
-    return (REFERENCE_NODE_NAME, f'/**/{REFERENCE_NODE_NAME}', f'/ouster/{REFERENCE_NODE_NAME}',
-            f'/zed/{REFERENCE_NODE_NAME}')
+    return (REFERENCE_NODE_NAME, f'/**/{REFERENCE_NODE_NAME}',
+            *(f'/{sensor}/{REFERENCE_NODE_NAME}' for sensor in REFERENCE_ANALYZER_TOPICS))
 
 
 def sensor_for_namespace(namespace: str, topic: str) -> str:

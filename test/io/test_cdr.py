@@ -70,3 +70,28 @@ def test_every_truncation_is_a_clear_error():
 def test_damaged_headers(raw, message):
     with pytest.raises(CloudFormatError, match=message):
         parse_pointcloud2(raw)
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'base_link', 'abcdefg'])
+@pytest.mark.parametrize('count', [0, 1, 2, 5])
+def test_path_positions_read_in_place_as_the_typestore_reads_them(frame_id, count):
+    from windrow_centerline.io import bagwrite, messages  # noqa: PLC0415
+    from windrow_centerline.io.cdr import path_positions  # noqa: PLC0415
+
+    points = np.random.default_rng(count).random((count, 3))
+    raw = bytes(bagwrite.TYPESTORE.serialize_cdr(
+        messages.path(bagwrite.TYPES, points, messages.header_at(bagwrite.TYPES, 12.5, frame_id)), 'nav_msgs/msg/Path'))
+    stamp, got = path_positions(raw)
+    assert stamp == 12.5 and np.array_equal(got, points.reshape(-1, 3))
+    for cut in range(len(raw)):  # damage: the deserializer's turn (None) or the part that is whole, never a crash
+        path_positions(raw[:cut])
+
+
+def test_a_path_whose_poses_differ_in_frame_is_left_to_the_deserializer():
+    from windrow_centerline.io import bagwrite, messages  # noqa: PLC0415
+    from windrow_centerline.io.cdr import path_positions  # noqa: PLC0415
+
+    types = bagwrite.TYPES
+    path = messages.path(types, np.zeros((3, 3)), messages.header_at(types, 1.0, 'base_link'))
+    path.poses[2].header = messages.header_at(types, 1.0, 'odom')
+    assert path_positions(bytes(bagwrite.TYPESTORE.serialize_cdr(path, 'nav_msgs/msg/Path'))) is None

@@ -23,6 +23,7 @@ from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.ros.harness import stamp, stamp_seconds
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'detection'))
 from reference_port import reference_centerline  # noqa: E402
@@ -100,13 +101,12 @@ def analyzer_probe(ros):
 
 
 def stamp_of(message) -> float:
-    return message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
+    return stamp_seconds(message.header.stamp)
 
 
 def cloud(layout: CloudLayout, data: bytes, frame_id: str, seconds: float):
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.ros.harness import stamp  # noqa: PLC0415
     from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
 
     return cloud_message(layout, data, Header(stamp=stamp(seconds), frame_id=frame_id))

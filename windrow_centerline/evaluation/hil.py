@@ -52,8 +52,8 @@ def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dic
 def unaccounted_drops(report: dict[str, dict]) -> dict[str, int]:
     """Per sensor, the clouds neither answered nor counted lost by the node (a busy machine drops
     clouds at 1x and the node says so; a drop it does not count is a fault)."""
-    return {name: row['dropped'] - (row['counted_lost_by_node'] or 0) for name, row in report.items()
-            if row['dropped'] > (row['counted_lost_by_node'] or 0)}
+    unaccounted = {name: row['dropped'] - (row['counted_lost_by_node'] or 0) for name, row in report.items()}
+    return {name: count for name, count in unaccounted.items() if count > 0}
 
 
 def table(report: dict[str, dict]) -> str:

@@ -72,8 +72,8 @@ class _Cursor:
         return self.buffer[start:start + length]
 
 
-def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
-    """Header, layout and a view of ``data`` from a CDR-serialized sensor_msgs/PointCloud2."""
+def _cursor(raw: bytes | bytearray | memoryview) -> _Cursor:
+    """A cursor after the encapsulation header of a plain CDR message."""
     buffer = memoryview(raw).cast('B') if not isinstance(raw, memoryview) else raw.cast('B')
     if len(buffer) < 4:
         msg = f'serialized PointCloud2 of {len(buffer)} bytes has no CDR header'
@@ -82,7 +82,12 @@ def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
     if buffer[0] != 0 or kind not in (0, 1):
         msg = f'not a plain CDR message (encapsulation {bytes(buffer[:2]).hex()})'
         raise CloudFormatError(msg)
-    cursor = _Cursor(buffer, little=kind == 1)
+    return _Cursor(buffer, little=kind == 1)
+
+
+def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
+    """Header, layout and a view of ``data`` from a CDR-serialized sensor_msgs/PointCloud2."""
+    cursor = _cursor(raw)
     sec = cursor.number('i', 'header.stamp')
     nanosec = cursor.number('I', 'header.stamp')
     frame_id = cursor.string('header.frame_id')
@@ -109,46 +114,37 @@ def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
 
 def path_positions(raw: bytes | memoryview) -> tuple[float, np.ndarray] | None:
     """(header.stamp [s], (K, 3) pose positions) of a CDR-serialized nav_msgs/Path whose poses'
-    frame ids are all as long as the first's (then every pose is laid out alike, read with
-    one strided view); None otherwise or on any damage, for a full deserializer to take."""
-    buffer = memoryview(raw).cast('B')
-    if len(buffer) < 16 or buffer[0] != 0 or buffer[1] not in (0, 1):
-        return None
-    little = buffer[1] == 1
-    order = '<' if little else '>'
+    frame ids are all as long as the first's (then every pose is laid out alike and read as one
+    table); None otherwise or on any damage, for a full deserializer to take."""
     try:
-        sec, nanosec, length = struct.unpack_from(order + 'iII', buffer, 4)
-        position = 4 + 12 + length
-        position += (-(position - 4)) % 4
-        (count,) = struct.unpack_from(order + 'I', buffer, position)
-        position += 4
-        if count == 0:
-            return sec + nanosec * 1e-9, np.empty((0, 3))
-        (first_length,) = struct.unpack_from(order + 'I', buffer, position + 8)
-    except struct.error:
+        cursor = _cursor(raw)
+        sec = cursor.number('i', 'header.stamp')
+        nanosec = cursor.number('I', 'header.stamp')
+        cursor.string('header.frame_id')
+        count = cursor.number('I', 'poses')
+        start = cursor.position
+        (first_length,) = struct.unpack_from(cursor.order + 'I', cursor.buffer, start + 8) if count else (0,)
+    except (CloudFormatError, struct.error):
         return None
+    buffer, stamp = cursor.buffer, sec + nanosec * 1e-9
+    if count == 0:
+        return stamp, np.empty((0, 3))
 
-    def point_offset(start: int) -> int:  # a PoseStamped at ``start`` (4-aligned): its position's doubles
-        end = start + 12 + first_length
+    def point_offset(pose: int) -> int:  # a PoseStamped at ``pose`` (4-aligned): where its 7 doubles start
+        end = pose + 12 + first_length
         return end + (-(end - 4)) % 8
 
-    first = point_offset(position)
-    second = first + 56  # a Pose is 7 doubles; the next PoseStamped starts 8-aligned from here on
+    first = point_offset(start)
+    second = first + 56  # from the second pose on, every one starts 8-aligned: one stride
     stride = point_offset(second) - second + 56
-    needed = first + 56 + (count - 1) * stride
-    if needed > len(buffer) or count > len(buffer) // 64:
+    if second + (count - 1) * stride > len(buffer):
         return None
-    dtype = np.dtype(order + 'f8')
+    doubles = np.dtype(cursor.order + 'f8')
     points = np.empty((count, 3))
-    points[0] = np.frombuffer(buffer, dtype, 3, first)
-    if count > 1:
-        rest = np.lib.stride_tricks.as_strided(
-            np.frombuffer(buffer, dtype, offset=point_offset(second) - 0), shape=(count - 1, 3),
-            strides=(stride, 8), writeable=False)
-        lengths = np.lib.stride_tricks.as_strided(
-            np.frombuffer(buffer, np.dtype(order + 'u4'), offset=second + 8), shape=(count - 1,),
-            strides=(stride,), writeable=False)
-        if np.any(lengths != first_length):
-            return None
-        points[1:] = rest
-    return sec + nanosec * 1e-9, points
+    points[0] = np.frombuffer(buffer, doubles, 3, first)
+    table = np.frombuffer(buffer, np.uint8, (count - 1) * stride, second).reshape(count - 1, stride)
+    if np.any(table[:, 8:12].copy().view(cursor.order + 'u4')[:, 0] != first_length):
+        return None
+    at = point_offset(second) - second
+    points[1:] = table[:, at:at + 24].copy().view(doubles)
+    return stamp, points
