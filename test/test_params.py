@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 import re
 
+import numpy as np
 import pytest
 
 from windrow_centerline import params, topics
@@ -105,3 +107,22 @@ def test_the_table_file_gives_the_settings_their_fields():
     assert guidance == {s.name for s in params.PARAMETERS if s.guidance}
     assert 'stereo_sensors' in detector & guidance  # both need it
     assert DetectorSettings().stereo_sensors == ('zed',)  # a frozen tuple, not the table's list
+
+
+def test_grid_figures_are_kept_per_settings_object_and_stay_out_of_its_identity():
+    import pickle  # noqa: PLC0415
+
+    settings = DetectorSettings(forward_axis='x', x_min=4.0, x_max=10.0, y_min=-2.0, y_max=2.0,
+                                x_grid_resolution=1.0, y_grid_resolution=0.4)
+    assert (settings.lateral_min, settings.forward_max, settings.lateral_cells, settings.forward_cells) == (-2.0, 10.0, 11, 7)
+    np.testing.assert_allclose(settings.row_centres, 4.5 + np.arange(7))
+    np.testing.assert_allclose(settings.lateral_centres, -1.8 + 0.4 * np.arange(11))
+    with pytest.raises(ValueError):
+        settings.row_centres[0] = 0.0  # shared by every cloud: read-only
+    fresh = DetectorSettings(forward_axis='x', x_min=4.0, x_max=10.0, y_min=-2.0, y_max=2.0,
+                             x_grid_resolution=1.0, y_grid_resolution=0.4)
+    assert settings == fresh and hash(settings) == hash(fresh)
+    copied = pickle.loads(pickle.dumps(settings))
+    assert copied == settings and copied.forward_cells == 7
+    # a replaced value is a new object with figures of its own
+    assert replace(settings, x_max=12.0).forward_cells == 9

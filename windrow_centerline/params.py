@@ -111,11 +111,16 @@ class _AlongAxis:
     def __init__(self, direction: str, figure: str) -> None:
         self.lateral, self.figure = direction == 'lateral', figure
 
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
     def __get__(self, settings: DetectorSettings | None, owner: type | None = None) -> Any:
         if settings is None:
             return self
         on_x = self.lateral == (settings.forward_axis == 'y')
-        return getattr(settings, ('x_' if on_x else 'y_') + self.figure)
+        value = getattr(settings, ('x_' if on_x else 'y_') + self.figure)
+        settings.__dict__[self.name] = value  # kept: the detector asks dozens of times per cloud
+        return value
 
 
 class _DetectorRules(_Settings):
@@ -154,31 +159,37 @@ class _DetectorRules(_Settings):
     forward_max = _AlongAxis('forward', 'max')
     forward_resolution = _AlongAxis('forward', 'grid_resolution')
 
-    @property
+    @functools.cached_property
     def lateral_axis_index(self) -> int:
         """The lateral axis of the target frame: 0 (x) or 1 (y); the forward one is the other."""
         return 0 if self.forward_axis == 'y' else 1
 
-    @property
+    @functools.cached_property
     def forward_axis_index(self) -> int:
         return 1 - self.lateral_axis_index
 
     # The reference node sizes the grid as floor(span / resolution) + 1 cells; the last
     # cell only catches points exactly on the upper bound. Kept for identical numbers.
-    @property
+    @functools.cached_property
     def lateral_cells(self) -> int:
         return int((self.lateral_max - self.lateral_min) / self.lateral_resolution) + 1
 
-    @property
+    @functools.cached_property
     def forward_cells(self) -> int:
         return int((self.forward_max - self.forward_min) / self.forward_resolution) + 1
 
-    @property
+    # Computed once per settings object (the detector asks per cloud), read-only since shared.
+    @functools.cached_property
     def row_centres(self) -> np.ndarray:
         """Forward position [m] of each grid row's centre."""
-        return self.forward_min + (np.arange(self.forward_cells) + 0.5) * self.forward_resolution
+        return _read_only(self.forward_min + (np.arange(self.forward_cells) + 0.5) * self.forward_resolution)
 
-    @property
+    @functools.cached_property
+    def lateral_centres(self) -> np.ndarray:
+        """Lateral position [m] of each grid column's centre."""
+        return _read_only(self.lateral_min + (np.arange(self.lateral_cells) + 0.5) * self.lateral_resolution)
+
+    @functools.cached_property
     def ridge_radius(self) -> float:
         return min(self.x_grid_resolution, self.y_grid_resolution) * 0.7
 
@@ -199,6 +210,11 @@ def _settings_class(name: str, rules: type, member: str, doc: str) -> type:
 
 DetectorSettings = _settings_class('DetectorSettings', _DetectorRules, 'detector',
                                    'Everything the detector needs, validated as a whole; build a new one to change it.')
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    values.setflags(write=False)
+    return values
 
 
 @functools.lru_cache(maxsize=1024)

@@ -3,7 +3,7 @@ of the reference C++ node (test/reference_port.py)."""
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 import math
 
 import numpy as np
@@ -495,3 +495,14 @@ def test_real_frames_match_the_reference(real_dir, settings):
         # and the transform inside the detector changes nothing beyond float32 rounding
         direct = detect(points, tree.transform('base_link', frame), settings).centerline
         np.testing.assert_allclose(direct.xyz(), detect(in_vehicle, IDENTITY, settings).centerline.xyz(), atol=1e-4)
+
+
+def test_the_ground_line_is_only_made_where_the_settings_use_it():
+    points = RidgeScene(offset=0.2, ground_noise=0.01).scatter(20_000, np.random.default_rng(5)).astype(np.float32)
+    paper = detect(points, IDENTITY, DetectorSettings.paper())
+    assert len(paper.centerline) and paper.centerline.crest is None and paper.row_tilt is None
+    improved = detect(points, IDENTITY, DetectorSettings())
+    assert improved.centerline.crest is not None and np.all(improved.centerline.crest > 0.2)
+    assert improved.row_tilt is not None and improved.row_tilt.shape == (DEFAULT.forward_cells,)
+    # a LiDAR cloud whose tilts no stereo sensor takes lends none
+    assert detect(points, IDENTITY, replace(DetectorSettings(), stereo_ground_model='grid_slope')).row_tilt is None

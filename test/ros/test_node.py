@@ -204,6 +204,9 @@ def test_diagnostics_by_value(node):
     assert int(values['messages_processed']) >= 5
     assert 0 < float(values['processing_ms_mean']) <= float(values['processing_ms_max'])
     assert float(values['input_rate_hz']) > 0
+    # the process's own CPU time, whose share over a replay make hil reports
+    _, share, process = probe.latest_diagnostics('process')
+    assert share.endswith('% of one core') and float(process['cpu_s']) > 0 and float(process['clock_s']) > 0
     # the figures that need the message info: counted, or said to be missing (never just absent)
     if probe.humble:
         assert values['messages_lost'] == values['transport_ms_mean'] == 'not available on this distribution'

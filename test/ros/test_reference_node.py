@@ -148,9 +148,12 @@ def test_paper_settings_give_the_reference_poses_on_the_real_frames(real_dir, re
         pcd = read_pcd(real_dir / name)
         seconds = 100.0 + index
         poses = probe.send(sensor, cloud(pcd.layout, pcd.data, frame, seconds), seconds)
-        # the reference: the cloud moved into base_link in float32 (as PCL does), then its method
+        # the reference: the cloud moved into base_link in float32, r0 x + r1 y + r2 z + t in that
+        # order (pcl::transformPointCloud without SSE, as on the rig's ARM computer), then its method
         mount = tree.transform('base_link', frame)
-        points = pcd.xyz() @ mount.rotation.astype(np.float32).T + mount.translation.astype(np.float32)
+        xyz, rotation, translation = pcd.xyz(), mount.rotation.astype(np.float32), mount.translation.astype(np.float32)
+        points = np.stack([xyz[:, 0] * r[0] + xyz[:, 1] * r[1] + xyz[:, 2] * r[2] + t
+                           for r, t in zip(rotation, translation)], axis=1)
         line, ridge = reference_centerline(points.astype(np.float32), asdict(DetectorSettings.paper()))
         assert len(line) >= 5
         np.testing.assert_allclose(poses_xyz(poses), np.array(line), rtol=0, atol=1e-6)

@@ -23,6 +23,7 @@ from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.ros.replay import cpu_share
 
 URDF = config_file(DEFAULT_URDF)
 TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
@@ -166,6 +167,14 @@ def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
     assert report['sensors']['ouster']['frames_in'] == 19 and not unaccounted_drops(report['sensors'])
     rows = (tmp_path / 'r.csv').read_text().splitlines()
     assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
+    assert 'node process:' in result.stdout and 'node_cpu_percent' in report['sensors']['ouster']
+
+
+def test_cpu_share_from_the_node_diagnostics():
+    # (received, node CPU s, node clock s): only what arrived while the bag played counts
+    times = [(0.5, 10.0, 100.0), (1.5, 10.2, 101.0), (2.5, 10.5, 102.0), (3.5, 10.6, 103.0), (9.0, 20.0, 108.0)]
+    assert cpu_share(times, 1.0, 4.0) == pytest.approx(100.0 * 0.4 / 2.0)
+    assert np.isnan(cpu_share(times[:2], 1.0, 4.0)) and np.isnan(cpu_share([], 0.0, 1.0))
 
 
 def test_replay_command_errors_and_ctrl_c(slices, tmp_path):

@@ -1,4 +1,5 @@
-"""windrow_centerline_benchmark: milliseconds per stage, median and p90, per frame kind.
+"""windrow_centerline_benchmark: milliseconds per stage, median and p90, per frame, beside the
+reference node's C++ core built -O2 on the same points.
 
 Stages: decode (serialized PointCloud2 to a points view, see cdr.py), transform (to the target
 frame, cropped to the grid), grid, centroid (row centroids and smoothing), ridge,
@@ -6,11 +7,15 @@ messages (Path, ridge cloud, markers). 'core' is decode to ridge; 'callback' is
 the node's whole cloud callback including publishing, measured on a node in this
 process with a subscriber attached. A stereo frame is timed as the default settings run it:
 lent the ground of the LiDAR frame of the same scene (stereo_ground_model lidar_rows).
+'paper' is the core with the paper's settings; 'C++' the reference core (reference_core.cpp),
+timed inside its own process. Each is timed in rounds taken in turn, so a machine that slows
+down in between slows all of them alike.
 """
 
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 import json
 from pathlib import Path as FilePath
 import sys
@@ -19,6 +24,10 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from windrow_centerline import params
+from windrow_centerline.cli import reference_core
+from windrow_centerline.cli.arguments import params_file_values
+from windrow_centerline.errors import WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.io.urdf import load_urdf
@@ -35,10 +44,21 @@ if TYPE_CHECKING:  # rclpy and the node are imported once the DDS environment is
     from windrow_centerline.ros.node import WindrowCenterlineNode
 
 STAGES = ('decode', 'transform', 'grid', 'centroid', 'ridge', 'messages')
+COLUMNS = (*STAGES, 'core', 'callback', 'paper', 'C++')
 
 
-def frames(real_dir: FilePath | None) -> list[tuple[str, str, object, bytes, str]]:
-    """(name, sensor, layout, data, urdf) of every frame to time."""
+@dataclass(frozen=True)
+class Frame:
+    name: str
+    sensor: str
+    layout: object  # CloudLayout
+    data: bytes
+    urdf: str
+    frame_id: str
+
+
+def frames(real_dir: FilePath | None) -> list[Frame]:
+    """The real frame pair (with ``real_dir``) and the full-size simulated ones."""
     out = []
     if real_dir is not None:
         from windrow_centerline.io.pcd import read_pcd  # noqa: PLC0415
@@ -47,13 +67,28 @@ def frames(real_dir: FilePath | None) -> list[tuple[str, str, object, bytes, str
         for name, sensor, file in (('real Ouster', 'ouster', 'ouster_frame_000.pcd'),
                                    ('real ZED', 'zed', 'zed2i_frame_000.pcd')):
             cloud = read_pcd(real_dir / file)
-            out.append((f'{name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf))
+            out.append(Frame(f'{name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf,
+                             DEFAULT_SENSOR_FRAMES[sensor]))
     urdf = str(config_file(DEFAULT_URDF))
     scenario = build('straight', 2.0, seed=1)
     layout, data = sensor_frame(scenario, 'ouster')
-    out.append(('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf))
+    out.append(Frame('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf, DEFAULT_SENSOR_FRAMES['ouster']))
     layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000))
-    out.append((f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf))
+    out.append(Frame(f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
+    return out
+
+
+def pcd_frames(paths: list[FilePath], frame_id: str, urdf: str, sensor: str | None) -> list[Frame]:
+    """Frames from PCD files whose points are in ``frame_id``; ``sensor``: whose settings they
+    are detected with (default: the sensor that frame belongs to on the rig, else ouster)."""
+    from windrow_centerline.io.pcd import read_pcd  # noqa: PLC0415
+
+    if sensor is None:
+        sensor = next((name for name, frame in DEFAULT_SENSOR_FRAMES.items() if frame == frame_id), 'ouster')
+    out = []
+    for path in paths:
+        cloud = read_pcd(path)
+        out.append(Frame(f'{path.name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf, frame_id))
     return out
 
 
@@ -62,17 +97,16 @@ def percentiles(samples: list[float]) -> tuple[float, float]:
 
 
 def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: RigidTransform, header: Header,
-              repeats: int) -> dict[str, list[float]]:
-    """Milliseconds per stage of ``repeats`` runs of one serialized cloud through decode and the
-    pipeline, and of building its messages; 'core' is decode to ridge points (the reference
-    node's part: without the guidance stage)."""
+              repeats: int, samples: dict[str, list[float]], prefix: str = '') -> None:
+    """Add to ``samples`` the milliseconds per stage of ``repeats`` runs of one serialized cloud
+    through decode and the pipeline, and of building its messages; 'core' is decode to ridge
+    points (the reference node's part: without the guidance stage). ``prefix`` names them."""
     from visualization_msgs.msg import MarkerArray  # noqa: PLC0415
 
     from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
     from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.ros import messages  # noqa: PLC0415
 
-    samples: dict[str, list[float]] = {s: [] for s in (*STAGES, 'core')}
     for _ in range(repeats):
         timings: dict[str, float] = {}
         started = time.perf_counter()
@@ -89,11 +123,10 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
         timings['messages'] = (time.perf_counter() - core_done) * 1e3
         timings['core'] = (core_done - started) * 1e3 - timings.pop('guidance')
         for stage, value in timings.items():
-            samples[stage].append(value)
-    return samples
+            samples.setdefault(prefix + stage, []).append(value)
 
 
-def time_callback(samples: dict[str, list[float]], sensor: str, raw: bytes, urdf: str,
+def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, overrides: list,
                   lidar_first: tuple[str, bytes] | None, repeats: int) -> WindrowCenterlineNode:
     """Add 'callback': the node's whole cloud callback, with a subscriber on its outputs, after
     ``lidar_first`` (sensor, cloud) gave it a LiDAR ground to lend. Returns the node, destroyed."""
@@ -102,26 +135,71 @@ def time_callback(samples: dict[str, list[float]], sensor: str, raw: bytes, urdf
     from windrow_centerline.ros.harness import Probe  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
 
-    node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=urdf)])
-    listener = Probe({sensor: '/unused'}, probe_name='benchmark_listener')
+    node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=frame.urdf), *overrides])
+    listener = Probe({frame.sensor: '/unused'}, probe_name='benchmark_listener')
     if lidar_first is not None:
         node.on_cloud(node.sensors[lidar_first[0]], lidar_first[1])  # the LiDAR ground to lend, same stamp
     samples['callback'] = []
     for _ in range(repeats):
         started = time.perf_counter()
-        node.on_cloud(node.sensors[sensor], raw)
+        node.on_cloud(node.sensors[frame.sensor], raw)
         samples['callback'].append((time.perf_counter() - started) * 1e3)
     listener.destroy_node()
     node.destroy_node()
     return node
 
 
-def main(argv: list[str] | None = None) -> int:
+def node_overrides(values: dict, sensor: str) -> list:
+    """The node parameters for ``values`` (detector values of a params file), with ``sensor``
+    among its sensors."""
+    from rclpy.parameter import Parameter  # noqa: PLC0415
+
+    out = [Parameter(name, value=list(value) if isinstance(value, (list, tuple)) else value)
+           for name, value in values.items()]
+    sensors = list(params.SPECS['sensors'].default)
+    if sensor not in sensors:
+        out.append(Parameter('sensors', value=[*sensors, sensor]))
+    return out
+
+
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='windrow_centerline_benchmark', description=__doc__.split('\n')[0])
     parser.add_argument('--real', type=FilePath, metavar='DIR', help='folder with the real PCD frames and URDFs')
-    parser.add_argument('--repeats', type=int, default=300)
+    parser.add_argument('--pcd', type=FilePath, action='append', default=[], metavar='FILE',
+                        help='time this PCD cloud instead of the built-in frames (repeatable)')
+    parser.add_argument('--frame', metavar='FRAME', help="the frame the --pcd cloud's points are in (its frame_id)")
+    parser.add_argument('--urdf', type=FilePath, metavar='URDF', help='rig URDF for --pcd (default: the packaged rig)')
+    parser.add_argument('--sensor', metavar='NAME',
+                        help='whose settings a --pcd cloud is detected with (default: by --frame, else ouster)')
+    parser.add_argument('--params', type=FilePath, metavar='YAML', help="node params file: the detector's settings")
+    parser.add_argument('--repeats', type=int, default=300, help='runs per figure (default 300)')
+    parser.add_argument('--rounds', type=int, default=3, help='rounds the runs are taken in, in turn (default 3)')
+    parser.add_argument('--no-reference', action='store_true', help='leave out the C++ reference core')
     parser.add_argument('--json', type=FilePath, help='also write the figures here')
     args = parser.parse_args(argv)
+    if args.pcd and not args.frame:
+        parser.error("--pcd needs --frame: the frame its points are in (its header.frame_id), e.g. os_sensor")
+    if args.repeats < 1 or args.rounds < 1:
+        parser.error('--repeats and --rounds must be at least 1')
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _arguments(argv)
+    try:
+        values = params_file_values(args.params) if args.params else {}
+        settings = DetectorSettings.from_values(values)
+        paper = DetectorSettings.paper(**{k: v for k, v in values.items() if k in reference_core.GRID_VALUES})
+        if args.pcd:
+            urdf = str(args.urdf or config_file(DEFAULT_URDF))
+            chosen = pcd_frames(args.pcd, args.frame, urdf, args.sensor) + (frames(args.real) if args.real else [])
+        else:
+            chosen = frames(args.real)
+        mounts = [load_urdf(frame.urdf).transform('base_link', frame.frame_id) for frame in chosen]
+    except WindrowError as err:
+        print(f'windrow_centerline_benchmark: {err}', file=sys.stderr)
+        return 2
+    program, why_not = (None, 'left out (--no-reference)') if args.no_reference else reference_core.build()
     apply_loopback_environment()
     from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
 
@@ -131,40 +209,83 @@ def main(argv: list[str] | None = None) -> int:
     from std_msgs.msg import Header  # noqa: PLC0415
 
     from windrow_centerline.guidance.pipeline import CloudPipeline  # noqa: PLC0415
+    from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
     from windrow_centerline.ros import messages  # noqa: PLC0415
     from windrow_centerline.ros.harness import stamp  # noqa: PLC0415
 
     rclpy.init()
     rclpy.logging.set_logger_level('windrow_centerline', rclpy.logging.LoggingSeverity.WARN)
-    settings = DetectorSettings()
     results = {}
     guidance = GuidanceSettings()
+    sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in chosen))))
     lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
-    print(f'{args.repeats} repeats; milliseconds, median / p90\n')
-    print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in (*STAGES, 'core', 'callback')))
-    for name, sensor, layout, data, urdf in frames(args.real):
-        frame_id = DEFAULT_SENSOR_FRAMES[sensor]
-        transform = load_urdf(urdf).transform('base_link', frame_id)
-        msg = messages.cloud_message(layout, data, Header(stamp=stamp(1.0), frame_id=frame_id))
+    per_round = max(1, args.repeats // args.rounds)
+    print(f'{per_round * args.rounds} repeats in {args.rounds} rounds; milliseconds, median / p90; '
+          f'C++: the reference core -O2 ({why_not or "built here"})\n')
+    print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in COLUMNS) + f"{'core/C++':>10s}{'paper/C++':>10s}")
+    for frame, transform in zip(chosen, mounts):
+        msg = messages.cloud_message(frame.layout, frame.data, Header(stamp=stamp(1.0), frame_id=frame.frame_id))
         raw = serialize_message(msg)  # what the node's raw subscription hands it
         header = Header(stamp=msg.header.stamp, frame_id='base_link')
-        stereo = sensor in settings.stereo_sensors
+        stereo = frame.sensor in settings.stereo_sensors
         if not stereo:  # its timing runs below keep its ground for the scene's stereo frames
-            lidar_of_scene[urdf] = (sensor, raw, CloudPipeline(('ouster', 'zed'), settings, guidance))
-        lidar, lidar_raw, pipeline = lidar_of_scene.get(urdf, (None, None, CloudPipeline(('ouster', 'zed'), settings,
-                                                                                          guidance)))
-        samples = time_core(pipeline, sensor, raw, transform, header, args.repeats)
-        node = time_callback(samples, sensor, raw, urdf, (lidar, lidar_raw) if stereo and lidar else None,
-                             args.repeats)
+            lidar_of_scene[frame.urdf] = (frame.sensor, raw, CloudPipeline(sensors, settings, guidance))
+        lidar, lidar_raw, pipeline = lidar_of_scene.get(frame.urdf, (None, None, CloudPipeline(sensors, settings,
+                                                                                                guidance)))
+        paper_pipeline = CloudPipeline(sensors, paper, guidance)
+        samples: dict[str, list[float]] = {}
+        points = xyz_view(frame.layout, frame.data)
+        reference = None
+        for _ in range(args.rounds):
+            time_core(pipeline, frame.sensor, raw, transform, header, per_round, samples)
+            time_core(paper_pipeline, frame.sensor, raw, transform, header, per_round, samples, prefix='paper ')
+            if program is not None:
+                reference = reference_core.run(program, points, transform, paper, per_round)
+                samples.setdefault('C++', []).extend(reference.times_ms)
+        samples['paper'] = samples.pop('paper core')
+        samples = {k: v for k, v in samples.items() if not k.startswith('paper ')}
+        node = time_callback(samples, frame, raw, node_overrides(values, frame.sensor),
+                             (lidar, lidar_raw) if stereo and lidar else None, per_round * args.rounds)
+        name = frame.name
         if stereo and not (pipeline.lender.lent_last and node.pipeline.lender.lent_last):
             name += ' (no LiDAR ground lent)'
         figures = {stage: percentiles(values) for stage, values in samples.items()}
         results[name] = {stage: {'median_ms': m, 'p90_ms': p} for stage, (m, p) in figures.items()}
-        print(f'{name:32s}' + ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' for s in (*STAGES, 'core', 'callback')))
+        line = ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' if s in figures else f"{'-':>14s}" for s in COLUMNS)
+        if reference is not None:
+            # the ratios per round, so a change of the machine's pace between rounds cancels out
+            ratio = {key: _paired_ratio(samples[key], samples['C++'], args.rounds) for key in ('core', 'paper')}
+            results[name]['ratio_to_reference'] = ratio
+            results[name]['reference_agrees_m'] = _agreement(paper_pipeline, frame, raw, transform, reference)
+            line += f"{ratio['core']:9.2f}x{ratio['paper']:9.2f}x"
+        print(f'{name:32s}' + line)
     rclpy.try_shutdown()
+    if program is None:
+        print(f'\nC++ reference: {why_not}')
     if args.json:
         write_atomically(args.json, json.dumps(results, indent=2) + "\n")
     return 0
+
+
+def _paired_ratio(ours: list[float], reference: list[float], rounds: int) -> float:
+    """Median over the rounds of (our median / the reference's median) in that round."""
+    ours_rounds, reference_rounds = np.array_split(np.asarray(ours), rounds), np.array_split(np.asarray(reference), rounds)
+    return float(np.median([np.median(a) / np.median(b) for a, b in zip(ours_rounds, reference_rounds)]))
+
+
+def _agreement(pipeline: CloudPipeline, frame: Frame, raw: bytes, transform: RigidTransform,
+               reference: reference_core.ReferenceRun) -> float | None:
+    """Largest distance [m] between the paper settings' centerline and the C++ core's on this
+    frame (None: not the same rows): the two run the same method, so this is a check."""
+    from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
+    from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
+
+    cloud = parse_pointcloud2(raw)
+    line = pipeline.process(frame.sensor, xyz_view(cloud.layout, cloud.data), transform, 1.0,
+                            time.monotonic()).detection.centerline.xyz()
+    if line.shape != reference.line.shape:
+        return None
+    return float(np.abs(line - reference.line).max()) if line.size else 0.0
 
 
 if __name__ == '__main__':

@@ -27,7 +27,8 @@ def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threadin
         results[rate] = report
         dropped = sum(row['dropped'] for row in report.values())
         worst = max(row['latency_ms']['p99'] for row in report.values())
-        print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms')
+        cpu = next(iter(report.values()), {}).get('node_cpu_percent', float('nan'))
+        print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms, node CPU {cpu:5.1f} % of a core')
     best = None  # the highest rate up to which no rate tried dropped a frame
     for rate in sorted(results):
         if any(row['dropped'] for row in results[rate].values()):

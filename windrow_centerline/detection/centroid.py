@@ -67,13 +67,13 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
     half = settings.lateral_resolution / 2
     low = np.full(n_labels, np.inf)
     high = np.full(n_labels, -np.inf)
-    column_lateral = np.broadcast_to(cell_lateral, labels.shape).ravel()[on]
+    column_lateral = cell_lateral[on.nonzero()[0] % n_cells]
     np.minimum.at(low, flat[on], column_lateral - half)
     np.maximum.at(high, flat[on], column_lateral + half)
 
     # the points of the extent and, for the ground beside the edges, of one cell more
     reach_labels = (grown_labels(extended) if settings.edge_ground_tilt else extended).ravel()
-    point = np.flatnonzero(grid.cell_of_point >= 0)
+    point = (grid.cell_of_point >= 0).nonzero()[0]
     cell = grid.cell_of_point[point]
     label = reach_labels[cell]
     point, cell, label = point[label >= 0], cell[label >= 0], label[label >= 0]
@@ -92,17 +92,19 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
     # pattern does not move the centre
     strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
     n_strips = n_cells * _STRIPS_PER_CELL
-    strip = np.clip(((x - settings.lateral_min) / strip_width).astype(np.int64), 0, n_strips - 1)
+    strip = np.minimum(np.maximum(((x - settings.lateral_min) / strip_width).astype(np.int64), 0), n_strips - 1)
     key = label * n_strips + strip
     count = np.bincount(key, minlength=n_labels * n_strips)
     # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
     # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
     n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
-    bin_key = label * n_bins + np.clip(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, n_bins - 1)
+    bin_key = label * n_bins + np.minimum(np.maximum(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0),
+                                          n_bins - 1)
     size = n_labels * n_bins
 
     def centres(relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        weight = np.nan_to_num(np.maximum(relief - threshold[row], 0.0) / count[key], nan=0.0, posinf=0.0)
+        weight = np.maximum(relief - threshold[row], 0.0) / count[key]
+        weight[~(weight < np.inf)] = 0.0  # NaN and inf (rows without a threshold) weigh nothing
         # a strip without points between two with points (the flank behind a nearer part of the
         # windrow, a crest in shadow) counts with the height interpolated across the hole, at its
         # centre; else the visible side alone would pull the centre over
@@ -112,27 +114,29 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
         seen_weight = np.bincount(bin_key, weights=weight, minlength=size)
         seen_x = np.bincount(bin_key, weights=weight * x, minlength=size)
         seen_y = np.bincount(bin_key, weights=weight * point_forward, minlength=size)
-        occupied = np.flatnonzero(seen_weight > 0)
+        occupied = (seen_weight > 0).nonzero()[0]
         bin_label = np.concatenate([occupied // n_bins, hole_label])
-        bin_weight = np.concatenate([seen_weight[occupied], hole_weight])
-        bin_wx = np.concatenate([seen_x[occupied], hole_weight * hole_x])
-        bin_seen = np.concatenate([seen_weight[occupied], np.zeros(hole_x.size)])  # forward: points seen only
-        bin_wy = np.concatenate([seen_y[occupied], np.zeros(hole_x.size)])
+        # the four sums a pass takes per label, (weight, weight * lateral, weight seen, weight
+        # seen * forward; forward: points seen only), in one bincount keyed (sum, label)
+        sums = np.empty((4, bin_label.size))
+        sums[0] = np.concatenate([seen_weight[occupied], hole_weight])
+        sums[1] = np.concatenate([seen_x[occupied], hole_weight * hole_x])
+        sums[2, :occupied.size], sums[2, occupied.size:] = sums[0, :occupied.size], 0.0
+        sums[3, :occupied.size], sums[3, occupied.size:] = seen_y[occupied], 0.0
+        sum_key = (bin_label + np.arange(0, 4 * n_labels, n_labels)[:, None]).ravel()
         with np.errstate(invalid='ignore', divide='ignore'):
-            bin_x = bin_wx / bin_weight
-        centre, along = start.copy(), np.full(n_labels, np.nan)
+            bin_x = sums[1] / sums[0]
+        found = np.empty((2, n_labels))  # (centre, along)
+        found[0], found[1] = start, np.nan
         reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
         for _ in range(passes):
-            inside = np.abs(bin_x - centre[bin_label]) <= reach[bin_label]
-            total = np.bincount(bin_label, weights=np.where(inside, bin_weight, 0.0), minlength=n_labels)
-            has = total > 0
-            centre = np.where(has, np.bincount(bin_label, weights=np.where(inside, bin_wx, 0.0), minlength=n_labels)
-                              / np.where(has, total, 1.0), centre)
-            seen_total = np.bincount(bin_label, weights=np.where(inside, bin_seen, 0.0), minlength=n_labels)
-            has_seen = seen_total > 0
-            along = np.where(has_seen, np.bincount(bin_label, weights=np.where(inside, bin_wy, 0.0), minlength=n_labels)
-                             / np.where(has_seen, seen_total, 1.0), along)
-            reach = np.minimum(centre - low, high - centre)
+            inside = np.abs(bin_x - found[0][bin_label]) <= reach[bin_label]
+            # (the sums are finite: a product with the mask is np.where's answer at a fifth of its cost)
+            per_label = np.bincount(sum_key, weights=(sums * inside).ravel(), minlength=4 * n_labels).reshape(4, n_labels)
+            weighed = per_label[0::2] > 0  # (total, seen total) > 0
+            found = np.where(weighed, per_label[1::2] / np.where(weighed, per_label[0::2], 1.0), found)
+            reach = np.minimum(found[0] - low, high - found[0])
+        centre, along = found
         return centre, along
 
     lateral, forward = centres(relief)
@@ -161,7 +165,8 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
     one, each with points. The slope runs between the two grounds' mean points."""
     n_labels = centre.size
     n_fine = int(np.ceil((settings.lateral_max - settings.lateral_min) / _EDGE_STRIP)) + 1
-    key = label * n_fine + np.clip(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
+    key = label * n_fine + np.minimum(np.maximum(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0),
+                                      n_fine - 1)
     shape = (n_labels, n_fine)
     count = np.bincount(key, minlength=n_labels * n_fine).reshape(shape)
     relief_sum = np.bincount(key, weights=relief, minlength=n_labels * n_fine).reshape(shape)
@@ -170,8 +175,9 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
         mean = relief_sum / count  # NaN where a strip has no points
     strip = np.arange(n_fine)[None, :]
     # (a ridge without weight has no centre: its NaN reads as the grid's side, and no ground is found)
-    centre_strip = np.clip(((np.nan_to_num(centre, nan=settings.lateral_min) - settings.lateral_min)
-                            / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)[:, None]
+    centre_strip = np.minimum(np.maximum(((np.where(np.isnan(centre), settings.lateral_min, centre)
+                                           - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0),
+                              n_fine - 1)[:, None]
     on_left = strip < centre_strip
     known = np.where(count > 0, mean, np.inf)
     lowest_left = np.where(on_left, known, np.inf).min(axis=1, keepdims=True)

@@ -98,7 +98,7 @@ def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
     n_usable = usable.sum(axis=1)
     ranked = np.sort(heights, axis=1)
     pick = np.minimum((n_usable * percentile).astype(np.int64), n_usable - 1)
-    threshold = np.take_along_axis(ranked, np.maximum(pick, 0)[:, None], axis=1)[:, 0]
+    threshold = ranked[np.arange(ranked.shape[0]), np.maximum(pick, 0)]
     above = usable & (n_usable > 0)[:, None] & (heights > threshold[:, None])
     with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
         weights = np.where(above, heights - threshold[:, None], 0.0)
@@ -116,7 +116,7 @@ def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarr
         return np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None
     # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
     # of it and one flank cell either side, not the stubble above the row's median next to it.
-    core = above & (np.nan_to_num(above_ground, nan=-np.inf) >= settings.min_ridge_height / 2)
+    core = above & (above_ground >= settings.min_ridge_height / 2)  # NaN (an empty cell) fails
     flank = np.zeros_like(core)
     flank[:, 1:] |= core[:, :-1]
     flank[:, :-1] |= core[:, 1:]
@@ -135,10 +135,20 @@ def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.n
     None: the vehicle's centre), how many ridges the row has, the lateral of the nearest other
     one or NaN)."""
     rows_of_kept = ridge_row[kept]
-    wanted = np.zeros(n_rows) if prior is None else np.nan_to_num(np.asarray(prior, dtype=np.float64), nan=0.0)
+    if prior is None:
+        wanted = np.zeros(n_rows)
+    else:
+        wanted = np.asarray(prior, dtype=np.float64)
+        wanted = np.where(np.isnan(wanted), 0.0, wanted)
     distance = np.abs(ridge_lateral[kept] - wanted[rows_of_kept])
     order = np.lexsort((distance, rows_of_kept))
-    rows, first, ridges = np.unique(rows_of_kept[order], return_index=True, return_counts=True)
+    # each row's run in the sorted order (np.unique's wrapper costs more than this)
+    sorted_rows = rows_of_kept[order]
+    starts = np.ones(sorted_rows.size, dtype=bool)
+    starts[1:] = sorted_rows[1:] != sorted_rows[:-1]
+    first = starts.nonzero()[0]
+    rows = sorted_rows[first]
+    ridges = np.diff(np.append(first, sorted_rows.size))
     # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
     neighbour = np.full(rows.size, np.nan)
     has_second = ridges > 1
@@ -156,7 +166,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     adjacent cells is a ridge of its own, and the row keeps the one nearest ``prior`` (the
     lateral position per row of the line being followed; NaN or None: the vehicle's centre).
     Ridges whose crest is less than min_ridge_height above the row's ground line are dropped.
-    ``ground_line``: ground_lines(grid, settings), if already at hand. ``lent_tilt``: for
+    ``ground_line``: ground_lines(grid, settings), if already at hand (only made where the
+    settings use it, see uses_ground_line; without it there is no crest). ``lent_tilt``: for
     ground_model lidar_rows, another (LiDAR) cloud's Detection.row_tilt.
     """
     usable = grid.counts >= settings.min_points_per_cell
@@ -164,9 +175,9 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     cell_lateral = cell_centres(settings)
     # The ground line across each row: the reference for the crest height whatever ground_model
     # says, so a cross slope is not taken for a ridge.
-    if ground_line is None:
+    if ground_line is None and uses_ground_line(settings):
         ground_line = ground_lines(grid, settings)
-    above_ground = grid.heights - ground_line
+    above_ground = None if ground_line is None else grid.heights - ground_line
     reference = height_reference(grid, ground_line, settings, lent_tilt)
     threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
 
@@ -174,7 +185,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     inside = labels >= 0
     label = labels[inside]
     n_labels = int(label.max()) + 1 if label.size else 0
-    row_index = np.broadcast_to(np.arange(n_rows)[:, None], labels.shape)[inside]
+    row_index = inside.nonzero()[0]  # the row of each labelled cell
     cell_weight = weights[inside]
 
     def per_ridge(values: np.ndarray) -> np.ndarray:
@@ -183,8 +194,10 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     weight_sum = per_ridge(cell_weight)
     ridge_row = np.full(n_labels, -1, dtype=np.int64)
     ridge_row[label] = row_index
-    crest = np.full(n_labels, -np.inf)
-    np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
+    crest = None
+    if above_ground is not None:
+        crest = np.full(n_labels, -np.inf)
+        np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
     keep = weight_sum > 0
     if settings.min_ridge_height > 0:
         keep &= crest >= settings.min_ridge_height
@@ -193,7 +206,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         np.maximum.at(at_side, label, np.where(cut_off[inside], above_ground[inside], -np.inf))
         keep &= ~(at_side > 0.6 * crest)
     with np.errstate(invalid='ignore', divide='ignore'):
-        ridge_lateral = per_ridge(cell_weight * np.broadcast_to(cell_lateral, labels.shape)[inside]) / weight_sum
+        ridge_lateral = per_ridge(cell_weight * cell_lateral[inside.nonzero()[1]]) / weight_sum
         ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
         ridge_forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
     ridge_points = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
@@ -202,7 +215,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                                                        ridge_lateral, settings)
         ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
 
-    rows, chosen, ridges, neighbour = _nearest_ridges(np.flatnonzero(keep), ridge_row, ridge_lateral, prior, n_rows)
+    rows, chosen, ridges, neighbour = _nearest_ridges(keep.nonzero()[0], ridge_row, ridge_lateral, prior, n_rows)
     if rows.size < settings.min_line_rows:
         return Centerline.empty(settings.forward_axis)
     lateral = ridge_lateral[chosen]
@@ -214,7 +227,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     shadow_ratio = 0.0 if settings.centerline_fit == 'moving_average' else settings.shadow_point_ratio
     shadowed = shadowed_rows(grid.counts[rows], lateral, cell_lateral, shadow_ratio, settings.min_points_per_cell)
     return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
-                      ridge_forward[chosen], ridge_points[chosen], crest[chosen], ridges, neighbour, shadowed)
+                      ridge_forward[chosen], ridge_points[chosen], None if crest is None else crest[chosen], ridges,
+                      neighbour, shadowed)
 
 
 def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.ndarray, ratio: float,
@@ -248,42 +262,55 @@ def ridge_points(
     n_lateral, n_forward = settings.lateral_cells, settings.forward_cells
     cell_lateral = np.trunc((centerline.lateral - settings.lateral_min) / settings.lateral_resolution)
     cell_forward = np.trunc((centerline.forward - settings.forward_min) / settings.forward_resolution)
+    on_grid = (cell_lateral >= 0) & (cell_lateral < n_lateral) & (cell_forward >= 0) & (cell_forward < n_forward)
+    line_cell = np.where(on_grid, cell_forward * n_lateral + cell_lateral, -1).astype(np.int64)
     height32 = region.points[:, 2]
-    # z threshold per centerline point: the k-th highest z in its cell (one pass per row).
+    # z threshold per centerline point: the k-th highest z in its cell, from the points of those
+    # cells sorted by cell and height (index -1, outside the grid, is the table's last entry)
+    wanted = np.zeros(n_lateral * n_forward + 1, dtype=bool)
+    wanted[line_cell[on_grid]] = True
+    member = wanted[grid.cell_of_point].nonzero()[0]
+    member_cell = grid.cell_of_point[member]
+    member_height = height32[member]
+    order = np.lexsort((member_height, member_cell))
+    sorted_cell, sorted_height = member_cell[order], member_height[order]
+    first = np.searchsorted(sorted_cell, line_cell, 'left')
+    last = np.searchsorted(sorted_cell, line_cell, 'right')
+    n = last - first
+    keep = np.minimum(np.maximum(1, (n * settings.ridge_keep_percent / 100.0).astype(np.int64)), n)
+    found = on_grid & (n > 0)
     z_floor = np.full(len(centerline), np.inf, dtype=np.float32)
-    for k in range(len(centerline)):
-        if not (0 <= cell_lateral[k] < n_lateral and 0 <= cell_forward[k] < n_forward):
-            continue
-        cell = int(cell_forward[k]) * n_lateral + int(cell_lateral[k])
-        cell_heights = height32[grid.cell_of_point == cell]
-        n = cell_heights.size
-        if n == 0:
-            continue
-        keep = min(max(1, int(n * settings.ridge_keep_percent / 100.0)), n)
-        z_floor[k] = np.partition(cell_heights, n - keep)[n - keep]
+    z_floor[found] = sorted_height[(last - keep)[found]]
     # A centerline point lies in its row (at its middle, or where the row's points lie), so a
     # point can only be near those of its own row and, within half a row of radius, of the row
     # beside its nearer end; the radius reaches 0.7 rows on square cells: both rows beside it.
+    radius = settings.ridge_radius
+    # only points as high as the lowest threshold and laterally within reach of the line can be
+    # ridge points: the rest (the ground, most of the grid) is not looked at again
+    lowest, highest = centerline.lateral.min(), centerline.lateral.max()
+    reach = np.abs(region.lateral - 0.5 * (lowest + highest)) <= 0.5 * (highest - lowest) + radius + 1e-9
+    reach &= height32 >= z_floor.min()
+    near = reach.nonzero()[0]
+    lateral, forward = region.lateral[near], region.forward[near]
     row_of = np.full(n_forward + 2, -1, dtype=np.int64)
     row_of[centerline.rows + 1] = np.arange(len(centerline))
-    position = (region.forward - settings.forward_min) / settings.forward_resolution
-    own = np.clip(np.floor(position), -1, n_forward).astype(np.int64)
-    radius = settings.ridge_radius
+    position = (forward - settings.forward_min) / settings.forward_resolution
+    own = np.minimum(np.maximum(np.floor(position), -1), n_forward).astype(np.int64)
     if radius <= 0.5 * settings.forward_resolution:
         candidates = (own, np.where(position - own >= 0.5, own + 1, own - 1))
     else:
         candidates = (own - 1, own, own + 1)
     chosen_point, chosen_line = [], []
     for candidate_row in candidates:
-        line = row_of[np.clip(candidate_row, -1, n_forward) + 1]
-        has_line = np.flatnonzero(line >= 0)
+        line = row_of[np.minimum(np.maximum(candidate_row, -1), n_forward) + 1]
+        has_line = (line >= 0).nonzero()[0]
         line = line[has_line]
-        d_lateral = region.lateral[has_line] - centerline.lateral[line]
-        d_forward = region.forward[has_line] - centerline.forward[line]
+        d_lateral = lateral[has_line] - centerline.lateral[line]
+        d_forward = forward[has_line] - centerline.forward[line]
         hit = (np.sqrt(d_lateral * d_lateral + d_forward * d_forward) <= radius) & (
-            height32[has_line] >= z_floor[line]
+            height32[near[has_line]] >= z_floor[line]
         )
-        chosen_point.append(has_line[hit])
+        chosen_point.append(near[has_line[hit]])
         chosen_line.append(line[hit])
     point_index = np.concatenate(chosen_point)
     line_index = np.concatenate(chosen_line)
@@ -324,7 +351,7 @@ def detect(
     points_in_grid = grid.points_in_grid
 
     def line_of(grid: HeightGrid, region: RegionPoints) -> tuple[np.ndarray, Centerline]:
-        ground_line = ground_lines(grid, settings)
+        ground_line = ground_lines(grid, settings) if uses_ground_line(settings) else None
         return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
 
     ground_line, centerline = line_of(grid, region)
@@ -336,11 +363,25 @@ def detect(
         grid = build_grid(region, settings)
         ground_line, centerline = line_of(grid, region)
         centerline = with_neighbours(centerline, first)
-    tilt = row_tilts(grid, ground_line, settings)
+    # only a LiDAR cloud's tilts are lent, and only to a stereo ground_model lidar_rows
+    tilt = row_tilts(grid, ground_line, settings) if ground_line is not None and lends_ground(settings) else None
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
     return Detection(centerline, ridge, points_in_grid, tilt)
+
+
+def uses_ground_line(settings: DetectorSettings) -> bool:
+    """Whether the settings need each row's ground line: as the height reference, to tell a ridge
+    from the ground, for the crest height, or for the row tilts a LiDAR lends. The paper's do not
+    (its crest is then not measured)."""
+    return (settings.ground_model == 'row_line' or settings.ridge_selection == 'nearest'
+            or settings.min_ridge_height > 0 or lends_ground(settings))
+
+
+def lends_ground(settings: DetectorSettings) -> bool:
+    """Whether a LiDAR cloud's row tilts may be lent (a stereo ground_model lidar_rows)."""
+    return 'lidar_rows' in (settings.ground_model, settings.stereo_ground_model)
 
 
 def grid_key(settings: DetectorSettings) -> tuple:

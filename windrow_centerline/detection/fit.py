@@ -13,14 +13,51 @@ from windrow_centerline.params import DetectorSettings
 
 def _weighted_polyfit(x: np.ndarray, y: np.ndarray, degree: int, weights: np.ndarray) -> np.ndarray:
     """Weighted least-squares polynomial (highest power first) by its normal equations: a few
-    rows and three unknowns, where np.polyfit's SVD costs ten times as much."""
-    vandermonde = np.vander(x, degree + 1)
-    weighted = vandermonde * weights[:, None]
-    normal, target = weighted.T @ vandermonde, weighted.T @ y
-    try:
-        return np.linalg.solve(normal, target)
-    except np.linalg.LinAlgError:  # rows all at one forward position: the minimum-norm answer
+    rows and two or three unknowns, where np.polyfit's SVD costs ten times as much."""
+    powers = x[:, None] ** _POWERS[degree]  # the Vandermonde matrix
+    weighted = powers * weights[:, None]
+    normal, target = weighted.T @ powers, weighted.T @ y
+    solved = _solve_small(normal.tolist(), target.tolist())
+    if solved is None:  # rows all at one forward position: the minimum-norm answer
         return np.linalg.lstsq(normal, target, rcond=None)[0]
+    return np.array(solved)
+
+
+_POWERS = {1: np.array([1.0, 0.0]), 2: np.array([2.0, 1.0, 0.0])}
+
+
+def _solve_small(a: list[list[float]], b: list[float]) -> list[float] | None:
+    """A 2 x 2 or 3 x 3 system by Cramer's rule in Python floats (np.linalg.solve's checks
+    cost more than the arithmetic here); None if it is singular."""
+    if len(b) == 2:
+        det = a[0][0] * a[1][1] - a[0][1] * a[1][0]
+        if det == 0.0:
+            return None
+        return [(b[0] * a[1][1] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - b[0] * a[1][0]) / det]
+    (a00, a01, a02), (a10, a11, a12), (a20, a21, a22) = a
+    minor0, minor1, minor2 = a11 * a22 - a12 * a21, a10 * a22 - a12 * a20, a10 * a21 - a11 * a20
+    det = a00 * minor0 - a01 * minor1 + a02 * minor2
+    if det == 0.0:
+        return None
+    b0, b1, b2 = b
+    return [(b0 * minor0 - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a21 - a11 * b2)) / det,
+            (a00 * (b1 * a22 - a12 * b2) - b0 * minor1 + a02 * (a10 * b2 - b1 * a20)) / det,
+            (a00 * (a11 * b2 - b1 * a21) - a01 * (a10 * b2 - b1 * a20) + b0 * minor2) / det]
+
+
+def _polyval(coefficients: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """np.polyval's Horner scheme, the same numbers without its wrapper (a fit evaluates five times)."""
+    y = coefficients[0] * x + coefficients[1]
+    for c in coefficients[2:]:
+        y = y * x + c
+    return y
+
+
+def _median(values: np.ndarray) -> float:
+    """np.median of a few values, by a sort (np.median's wrapper costs ten times the sort)."""
+    ordered = np.sort(values)
+    n = ordered.size
+    return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])
 
 
 def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4) -> np.ndarray:
@@ -29,8 +66,8 @@ def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 
     weights = np.ones_like(y)
     coefficients = _weighted_polyfit(x, y, degree, weights)
     for _ in range(iterations):
-        residual = y - np.polyval(coefficients, x)
-        scale = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+        residual = y - _polyval(coefficients, x)
+        scale = 1.4826 * _median(np.abs(residual - _median(residual)))
         limit = 1.345 * max(scale, 0.01)  # 1 cm floor: no reweighting below sensor noise
         weights = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
         coefficients = _weighted_polyfit(x, y, degree, weights)
@@ -73,11 +110,11 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
         if raw.size >= degree + 1:
             along = centerline.forward_raw if centerline.forward_raw is not None else centerline.forward
             coefficients = robust_polyfit(along, raw, degree)
-            lateral = np.polyval(coefficients, centerline.forward)
+            lateral = _polyval(coefficients, centerline.forward)
             sigma = settings.fit_residual_sigma
             if sigma > 0:
                 # keep what a row says beyond noise: a real bend of the windrow is not smoothed away
-                residual = raw - np.polyval(coefficients, along)
+                residual = raw - _polyval(coefficients, along)
                 kept = residual**2 / (residual**2 + sigma**2)
                 if centerline.shadowed is not None:
                     kept = np.where(centerline.shadowed, 0.0, kept)

@@ -65,14 +65,30 @@ def region_points(points: np.ndarray, transform: RigidTransform, settings: Detec
     near &= lateral <= lateral_hi - translation[lat_i]
     near &= forward >= forward_lo - translation[fwd_i]
     near &= forward <= forward_hi - translation[fwd_i]
-    picked = flat[np.flatnonzero(near)]
-    picked = picked[picked.any(axis=1)]  # all-zero points are no-returns (Ouster)
-    target = picked @ rotation.T + translation
+    # gathered and tested a column at a time: on (N, 3) rows numpy loops over each point's 3 values
+    index = np.flatnonzero(near)
+    x, y, z = flat[:, 0][index], flat[:, 1][index], flat[:, 2][index]
+    returned = x != 0  # all-zero points are no-returns (Ouster)
+    returned |= y != 0
+    returned |= z != 0
+    x, y, z = x[returned], y[returned], z[returned]
+    # each target coordinate as r0 x + r1 y + r2 z + t in float32, in the reference's order
+    # (pcl::transformPointCloud); a (M, 3) @ (3, 3) product costs twice as much here
+    target = np.empty((x.size, 3), dtype=np.float32)
+    columns = []
+    for axis in range(3):
+        r = rotation[axis]
+        column = x * r[0]
+        column += y * r[1]
+        column += z * r[2]
+        column += translation[axis]
+        target[:, axis] = column
+        columns.append(column)
     return RegionPoints(
         target,
-        target[:, lat_i].astype(np.float64),
-        target[:, fwd_i].astype(np.float64),
-        target[:, 2].astype(np.float64),
+        columns[lat_i].astype(np.float64),
+        columns[fwd_i].astype(np.float64),
+        columns[2].astype(np.float64),
     )
 
 
@@ -88,8 +104,9 @@ def build_grid(region: RegionPoints, settings: DetectorSettings) -> HeightGrid:
     )
     lateral_index = ((lateral[inside] - settings.lateral_min) / settings.lateral_resolution).astype(np.int64)
     forward_index = ((forward[inside] - settings.forward_min) / settings.forward_resolution).astype(np.int64)
-    np.clip(lateral_index, 0, n_lateral - 1, out=lateral_index)
-    np.clip(forward_index, 0, n_forward - 1, out=forward_index)
+    # clamped as the reference does (np.clip's wrapper costs more than the two ufuncs)
+    np.minimum(np.maximum(lateral_index, 0, out=lateral_index), n_lateral - 1, out=lateral_index)
+    np.minimum(np.maximum(forward_index, 0, out=forward_index), n_forward - 1, out=forward_index)
     cell = forward_index * n_lateral + lateral_index
     n_cells = n_lateral * n_forward
     counts = np.bincount(cell, minlength=n_cells)
@@ -122,8 +139,8 @@ def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) ->
 
 
 def cell_centres(settings: DetectorSettings) -> np.ndarray:
-    """Lateral position [m] of each grid column's centre."""
-    return settings.lateral_min + (np.arange(settings.lateral_cells) + 0.5) * settings.lateral_resolution
+    """Lateral position [m] of each grid column's centre (read-only)."""
+    return settings.lateral_centres
 
 
 def nearest_marked(marked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

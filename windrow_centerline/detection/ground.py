@@ -21,7 +21,7 @@ def _row_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.ndarray
     a metre of ground is mostly noise, and extrapolated across the row it lifts the far side into
     a ridge. With no row that wide, such a row keeps its own slope (a single cell: a constant)."""
     weight = chosen.astype(np.float64)
-    x = np.broadcast_to(cell_lateral, heights.shape)
+    x = cell_lateral  # broadcast against the rows
     y = np.where(chosen, heights, 0.0)
     s0 = weight.sum(axis=1)
     s1 = (weight * x).sum(axis=1)
@@ -46,11 +46,13 @@ def _grid_slope_lines(heights: np.ndarray, chosen: np.ndarray, cell_lateral: np.
     """A height per row and one cross slope for the whole grid, weighted least squares through
     the ``chosen`` cells (a row without any gets the slope through 0)."""
     weight = np.where(chosen, cell_weight, 0.0)
-    x = np.broadcast_to(cell_lateral, heights.shape)
+    x = cell_lateral  # broadcast against the rows
     total = weight.sum(axis=1)
-    with np.errstate(invalid='ignore', divide='ignore'):
-        x_mean = np.nan_to_num((weight * x).sum(axis=1) / total)
-        z_mean = np.nan_to_num((weight * np.where(chosen, heights, 0.0)).sum(axis=1) / total)
+    with np.errstate(invalid='ignore', divide='ignore'):  # 0 / 0 in rows without cells: 0
+        x_mean = (weight * x).sum(axis=1) / total
+        x_mean[np.isnan(x_mean)] = 0.0
+        z_mean = (weight * np.where(chosen, heights, 0.0)).sum(axis=1) / total
+        z_mean[np.isnan(z_mean)] = 0.0
     dx = np.where(chosen, x - x_mean[:, None], 0.0)
     dz = np.where(chosen, heights - z_mean[:, None], 0.0)
     slope = (weight * dx * dz).sum() / max(float((weight * dx * dx).sum()), 1e-12)
@@ -69,12 +71,12 @@ def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray
             return _row_lines(heights, chosen, cell_lateral)
         return _grid_slope_lines(heights, chosen, cell_lateral, cell_weight)
 
-    masked = np.where(usable, heights, np.nan)
-    chosen = usable & (np.nan_to_num(masked, nan=np.inf) <= _row_median(masked)[:, None])
+    # (an empty cell's NaN height fails the comparison; rows without usable cells have a NaN median)
+    chosen = usable & (heights <= _row_median(np.where(usable, heights, np.nan))[:, None])
     ground = fit(chosen)
     for _ in range(refits):
-        residual = np.where(usable, heights - ground, np.nan)
-        chosen = usable & (np.nan_to_num(residual, nan=np.inf) <= _row_median(residual)[:, None])
+        residual = heights - ground
+        chosen = usable & (residual <= _row_median(np.where(usable, residual, np.nan))[:, None])
         ground = fit(chosen)
     return ground
 
@@ -83,12 +85,11 @@ def _row_median(values: np.ndarray) -> np.ndarray:
     """Median of each row's non-NaN values; NaN for rows that have none (a sort: nanmedian goes
     through masked arrays and costs ten times as much on a grid this small)."""
     ordered = np.sort(values, axis=1)  # NaN sorts last
-    valid = np.count_nonzero(~np.isnan(values), axis=1)
-    low = np.maximum((valid - 1) // 2, 0)[:, None]
-    high = np.maximum(valid // 2, 0)[:, None]
+    valid = values.shape[1] - np.isnan(values).sum(axis=1)
     if values.shape[1] == 0:
         return np.full(values.shape[0], np.nan)
-    median = 0.5 * (np.take_along_axis(ordered, low, axis=1)[:, 0] + np.take_along_axis(ordered, high, axis=1)[:, 0])
+    rows = np.arange(values.shape[0])
+    median = 0.5 * (ordered[rows, np.maximum((valid - 1) // 2, 0)] + ordered[rows, np.maximum(valid // 2, 0)])
     return np.where(valid > 0, median, np.nan)
 
 
@@ -135,5 +136,5 @@ def height_reference(grid: HeightGrid, ground_line: np.ndarray, settings: Detect
     if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
         # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per row
         # does not matter: the threshold is per row)
-        reference = reference + np.nan_to_num(lent_tilt)[:, None] * cell_lateral[None, :]
+        reference = reference + np.where(np.isnan(lent_tilt), 0.0, lent_tilt)[:, None] * cell_lateral[None, :]
     return reference

@@ -4,6 +4,8 @@ seeds' errors pooled per scenario and over the set."""
 
 from __future__ import annotations
 
+from dataclasses import fields
+
 from pathlib import Path
 from typing import Sequence
 
@@ -123,4 +125,5 @@ def scenario_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings
 
 def changed_values(settings: DetectorSettings) -> dict:
     """The settings' values that differ from the defaults (what the JSON names a candidate by)."""
-    return {k: v for k, v in vars(settings).items() if getattr(IMPROVED, k) != v}
+    values = {item.name: getattr(settings, item.name) for item in fields(settings)}  # not the cached figures
+    return {k: v for k, v in values.items() if getattr(IMPROVED, k) != v}

@@ -64,6 +64,9 @@ def table(report: dict[str, dict]) -> str:
         lines.append(f"{name:10s} {row['frames_in']:6d} {row['frames_out']:6d} {row['dropped']:8d} "
                      f"{row['output_rate_hz']:8.2f}   {lat['mean']:16.2f} {lat['p50']:7.2f} {lat['p99']:7.2f} "
                      f"{lat['max']:7.2f}   {node['mean']:13.2f} {node['max']:7.2f}")
+    shares = [row['node_cpu_percent'] for row in report.values() if 'node_cpu_percent' in row]
+    if shares:
+        lines.append(f'node process: {shares[0]:.1f} % of one core (its own CPU time while the bag played)')
     return '\n'.join(lines)
 
 

@@ -179,6 +179,7 @@ class WindrowCenterlineNode(Node):
         self.urdf_stamp = self._file_stamp(self.urdf_file)
         self.urdf_problem = ''
         self.urdf_reloads = 0
+        self._last_process_time = (time.process_time(), time.monotonic())  # (CPU, clock) at the last diagnostics
         self.agreement_max_stamp_diff: float = values['agreement_max_stamp_diff']
         self.marker_lifetime: float = values['marker_lifetime']
         self.publish_ridge: bool = values['publish_ridge_points']
@@ -549,6 +550,17 @@ class WindrowCenterlineNode(Node):
         return messages.diagnostic_status(f'{self.status_prefix}: guidance', 'guidance', level,
                                           f'{state}: {windrow.reason}', values)
 
+    def process_status(self, now: float) -> DiagnosticStatus:
+        """The node process's CPU time: its share of one core since the last diagnostics, and the
+        running totals, so a tool can take the share over any stretch (make hil)."""
+        cpu = time.process_time()
+        last_cpu, last_now = self._last_process_time
+        share = 100.0 * (cpu - last_cpu) / (now - last_now) if now > last_now else float('nan')
+        self._last_process_time = (cpu, now)
+        return messages.diagnostic_status(
+            f'{self.status_prefix}: process', 'process', 0, f'{share:.1f} % of one core',
+            {'cpu_percent': f'{share:.1f}', 'cpu_s': f'{cpu:.4f}', 'clock_s': f'{now:.4f}'})
+
     def publish_diagnostics(self) -> None:
         self.apply_pending()
         self.check_urdf()
@@ -564,6 +576,7 @@ class WindrowCenterlineNode(Node):
              **{f'frame_{frame}': ('ok' if isinstance(t, RigidTransform) else str(t))
                 for frame, t in self._extrinsics.items()}}))
         array.status.append(self.guidance_status(now))
+        array.status.append(self.process_status(now))
         for sensor in self.sensors.values():
             level, text, values = sensor.monitor.status(now)
             array.status.append(messages.diagnostic_status(

@@ -122,6 +122,7 @@ class Recorder:
                              reliability=QoSReliabilityPolicy.RELIABLE)
         self.node.create_subscription(String, topics.of_node(topics.STATE, node_name), lambda m: self.states.append(m.data), latched)
         self.guidance_diagnostics: dict[str, str] = {}
+        self.process_times: list[tuple[float, float, float]] = []  # (received, node CPU s, node clock s)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -159,6 +160,14 @@ class Recorder:
         for status in message.status:
             prefix = f'{self.node_name}: '
             sensor = status.name[len(prefix):] if status.name.startswith(prefix) else None
+            if sensor == 'process':
+                values = {kv.key: kv.value for kv in status.values}
+                try:
+                    cpu, clock = float(values['cpu_s']), float(values['clock_s'])
+                except (KeyError, ValueError):  # a node before these figures
+                    continue
+                with self.lock:
+                    self.process_times.append((time.monotonic(), cpu, clock))
             if sensor == 'guidance':
                 with self.lock:
                     self.guidance_diagnostics = {'level': str(status.level[0]), 'message': status.message,
@@ -365,9 +374,24 @@ def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_nam
             stop: threading.Event | None = None) -> tuple[dict, Recorder]:
     """Replay with a recorder attached; returns (report, recorder). The caller closes the recorder."""
     recorder = Recorder(sensors, node_name)
+    started = time.monotonic()
     result = replay(bag, options, recorder, stop)
+    ended = time.monotonic()
     time.sleep(0.1)
     used = {s: t for s, t in recorder.times.items() if t.sent}
     # the node publishes diagnostics periodically: wait for one that covers the last clouds
     time.sleep(1.1)
-    return summarize(used, result['seconds']), recorder
+    report = summarize(used, result['seconds'])
+    share = cpu_share(recorder.process_times, started, ended)
+    for row in report.values():
+        row['node_cpu_percent'] = share
+    return report, recorder
+
+
+def cpu_share(process_times: list[tuple[float, float, float]], started: float, ended: float) -> float:
+    """Percent of one core the node process used between its first and last diagnostics received
+    while the replay ran (its own CPU time over its own clock); NaN with fewer than two."""
+    during = [(cpu, clock) for received, cpu, clock in process_times if started <= received <= ended]
+    if len(during) < 2 or during[-1][1] <= during[0][1]:
+        return float('nan')
+    return 100.0 * (during[-1][0] - during[0][0]) / (during[-1][1] - during[0][1])
