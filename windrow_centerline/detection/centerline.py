@@ -20,7 +20,7 @@ class Centerline:
     forward_axis: str = 'y'
     forward_raw: np.ndarray | None = None  # where in the row the centroid's points lie (mean forward)
     point_count: np.ndarray | None = None  # how many points the ridge's cells above the threshold hold
-    crest: np.ndarray | None = None  # highest cell of the ridge above the row's ground line [m]
+    crest: np.ndarray | None = None  # highest cell of the ridge above the row's ground line [m]; None: no ground line
     ridge_count: np.ndarray | None = None  # how many ridges the row holds (more than one: a neighbour)
     neighbour: np.ndarray | None = None  # lateral centroid of the nearest other ridge; NaN: none
     shadowed: np.ndarray | None = None  # the row lies in the shadow of a nearer part (see detector.shadowed_rows)

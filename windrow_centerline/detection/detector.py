@@ -52,7 +52,8 @@ class Detection:
     ridge_points: np.ndarray  # (P, 3) float32, target frame
     points_in_grid: int
     # per grid row: how much the ground line's cross slope differs from the cloud's mean cross
-    # slope (NaN: no line); a LiDAR cloud's lends a stereo cloud the ground's roughness
+    # slope (NaN: no line); a LiDAR cloud's lends a stereo cloud the ground's roughness (None:
+    # the settings lend none, see lends_ground)
     row_tilt: np.ndarray | None = None
 
 
