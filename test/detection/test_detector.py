@@ -12,7 +12,7 @@ from reference_port import reference_centerline
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import detect, shadowed_rows, with_neighbours
-from windrow_centerline.detection.fit import moving_average
+from windrow_centerline.detection.fit import moving_average, robust_polyfit
 from windrow_centerline.detection.grid import build_grid, region_points
 from windrow_centerline.detection.ground import ground_lines
 from windrow_centerline.detection.lending import LEND_MAX_AGE, GroundLender
@@ -506,3 +506,15 @@ def test_the_ground_line_is_only_made_where_the_settings_use_it():
     assert improved.row_tilt is not None and improved.row_tilt.shape == (DEFAULT.forward_cells,)
     # a LiDAR cloud whose tilts no stereo sensor takes lends none
     assert detect(points, IDENTITY, replace(DetectorSettings(), stereo_ground_model='grid_slope')).row_tilt is None
+
+
+@pytest.mark.parametrize('degree', [1, 2])
+def test_robust_fit_solves_as_least_squares_and_survives_rows_at_one_position(degree):
+    rng = np.random.default_rng(3)
+    x = np.linspace(4.5, 9.5, 6)
+    y = 0.1 + 0.02 * x - (0.003 * x * x if degree == 2 else 0.0) + rng.normal(0, 1e-3, x.size)
+    # no row beyond the 1 cm floor of the reweighting: the plain least-squares polynomial
+    np.testing.assert_allclose(robust_polyfit(x, y, degree), np.polyfit(x, y, degree), atol=1e-9)
+    # every row at one forward position: the normal equations are singular, the minimum-norm answer
+    flat = robust_polyfit(np.full(5, 6.5), np.full(5, 0.2), degree)
+    assert np.all(np.isfinite(flat)) and np.polyval(flat, 6.5) == pytest.approx(0.2)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from windrow_centerline.detection.grid import HeightGrid, RegionPoints, grown_labels, nearest_marked
+from windrow_centerline.detection.grid import HeightGrid, RegionPoints, clamped, grown_labels, nearest_marked
 from windrow_centerline.params import DetectorSettings
 
 # Lateral strips per cell in the points centroid (see point_centroids).
@@ -92,14 +92,13 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
     # pattern does not move the centre
     strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
     n_strips = n_cells * _STRIPS_PER_CELL
-    strip = np.minimum(np.maximum(((x - settings.lateral_min) / strip_width).astype(np.int64), 0), n_strips - 1)
+    strip = clamped(((x - settings.lateral_min) / strip_width).astype(np.int64), 0, n_strips - 1)
     key = label * n_strips + strip
     count = np.bincount(key, minlength=n_labels * n_strips)
     # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
     # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
     n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
-    bin_key = label * n_bins + np.minimum(np.maximum(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0),
-                                          n_bins - 1)
+    bin_key = label * n_bins + clamped(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, n_bins - 1)
     size = n_labels * n_bins
 
     def centres(relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -165,8 +164,7 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
     one, each with points. The slope runs between the two grounds' mean points."""
     n_labels = centre.size
     n_fine = int(np.ceil((settings.lateral_max - settings.lateral_min) / _EDGE_STRIP)) + 1
-    key = label * n_fine + np.minimum(np.maximum(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0),
-                                      n_fine - 1)
+    key = label * n_fine + clamped(((x - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)
     shape = (n_labels, n_fine)
     count = np.bincount(key, minlength=n_labels * n_fine).reshape(shape)
     relief_sum = np.bincount(key, weights=relief, minlength=n_labels * n_fine).reshape(shape)
@@ -175,9 +173,8 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
         mean = relief_sum / count  # NaN where a strip has no points
     strip = np.arange(n_fine)[None, :]
     # (a ridge without weight has no centre: its NaN reads as the grid's side, and no ground is found)
-    centre_strip = np.minimum(np.maximum(((np.where(np.isnan(centre), settings.lateral_min, centre)
-                                           - settings.lateral_min) / _EDGE_STRIP).astype(np.int64), 0),
-                              n_fine - 1)[:, None]
+    centre_strip = clamped(((np.where(np.isnan(centre), settings.lateral_min, centre) - settings.lateral_min)
+                            / _EDGE_STRIP).astype(np.int64), 0, n_fine - 1)[:, None]
     on_left = strip < centre_strip
     known = np.where(count > 0, mean, np.inf)
     lowest_left = np.where(on_left, known, np.inf).min(axis=1, keepdims=True)

@@ -33,6 +33,7 @@ from windrow_centerline.detection.grid import (
     RegionPoints,
     build_grid,
     cell_centres,
+    clamped,
     nearest_marked,
     region_points,
 )
@@ -278,7 +279,7 @@ def ridge_points(
     first = np.searchsorted(sorted_cell, line_cell, 'left')
     last = np.searchsorted(sorted_cell, line_cell, 'right')
     n = last - first
-    keep = np.minimum(np.maximum(1, (n * settings.ridge_keep_percent / 100.0).astype(np.int64)), n)
+    keep = clamped((n * settings.ridge_keep_percent / 100.0).astype(np.int64), 1, n)
     found = on_grid & (n > 0)
     z_floor = np.full(len(centerline), np.inf, dtype=np.float32)
     z_floor[found] = sorted_height[(last - keep)[found]]
@@ -296,14 +297,14 @@ def ridge_points(
     row_of = np.full(n_forward + 2, -1, dtype=np.int64)
     row_of[centerline.rows + 1] = np.arange(len(centerline))
     position = (forward - settings.forward_min) / settings.forward_resolution
-    own = np.minimum(np.maximum(np.floor(position), -1), n_forward).astype(np.int64)
+    own = clamped(np.floor(position), -1, n_forward).astype(np.int64)
     if radius <= 0.5 * settings.forward_resolution:
         candidates = (own, np.where(position - own >= 0.5, own + 1, own - 1))
     else:
         candidates = (own - 1, own, own + 1)
     chosen_point, chosen_line = [], []
     for candidate_row in candidates:
-        line = row_of[np.minimum(np.maximum(candidate_row, -1), n_forward) + 1]
+        line = row_of[clamped(candidate_row, -1, n_forward) + 1]
         has_line = (line >= 0).nonzero()[0]
         line = line[has_line]
         d_lateral = lateral[has_line] - centerline.lateral[line]

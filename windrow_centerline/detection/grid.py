@@ -104,9 +104,8 @@ def build_grid(region: RegionPoints, settings: DetectorSettings) -> HeightGrid:
     )
     lateral_index = ((lateral[inside] - settings.lateral_min) / settings.lateral_resolution).astype(np.int64)
     forward_index = ((forward[inside] - settings.forward_min) / settings.forward_resolution).astype(np.int64)
-    # clamped as the reference does (np.clip's wrapper costs more than the two ufuncs)
-    np.minimum(np.maximum(lateral_index, 0, out=lateral_index), n_lateral - 1, out=lateral_index)
-    np.minimum(np.maximum(forward_index, 0, out=forward_index), n_forward - 1, out=forward_index)
+    clamped(lateral_index, 0, n_lateral - 1, out=lateral_index)  # as the reference clamps
+    clamped(forward_index, 0, n_forward - 1, out=forward_index)
     cell = forward_index * n_lateral + lateral_index
     n_cells = n_lateral * n_forward
     counts = np.bincount(cell, minlength=n_cells)
@@ -141,6 +140,12 @@ def _cell_medians(cell: np.ndarray, height32: np.ndarray, counts: np.ndarray) ->
 def cell_centres(settings: DetectorSettings) -> np.ndarray:
     """Lateral position [m] of each grid column's centre (read-only)."""
     return settings.lateral_centres
+
+
+def clamped(values: np.ndarray, low: float, high: float, out: np.ndarray | None = None) -> np.ndarray:
+    """``values`` limited to [low, high]: np.clip's numbers without its wrapper, which costs more
+    than the work on the detector's small arrays."""
+    return np.minimum(np.maximum(values, low, out=out), high, out=out)
 
 
 def nearest_marked(marked: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
