@@ -64,8 +64,10 @@
     edge_ground_tilt: false
     # How row centroids become the line: moving_average, or a robust least-squares line or quadratic.
     centerline_fit: moving_average
-    # line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]; 0: the pure fit.
-    fit_residual_sigma: 0.02
+    # line/quadratic: a row residual r is kept as r^3 / (r^2 + s^2), s this [m] times the row's sigma / row_sigma; 0: the pure fit.
+    fit_residual_sigma: 0.005
+    # Lateral noise [m] of a row centroid of a long, high ridge (stereo: at 5 m); weighs rows in the line fit, fusion and tracking.
+    row_sigma: 0.015
     # line/quadratic: a row whose crest cells hold under this share of its ground cells' points per cell is given by the fit; 0: off.
     shadow_point_ratio: 0.15
     # moving_average: window over the centerline points (even values are made odd).
@@ -75,8 +77,6 @@
     # --- guidance ---
     # Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead).
     lookahead_distance: 6.0
-    # Lateral noise [m] of a row centroid of a long, high ridge (stereo: at 5 m); weighs rows in fusion and tracking.
-    row_sigma: 0.015
     # A sensor whose last cloud is older than this [s] (received, or stamped behind the newest) is left out.
     stale_after: 0.3
     # Forward speed [m/s] assumed without odometry, for prediction and lost_distance.

@@ -45,7 +45,9 @@ def test_stereo_sensors_get_the_stereo_ground_model():
     s = DetectorSettings()
     assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'lidar_rows')
     assert s.for_sensor('ouster') == s and s.for_sensor('zed') is s.for_sensor('zed')  # not rebuilt per cloud
-    assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows')
+    assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows', stereo=True)
+    assert not s.for_sensor('ouster').stereo and s.for_sensor('zed').stereo  # its rows' noise grows with range^2
+    assert DetectorSettings(stereo=True).for_sensor('ouster') == s  # a LiDAR's settings again
     other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
     assert other.for_sensor('zed').ground_model == 'row_line' and other.for_sensor('front_stereo').ground_model == 'none'
     paper = DetectorSettings.paper()
@@ -103,9 +105,10 @@ def test_the_table_file_gives_the_settings_their_fields():
 
     detector = {f.name for f in fields(DetectorSettings)}
     guidance = {f.name for f in fields(params.GuidanceSettings)}
-    assert detector == {s.name for s in params.PARAMETERS if s.detector}
+    assert detector == {s.name for s in params.PARAMETERS if s.detector} | {'stereo'}  # set by for_sensor
+    assert not DetectorSettings.from_values({'stereo': True}).stereo  # not a parameter: values do not set it
     assert guidance == {s.name for s in params.PARAMETERS if s.guidance}
-    assert 'stereo_sensors' in detector & guidance  # both need it
+    assert {'stereo_sensors', 'row_sigma'} <= detector & guidance  # both need them
     assert DetectorSettings().stereo_sensors == ('zed',)  # a frozen tuple, not the table's list
 
 

@@ -168,10 +168,16 @@ detector:
     applies: [detector]
   fit_residual_sigma:
     type: double
-    default: 0.02
-    description: "line/quadratic: a row residual r is kept as r^3 / (r^2 + sigma^2) [m]; 0: the pure fit."
+    default: 0.005
+    description: "line/quadratic: a row residual r is kept as r^3 / (r^2 + s^2), s this [m] times the row's sigma / row_sigma; 0: the pure fit."
     range: [0.0, 1.0]
     applies: [detector]
+  row_sigma:
+    type: double
+    default: 0.015
+    description: "Lateral noise [m] of a row centroid of a long, high ridge (stereo: at 5 m); weighs rows in the line fit, fusion and tracking."
+    range: [0.001, 1.0]
+    applies: [detector, guidance]
   shadow_point_ratio:
     type: double
     default: 0.15
@@ -196,12 +202,6 @@ guidance:
     default: 6.0
     description: "Distance ahead [m] of the guidance target on the tracked line (pure pursuit look-ahead)."
     range: [0.5, 50.0]
-    applies: [guidance]
-  row_sigma:
-    type: double
-    default: 0.015
-    description: "Lateral noise [m] of a row centroid of a long, high ridge (stereo: at 5 m); weighs rows in fusion and tracking."
-    range: [0.001, 1.0]
     applies: [guidance]
   stale_after:
     type: double

@@ -91,6 +91,8 @@ class _Settings:
 
     def _check_each(self) -> None:
         for item in fields(self):  # type: ignore[arg-type]
+            if item.name not in SPECS:
+                continue  # not a parameter (DetectorSettings.stereo)
             spec, value = SPECS[item.name], getattr(self, item.name)
             if spec.type == 'string_array' and isinstance(value, list):  # a ROS string array; frozen: a tuple
                 value = tuple(value)
@@ -100,7 +102,7 @@ class _Settings:
     @classmethod
     def from_values(cls, values: Mapping[str, Any]):  # noqa: ANN206 - the subclass
         """Settings from parameter values; names not in this group are ignored."""
-        names = {item.name for item in fields(cls)}  # type: ignore[arg-type]
+        names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
         return cls(**{k: v for k, v in values.items() if k in names})
 
 
@@ -148,7 +150,7 @@ class _DetectorRules(_Settings):
 
     def for_sensor(self, sensor: str) -> DetectorSettings:
         """The settings the clouds of ``sensor`` are detected with: for a stereo sensor,
-        ground_model is stereo_ground_model."""
+        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range^2)."""
         return _sensor_settings(self, sensor in self.stereo_sensors)
 
     # The grid in (lateral, forward) terms, whichever target axis is forward.
@@ -197,19 +199,23 @@ class _DetectorRules(_Settings):
 _PYTHON_TYPES = {'double': float, 'integer': int, 'bool': bool, 'string': str, 'string_array': tuple}
 
 
-def _settings_class(name: str, rules: type, member: str, doc: str) -> type:
+def _settings_class(name: str, rules: type, member: str, doc: str, extra: tuple = ()) -> type:
     """A frozen dataclass of the table's parameters that ``member`` ('detector' or 'guidance')
-    marks, defaults from the table; ``rules`` gives the checks beyond each value's."""
+    marks, defaults from the table, then the ``extra`` fields (not parameters); ``rules`` gives the
+    checks beyond each value's."""
     members = [(spec.name, _PYTHON_TYPES[spec.type],
                 field(default=tuple(spec.default) if spec.type == 'string_array' else spec.default))
-               for spec in PARAMETERS if getattr(spec, member)]
+               for spec in PARAMETERS if getattr(spec, member)] + list(extra)
     made = make_dataclass(name, members, bases=(rules,), frozen=True, namespace={'__doc__': doc})
     made.__module__ = __name__  # so pickle finds it (the worker processes of the offline tools)
     return made
 
 
+# Not a parameter: set by for_sensor on a stereo sensor's settings (which sensors are is stereo_sensors).
+_STEREO_FIELD = ('stereo', bool, field(default=False))
 DetectorSettings = _settings_class('DetectorSettings', _DetectorRules, 'detector',
-                                   'Everything the detector needs, validated as a whole; build a new one to change it.')
+                                   'Everything the detector needs, validated as a whole; build a new one to change it.',
+                                   (_STEREO_FIELD,))
 
 
 def _read_only(values: np.ndarray) -> np.ndarray:
@@ -220,9 +226,11 @@ def _read_only(values: np.ndarray) -> np.ndarray:
 @functools.lru_cache(maxsize=1024)
 def _sensor_settings(settings: DetectorSettings, stereo: bool) -> DetectorSettings:
     # cached: the node asks per cloud, and building settings validates every field
-    if not stereo or settings.stereo_ground_model == settings.ground_model:
+    if stereo == settings.stereo and (not stereo or settings.stereo_ground_model == settings.ground_model):
         return settings
-    return replace(settings, ground_model=settings.stereo_ground_model)
+    if not stereo:
+        return replace(settings, stereo=False)
+    return replace(settings, ground_model=settings.stereo_ground_model, stereo=True)
 
 
 class _GuidanceRules(_Settings):

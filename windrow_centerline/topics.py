@@ -64,6 +64,11 @@ def centerline(sensor: str) -> str:
     return f'~/{sensor}/centerline'
 
 
+def row_sigma(sensor: str) -> str:
+    """The lateral standard deviation [m] of each pose of that sensor's centerline, in its order."""
+    return f'~/{sensor}/row_sigma'
+
+
 def ridge_points(sensor: str) -> str:
     """The node's ridge points of one sensor."""
     return f'~/{sensor}/ridge_points'

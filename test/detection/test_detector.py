@@ -12,10 +12,11 @@ from reference_port import reference_centerline
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import detect, shadowed_rows, with_neighbours
-from windrow_centerline.detection.fit import moving_average, robust_polyfit
+from windrow_centerline.detection.fit import MAX_RELATIVE_NOISE, fit_line, moving_average, robust_polyfit
 from windrow_centerline.detection.grid import build_grid, region_points
 from windrow_centerline.detection.ground import ground_lines
 from windrow_centerline.detection.lending import LEND_MAX_AGE, GroundLender
+from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.params import DetectorSettings
@@ -385,6 +386,33 @@ def test_robust_fit_is_not_bent_by_one_bad_row():
     bad = line.forward == 6.5
     assert abs(line.lateral_raw[bad][0]) > 0.08
     np.testing.assert_allclose(line.lateral, 0.0, atol=0.02)
+
+
+def test_fit_weighs_each_row_by_its_noise_and_gives_its_sigma():
+    # Rows 4.5-9.5 m on a straight windrow, the 9.5 m one 6 cm off. A LiDAR's rows all have
+    # row_sigma; a stereo camera's 9.5 m row has (9.5 / 5)^2 = 3.6 times it, counted in the fit
+    # as MAX_RELATIVE_NOISE (2) times: a quarter of the weight, so it bends the line less.
+    forward = np.arange(4.5, 10.0, 1.0)
+    raw = np.where(forward > 9.0, 0.06, 0.0)
+    line = Centerline(np.arange(6), forward, raw, np.full(6, 0.4), raw, 'y', forward, np.full(6, 200.0),
+                      np.full(6, 0.4))
+    settings = DetectorSettings(centerline_fit='line', fit_residual_sigma=0.0)
+    lidar, stereo = fit_line(line, settings), fit_line(line, replace(settings, stereo=True))
+    np.testing.assert_allclose(lidar.sigma, settings.row_sigma)
+    np.testing.assert_allclose(stereo.sigma, row_sigmas(line, settings.row_sigma, stereo=True))
+    assert stereo.sigma[-1] == pytest.approx(settings.row_sigma * (9.5 / 5.0) ** 2)
+    assert abs(stereo.lateral[0]) < 0.5 * abs(lidar.lateral[0]) and abs(stereo.lateral[0]) > 0
+    # the weights the fit takes, by hand: 1 / ((range / 5 m)^2)^2, a quarter from 7.1 m on (noise capped at 2)
+    weights = 1.0 / np.minimum(stereo.sigma / settings.row_sigma, MAX_RELATIVE_NOISE) ** 2
+    np.testing.assert_allclose(weights, [1, 1 / 1.21**2, 1 / 1.69**2, 0.25, 0.25, 0.25], rtol=1e-9)
+    # 1 cm off instead, within the Huber limit (1.345 cm), the fit is weighted least squares
+    small = np.where(forward > 9.0, 0.01, 0.0)
+    by_hand = np.polyval(np.polyfit(forward, small, 1, w=np.sqrt(weights)), forward)  # polyfit weighs residuals
+    fitted = fit_line(replace(line, lateral=small, lateral_raw=small), replace(settings, stereo=True))
+    np.testing.assert_allclose(fitted.lateral, by_hand, atol=1e-12)
+    # the paper's moving average gives the rows their sigma too (they reach the controller)
+    assert fit_line(line, DetectorSettings.paper()).sigma is not None
+    assert run(RidgeScene().lattice(0.05, 0.05), DetectorSettings()).centerline.sigma.shape == (6,)
 
 
 def test_shadowed_rows_compare_the_crest_cells_with_the_ground_beside():

@@ -25,6 +25,7 @@ from windrow_centerline.evaluation.bags import (
     truth_summary,
 )
 from windrow_centerline.evaluation.metrics import (
+    FrameErrors,
     crest_variation,
     error_summary,
     rmse_difference,
@@ -198,12 +199,12 @@ def test_section_tells_an_irregular_windrow_from_a_regular_one(slices, tmp_path)
     from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
     from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
 
-    # The same seed's windrow, its section varying 8 % RMS (straight) and 25 % (irregular), the
+    # The same seed's windrow, its section varying 8 % RMS (straight) and 25 % (irregular_stress), the
     # crest read per 1 m row over 4-10 m: measured 8.3 / 7.8 % and 26.2 / 25.3 % (Ouster / ZED),
     # seeds 3-7 gave 6-8 % and 15-32 %. Bounds: within half the scenario's figure of it.
     regular = section_summary(bag_lines(Path(slices['db3']['path']), DetectorSettings()))
     bag = tmp_path / 'irregular'
-    write_scenario_slice(bag, build('irregular', 1.2, 3), 3, 'db3', options=SliceOptions(ouster_columns=512))
+    write_scenario_slice(bag, build('irregular_stress', 1.2, 3), 3, 'db3', options=SliceOptions(ouster_columns=512))
     irregular = section_summary(bag_lines(bag, DetectorSettings()))
     for sensor in ('ouster', 'zed'):
         assert 0.04 < regular[sensor]['crest_variation'] < 0.12, regular
@@ -332,19 +333,37 @@ def test_results_bag_has_clouds_lines_markers_and_scores(slices, tmp_path):
 
 
 def test_target_verdict_by_hand():
-    # RMSE 1.9 / 2.5 cm and one point over 6 cm in the second; a scenario without a line misses both
-    figures = {'straight': {'rmse': 0.019, 'points': 100, 'over_bound': 0},
-               'irregular': {'rmse': 0.025, 'points': 100, 'over_bound': 1},
-               'end': {'rmse': float('nan'), 'points': 0, 'over_bound': 0}}
+    # RMSE 1.9 / 2.5 cm, p99 3.5 / 4.5 cm; the second has one point over 6 cm within 4-8 m (and one
+    # beyond, which no target bounds); a scenario without a line misses all
+    figures = {'straight': {'rmse': 0.019, 'p99': 0.035, 'points': 100, 'over_bound': 0,
+                            'bound_band': {'over_bound': 0, 'points': 70}},
+               'irregular': {'rmse': 0.025, 'p99': 0.045, 'points': 100, 'over_bound': 2,
+                             'bound_band': {'over_bound': 1, 'points': 70}},
+               'end': {'rmse': float('nan'), 'p99': float('nan'), 'points': 0, 'over_bound': 0}}
     lidar = target_verdict(figures, stereo=False)
-    assert lidar['rmse_bound'] == pytest.approx(0.02) and lidar['scenarios'] == 3
-    assert lidar['rmse_met'] == ['straight'] and lidar['max_met'] == ['straight']
-    assert list(lidar['rmse_missed']) == ['irregular', 'end']
+    assert lidar['rmse_bound'] == pytest.approx(0.02) and lidar['p99_bound'] == pytest.approx(0.04)
+    assert lidar['scenarios'] == 3 and lidar['max_band'] == [4.0, 8.0]
+    assert lidar['rmse_met'] == lidar['p99_met'] == lidar['max_met'] == ['straight']
+    assert list(lidar['rmse_missed']) == list(lidar['p99_missed']) == ['irregular', 'end']
     assert lidar['rmse_missed']['irregular'] == pytest.approx(0.025)
+    assert lidar['p99_missed']['irregular'] == pytest.approx(0.045)
     assert lidar['max_missed'] == {'irregular': 1, 'end': 0}
-    stereo = target_verdict(figures, stereo=True)  # 3 cm: the 2.5 cm RMSE meets it
-    assert stereo['rmse_met'] == ['straight', 'irregular'] and list(stereo['rmse_missed']) == ['end']
+    stereo = target_verdict(figures, stereo=True)  # 3 cm and 5 cm: the second meets both
+    assert stereo['rmse_met'] == stereo['p99_met'] == ['straight', 'irregular']
+    assert list(stereo['rmse_missed']) == ['end'] and stereo['max_missed'] == lidar['max_missed']
     assert lidar['rmse_spread'] == {}  # the summaries have none: nothing to show
+
+
+def test_frame_errors_bound_the_maximum_within_4_to_8_m():
+    frames = FrameErrors()
+    truth = np.array([[0.0, 0.0, 0.0], [0.0, 20.0, 0.0]])
+    # 7 cm off at 9 m (beyond the bound's band), 6.5 cm at 7.5 m (within it), the rest 1 cm
+    line = np.array([[0.01, 4.5, 0.0], [0.01, 5.5, 0.0], [0.065, 7.5, 0.0], [0.07, 9.0, 0.0]])
+    frames.add(line, truth)
+    summary = frames.summary(1)
+    assert summary['over_bound'] == 2 and summary['max'] == pytest.approx(0.07)
+    assert summary['bound_band']['over_bound'] == 1 and summary['bound_band']['points'] == 3
+    assert summary['bound_band']['max'] == pytest.approx(0.065)
 
 
 def test_seed_spread_by_hand():

@@ -14,7 +14,8 @@ from windrow_centerline.detection.detector import detect
 from windrow_centerline.evaluation.guidance import follow, guidance_summary, scenario_frames
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import DETECTED, LOST, UNCERTAIN, Follower, WindrowState, lookahead
-from windrow_centerline.guidance.fusion import fuse, row_sigmas
+from windrow_centerline.detection.noise import row_sigmas
+from windrow_centerline.guidance.fusion import fuse
 from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build

@@ -198,6 +198,11 @@ def test_diagnostics_by_value(node):
     assert level == 0 and message == '6 rows'
     assert values['rows_found'] == '6'
     assert values['rows_in_shadow'] == '0'
+    # each row's sigma, near to far: the stereo camera's grows with range squared past 5 m
+    sigma = want.centerline.sigma
+    assert sigma[-1] > sigma[0] and values['row_sigma_m'] == ' '.join(f'{v:.4f}' for v in sigma)
+    assert probe.spin_until(lambda: len(probe.row_sigmas['zed']) >= 5, 5)
+    np.testing.assert_allclose(probe.row_sigmas['zed'][-1], sigma, rtol=1e-12)  # one per pose of the Path
     assert values['ground_model'] == 'lidar_rows (no LiDAR cloud within 0.15 s: grid_slope)'  # 1 s apart
     assert values['points_in_grid'] == str(want.points_in_grid)
     assert values['messages_rejected'] == '0'

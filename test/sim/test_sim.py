@@ -178,9 +178,13 @@ def test_wobble_rms_and_scaling():
 
 
 def test_scenarios_irregularity_is_set_with_the_drawn_shapes_kept():
-    own = build('irregular', 2.0, seed=7)
+    own = build('irregular_stress', 2.0, seed=7)
     assert own.followed.meander.rms == pytest.approx(0.06) and own.followed.height_wobble.rms == pytest.approx(0.25)
-    milder = build('irregular', 2.0, seed=7, meander=0.03, section=0.08)
+    # the realistic lumpy windrow is the same draw, its section varying +-10 % as a real one measured
+    real = build('irregular', 2.0, seed=7)
+    assert real.followed.meander == own.followed.meander and real.followed.width == own.followed.width
+    assert real.followed.height_wobble.rms == pytest.approx(0.10) == real.followed.width_wobble.rms
+    milder = build('irregular_stress', 2.0, seed=7, meander=0.03, section=0.08)
     assert milder.followed is milder.surface.windrows[0]  # the field and the drive share the one windrow
     assert milder.followed.meander.rms == pytest.approx(0.03)
     assert milder.followed.width_wobble.rms == pytest.approx(0.08) == milder.followed.height_wobble.rms
@@ -194,7 +198,7 @@ def test_scenarios_irregularity_is_set_with_the_drawn_shapes_kept():
     assert milder.followed.course(y) == pytest.approx(own.followed.course(y))
     assert milder.surface.roughness == own.surface.roughness and milder.drive.offset == own.drive.offset
     # the scenario's own values change nothing; 0 takes the irregularity off
-    same = build('irregular', 2.0, seed=7, meander=0.06, section=0.25)
+    same = build('irregular_stress', 2.0, seed=7, meander=0.06, section=0.25)
     np.testing.assert_allclose(same.surface.height(zero, y), own.surface.height(zero, y), atol=1e-12)
     flat = build('straight', 2.0, seed=7, meander=0.0, section=0.0)
     assert flat.followed.centre(y) == pytest.approx(flat.followed.course(y))
@@ -207,28 +211,28 @@ def test_scenarios_irregularity_is_set_with_the_drawn_shapes_kept():
 
 def test_accuracy_command_sets_the_irregularity(tmp_path, capsys):
     # seen perfectly, the irregular windrow's error is mostly its meander and section (seeds 0-1,
-    # 3 frames: 1.40 cm); both off, what is left is the ground's roughness (0.31 cm)
+    # 3 frames: 0.97 cm); both off, what is left is the ground's roughness (0.31 cm)
     from windrow_centerline.cli.accuracy import main  # noqa: PLC0415
 
-    common = ['--observation', 'perfect', '--scenarios', 'irregular', '--seeds', '0', '1', '--frames', '3',
+    common = ['--observation', 'perfect', '--scenarios', 'irregular_stress', '--seeds', '0', '1', '--frames', '3',
               '--candidates', 'default', '--cluster', 'none']
     rmse, lumps = {}, {}
     for label, extra in (('own', []), ('off', ['--meander', '0', '--section', '0'])):
         out = tmp_path / f'{label}.json'
         assert main([*common, *extra, '--json', str(out)]) == 0
         figures = json.loads(out.read_text())
-        rmse[label] = figures['scenarios']['irregular']['default']['ouster']['rmse']
-        lumps[label] = figures['scenarios']['irregular']['default']['ouster']['crest_variation']
+        rmse[label] = figures['scenarios']['irregular_stress']['default']['ouster']['rmse']
+        lumps[label] = figures['scenarios']['irregular_stress']['default']['ouster']['crest_variation']
     assert figures['irregularity'] == {'meander': 0.0, 'section': 0.0}
     printed = capsys.readouterr().out
     assert 'meander 0 m, section +-0 %' in printed
-    assert rmse['off'] < 0.006 < 0.01 < rmse['own'], rmse
+    assert rmse['off'] < 0.005 < 0.008 < rmse['own'], rmse
     # the crest read along the rows: +-25 % drawn (read 17.6 %); none drawn leaves the ground's
     # roughness under the crest (1.5 cm of about 0.35 m: read 2.2 %)
     assert lumps['off'] < 0.05 < 0.12 < lumps['own'] < 0.35, lumps
-    zed_off = figures['scenarios']['irregular']['default']['zed']['crest_variation']
+    zed_off = figures['scenarios']['irregular_stress']['default']['zed']['crest_variation']
     # the printed line carries the JSON's figures (the last run's: both off)
-    assert re.search(rf"crest variation along the rows .*: irregular {100 * lumps['off']:.1f} / {100 * zed_off:.1f}\n",
+    assert re.search(rf"crest variation along the rows .*: irregular_stress {100 * lumps['off']:.1f} / {100 * zed_off:.1f}\n",
                      printed)
     assert main([*common, '--section', '0.5']) == 2
     assert 'section variation 0.5 is outside 0-0.35' in capsys.readouterr().err
@@ -324,11 +328,13 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     # the verdict against the targets follows the figures: the paper's lean misses both on the slope
     paper_verdict, default_verdict = figures['targets']['paper']['ouster'], figures['targets']['default']['ouster']
     assert paper_verdict['rmse_missed'] == {'slope': pytest.approx(slope['paper']['ouster']['rmse'])}
-    assert paper_verdict['max_missed'] == {'slope': slope['paper']['ouster']['over_bound']}
-    assert default_verdict['rmse_met'] == default_verdict['max_met'] == ['slope']
+    assert paper_verdict['max_missed'] == {'slope': slope['paper']['ouster']['bound_band']['over_bound']}  # 4-8 m
+    assert default_verdict['rmse_met'] == default_verdict['p99_met'] == default_verdict['max_met'] == ['slope']
     assert figures['targets']['default']['zed']['rmse_bound'] == pytest.approx(0.03)
-    assert re.search(r'\n  paper +ouster RMSE 0 \(slope \d+\.\d\d cm\) max 0 \(slope \d+ points\)', printed)
-    assert re.search(r'\n  default +ouster RMSE 1 max 1; zed RMSE 1 max 1\n', printed)
+    assert figures['targets']['default']['zed']['p99_bound'] == pytest.approx(0.05)
+    assert re.search(r'\n  paper +ouster RMSE 0 \(slope \d+\.\d\d cm\) p99 0 \(slope \d+\.\d cm\) '
+                     r'max 0 \(slope \d+ points\)', printed)
+    assert re.search(r'\n  default +ouster RMSE 1 p99 1 max 1; zed RMSE 1 p99 1 max 1\n', printed)
     # every row point lies in one of the three bands (4-10 m), and the defaults hold in each
     bands = slope['default']['ouster']['bands']
     assert sum(band['points'] for band in bands.values()) == slope['default']['ouster']['points']
@@ -352,13 +358,15 @@ def test_accuracy_command_pools_the_scenario_set(tmp_path, capsys):
             whole = figures['set'][label][sensor]
             assert whole['points'] == sum(p['points'] for p in parts) > 0
             assert whole['over_bound'] == sum(p['over_bound'] for p in parts)
+            assert whole['bound_band']['over_bound'] == sum(p['bound_band']['over_bound'] for p in parts)
             assert whole['rmse'] == pytest.approx(np.sqrt(sum(p['points'] * p['rmse'] ** 2 for p in parts)
                                                           / whole['points']))
             assert whole['max'] == pytest.approx(max(p['max'] for p in parts))
     paper = figures['set']['paper']['ouster']
     assert re.search(r'\nall 2 +paper ', printed)
-    assert (f"  paper      ouster {100 * paper['rmse']:.2f} cm, {paper['over_bound']} of {paper['points']} "
-            f"({100 * paper['over_bound'] / paper['points']:.2f} %)") in printed
+    near = paper['bound_band']  # the points 4-8 m ahead, where the 6 cm bound holds
+    assert (f"  paper      ouster {100 * paper['rmse']:.2f} cm, {near['over_bound']} of {near['points']} "
+            f"({100 * near['over_bound'] / near['points']:.2f} %)") in printed
 
 
 def test_accuracy_pools_the_errors_of_all_seeds():
@@ -418,7 +426,7 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
     # your settings equal to the defaults: no difference to them, over any draw of the seeds
     capsys.readouterr()
     two_seeds = ['--scenarios', 'slope', '--seeds', '2', '3', '--frames', '2', '--seconds', '2', '--cluster', 'none']
-    assert main([*two_seeds, '--candidates', 'paper', 'default', '--set', 'fit_residual_sigma=0.02',
+    assert main([*two_seeds, '--candidates', 'paper', 'default', '--set', 'fit_residual_sigma=0.005',
                  '--json', str(out)]) == 0
     printed = capsys.readouterr().out
     figures = json.loads(out.read_text())
@@ -454,3 +462,38 @@ def test_accuracy_and_guidance_on_a_dask_cluster_give_the_same_figures(tmp_path)
             assert tool([*args, '--cluster', cluster, '--json', str(out)]) == 0
             figures[cluster] = out.read_text()
         assert figures['none'] == figures['local:2']
+
+
+def test_guidance_command_drives_a_stereo_only_rig(tmp_path, capsys):
+    # sensors: [zed], as a rig without a LiDAR runs the node: its own ground (lidar_rows has no
+    # LiDAR to lend one, so grid_slope), the target reported on the regular scenarios only
+    from windrow_centerline.cli.guidance import main  # noqa: PLC0415
+
+    out = tmp_path / 'zed.json'
+    assert main(['--scenarios', 'straight', '--seconds', '2', '--empty-metres', '0', '--sensors', 'zed',
+                 '--cluster', 'none', '--json', str(out)]) == 0
+    printed = capsys.readouterr().out
+    straight = json.loads(out.read_text())['straight']
+    assert straight['frames'] == straight['in_view_frames'] == 20  # 10 Hz, the ZED's frames only
+    assert 'ouster_line' not in straight['jitter'] and 'zed_line' in straight['jitter']
+    assert straight['detected_share_in_view'] > 0.8 and straight['lookahead_rmse'] < 0.03
+    met = int(straight['lookahead_rmse'] <= 0.015)
+    assert f'look-ahead RMSE target 1.5 cm (zed): met on {met} of 1' in printed
+
+
+def test_accuracy_reports_the_stress_windrow_without_a_target(tmp_path, capsys):
+    from windrow_centerline.cli.accuracy import main  # noqa: PLC0415
+
+    out = tmp_path / 'stress.json'
+    assert main(['--observation', 'perfect', '--scenarios', 'straight', 'slope', 'irregular_stress', '--seeds', '2',
+                 '--frames', '2', '--seconds', '2', '--cluster', 'none', '--candidates', 'default',
+                 '--json', str(out)]) == 0
+    printed = capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert 'irregular_stress' in figures['scenarios']  # scored and printed
+    verdict = figures['targets']['default']['zed']
+    assert verdict['scenarios'] == 2 and 'irregular_stress' not in verdict['rmse_met'] + list(verdict['rmse_missed'])
+    assert 'scenarios met of 2 (irregular_stress: reported, no target)' in printed
+    set_points = figures['set']['default']['ouster']['points']  # the set is the scenarios with a target
+    assert set_points == sum(figures['scenarios'][n]['default']['ouster']['points'] for n in ('straight', 'slope'))
+    assert re.search(r'\nall 2 +default ', printed) and 'ZED RMSE / Ouster RMSE' in printed

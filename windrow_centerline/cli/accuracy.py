@@ -2,8 +2,9 @@
 
 Renders each scenario's frames once per seed (both sensors) and scores every settings against
 the ground truth over the rows 4-10 m ahead: RMSE, p95, p99, max per sensor and how many centerline
-points are more than the 6 cm target off, the errors of all seeds pooled (each seed draws another
-windrow, drive and sensor noise), per scenario and for the scenarios as one set.
+points 4-8 m ahead are more than the 6 cm bound off, the errors of all seeds pooled (each seed draws
+another windrow, drive and sensor noise), per scenario and for the scenarios as one set, against
+the targets (RMSE and p99 per sensor kind, the 6 cm bound; irregular_stress has none).
 ``--observation perfect`` gives the settings the true surface instead of the sensors' clouds:
 the method's own error. Settings of one's own (``--params``,
 ``--set``; ``--sweep`` for several) are scored next to the built-in ones on the same frames.
@@ -30,14 +31,17 @@ from windrow_centerline.evaluation.accuracy import (
     CANDIDATES,
     DEFAULT_SET,
     OBSERVATIONS,
+    UNTARGETED,
     against_default,
     changed_values,
     pooled,
     score_scenario,
 )
 from windrow_centerline.evaluation.metrics import (
+    BOUND_BAND,
     DISTANCE_BANDS,
     MAX_ERROR_TARGET,
+    P99_TARGETS,
     RMSE_TARGETS,
     SEED_SPREAD_LEVEL,
     target_verdict,
@@ -47,14 +51,16 @@ from windrow_centerline.params import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, check_irregularity
 
 BOUND_CM = f'{MAX_ERROR_TARGET * 100:g}'
+BOUND_RANGE = f'{BOUND_BAND[0]:g}-{BOUND_BAND[1]:g} m'
 LEVEL = f'{100 * SEED_SPREAD_LEVEL:g} %'
 
 
 def _figures(summary: dict) -> str:
     """RMSE (to 0.1 mm: the targets are 2 and 3 cm, and settings differ by tenths of a millimetre),
-    p95, p99, max cm and the points over the bound / all."""
+    p95, p99, max cm and the points over the bound / all, within BOUND_BAND (a band's: all of its)."""
+    near = summary.get('bound_band', summary)
     return (f"{summary['rmse'] * 100:5.2f} " + ' '.join(f'{summary[key] * 100:5.1f}' for key in ('p95', 'p99', 'max'))
-            + f" {summary['over_bound']:5d}/{summary['points']:<5d}")
+            + f" {near['over_bound']:5d}/{near['points']:<5d}")
 
 
 def _percent(share: float) -> str:
@@ -66,19 +72,21 @@ def print_figures(args: argparse.Namespace, candidates: dict, summaries: dict, w
     seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
     print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
           f'{irregularity_text(args.meander, args.section)}')
-    print(f'per sensor: RMSE, p95, p99, max cm; centerline points over {BOUND_CM} cm off / all')
-    print(f"{'scenario':11s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
+    print(f'per sensor: RMSE, p95, p99, max cm (4-10 m ahead); centerline points {BOUND_RANGE} ahead over '
+          f'{BOUND_CM} cm off / all there')
+    print(f"{'scenario':16s} {'settings':{width}s} {'Ouster':>34s} {'ZED':>34s}")
     for name in args.scenarios:
         for label, summary in zip(candidates, summaries[name]):
             cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
-            print(f'{name:11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
+            print(f'{name:16s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}'.rstrip())
             if args.bands:
                 for band in summary['ouster']['bands']:
                     cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
-                    print(f"{'':11s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+                    print(f"{'':16s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+    set_name = 'all ' + str(len([name for name in args.scenarios if name not in UNTARGETED]))
     for label, summary in zip(candidates, whole):
         cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
-        print(f"{'all ' + str(len(args.scenarios)):11s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
+        print(f"{set_name:16s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
     reading = 'default' if 'default' in candidates else next(iter(candidates))
     reading_index = list(candidates).index(reading)
     lumps = ', '.join(name + ' ' + ' / '.join(_percent(summaries[name][reading_index][s]['crest_variation'])
@@ -92,16 +100,32 @@ def _spread_note(args: argparse.Namespace) -> str:
     return f'; in brackets the middle {LEVEL} over the seeds drawn again' if len(args.seeds) > 1 else ''
 
 
-def print_targets(args: argparse.Namespace, verdicts: dict, candidates: dict, whole: list, width: int) -> None:
-    """How many scenarios meet each target per settings, and the set's RMSE and points over the bound."""
+def print_targets(args: argparse.Namespace, verdicts: dict, candidates: dict, summaries: dict, whole: list,
+                  width: int) -> None:
+    """How many scenarios meet each target per settings, the stereo camera's RMSE against the
+    LiDAR's per scenario, and the set's RMSE and points over the bound."""
+    targeted = [name for name in args.scenarios if name not in UNTARGETED]
+    untargeted = [name for name in args.scenarios if name in UNTARGETED]
+    without = f" ({', '.join(untargeted)}: reported, no target)" if untargeted else ''
     print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
-          f'no point over {BOUND_CM} cm), scenarios met of {len(args.scenarios)}{_spread_note(args)}:')
+          f'p99: {100 * P99_TARGETS["lidar"]:g} / {100 * P99_TARGETS["stereo"]:g} cm; no point over {BOUND_CM} cm '
+          f'{BOUND_RANGE} ahead), scenarios met of {len(targeted)}{without}{_spread_note(args)}:')
     for label, per_sensor in verdicts.items():
         print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
+    print('ZED RMSE / Ouster RMSE, per scenario:')
+    for index, label in enumerate(candidates):
+        ratios = ', '.join(f"{name} {_ratio(summaries[name][index])}" for name in args.scenarios)
+        print(f'  {label:{width}s} {ratios}')
     if whole:
-        print(f'the {len(args.scenarios)} scenarios as one set (RMSE, points over {BOUND_CM} cm{_spread_note(args)}):')
+        print(f'the {len(targeted)} scenarios with targets as one set (RMSE, points over {BOUND_CM} cm {BOUND_RANGE} ahead'
+              f'{_spread_note(args)}):')
         for label, summary in zip(candidates, whole):
             print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
+
+
+def _ratio(per_sensor: dict) -> str:
+    ratio = per_sensor['zed']['rmse'] / per_sensor['ouster']['rmse'] if per_sensor['ouster']['rmse'] > 0 else np.nan
+    return f'{ratio:.2f}' if np.isfinite(ratio) else '-'
 
 
 def print_against_default(args: argparse.Namespace, compared: dict, width: int) -> None:
@@ -159,15 +183,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
         return 2
     summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
-    # the targets are set on the scenario set: its frames as one sample, too
-    whole = pooled(results, args.scenarios, args.seeds) if len(args.scenarios) > 1 else []
+    # the targets are set on the scenario set: its frames as one sample, too (those with a target)
+    targeted = [name for name in args.scenarios if name not in UNTARGETED]
+    whole = pooled(results, targeted, args.seeds) if len(targeted) > 1 else []
     width = max(10, *map(len, candidates))
     print_figures(args, candidates, summaries, whole, width)
-    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios},
-                                               sensor in settings[index].stereo_sensors)
+    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios
+                                                if name not in UNTARGETED}, sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}
                 for index, label in enumerate(candidates)}
-    print_targets(args, verdicts, candidates, whole, width)
+    print_targets(args, verdicts, candidates, summaries, whole, width)
     compared = {}
     if 'default' in candidates and len(candidates) > 1:
         compared = against_default(results, args.scenarios, args.seeds, list(candidates))
@@ -184,9 +209,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _set_text(sensor: str, summary: dict) -> str:
-    """'ouster 1.34 cm [1.27, 1.41], 29 of 10778 (0.27 %)': a whole set's RMSE and points over the bound."""
-    share = 100 * summary['over_bound'] / summary['points'] if summary['points'] else float('nan')
-    over = f"{summary['over_bound']} of {summary['points']} ({share:.2f} %)"
+    """'ouster 1.34 cm [1.27, 1.41], 29 of 7185 (0.40 %)': a whole set's RMSE and points over the
+    bound within BOUND_BAND."""
+    near = summary['bound_band']
+    share = 100 * near['over_bound'] / near['points'] if near['points'] else float('nan')
+    over = f"{near['over_bound']} of {near['points']} ({share:.2f} %)"
     return f"{sensor} {100 * summary['rmse']:.2f} cm{_bracket(summary['rmse_spread'])}, {over}"
 
 
@@ -205,12 +232,14 @@ def _difference_text(difference: dict) -> str:
 
 
 def _verdict_text(sensor: str, verdict: dict) -> str:
-    """'ouster RMSE 5 (irregular 2.23 cm [2.08, 2.36]) max 3 (yawed 1 point, ...)': how many
+    """'ouster RMSE 5 (irregular 2.23 cm [2.08, 2.36]) p99 6 max 3 (yawed 1 point, ...)': how many
     scenarios met each target, and by how much the others missed (in brackets: rmse_spread)."""
     rmse = ', '.join(f"{n} {100 * v:.2f} cm{_bracket(verdict['rmse_spread'].get(n, [float('nan')] * 2))}"
                      for n, v in verdict['rmse_missed'].items())
+    p99 = ', '.join(f'{n} {100 * v:.1f} cm' for n, v in verdict['p99_missed'].items())
     over = ', '.join(f"{n} {v} point{'s' if v != 1 else ''}" for n, v in verdict['max_missed'].items())
     return (f"{sensor} RMSE {len(verdict['rmse_met'])}" + (f' ({rmse})' if rmse else '')
+            + f" p99 {len(verdict['p99_met'])}" + (f' ({p99})' if p99 else '')
             + f" max {len(verdict['max_met'])}" + (f' ({over})' if over else ''))
 
 

@@ -97,10 +97,11 @@ def add_irregularity_arguments(parser: argparse.ArgumentParser) -> None:
     """``--meander`` and ``--section``: the simulated windrow's irregularity (sim.scenarios.build)."""
     parser.add_argument('--meander', type=float, metavar='M',
                         help="RMS [m] of the followed windrow centre's meander, the seed's drawn shape kept "
-                             '(default: the scenario\'s own, 0.02; irregular 0.06)')
+                             '(default: the scenario\'s own, 0.02; irregular and irregular_stress 0.06)')
     parser.add_argument('--section', type=float, metavar='SHARE',
                         help="RMS share of its width and height variation, the drawn shapes kept (default: the "
-                             "scenario's own, 0.08; irregular 0.25; the real frame pair's windrow reads as 0.08 "
+                             "scenario's own, 0.08; irregular 0.10, irregular_stress 0.25; the real frame pair's windrow reads "
+                             "as 0.08 "
                              'or less)')
 
 

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.params import DetectorSettings
 
 
@@ -60,17 +61,21 @@ def _median(values: np.ndarray) -> float:
     return 0.5 * (ordered[(n - 1) // 2] + ordered[n // 2])
 
 
-def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4) -> np.ndarray:
+def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 4,
+                   noise: np.ndarray | None = None) -> np.ndarray:
     """Least-squares polynomial coefficients (highest first) with Huber reweighting, so a row
-    pulled off by clutter does not bend the line."""
-    weights = np.ones_like(y)
-    coefficients = _weighted_polyfit(x, y, degree, weights)
+    pulled off by clutter does not bend the line. ``noise``: each value's standard deviation
+    relative to the others' (None: all alike); values weigh 1 / noise^2, and a residual counts
+    as an outlier by how far it lies outside its own noise."""
+    relative = np.ones_like(y) if noise is None else noise
+    prior = 1.0 / relative**2
+    coefficients = _weighted_polyfit(x, y, degree, prior)
     for _ in range(iterations):
-        residual = y - _polyval(coefficients, x)
+        residual = (y - _polyval(coefficients, x)) / relative
         scale = 1.4826 * _median(np.abs(residual - _median(residual)))
         limit = 1.345 * max(scale, 0.01)  # 1 cm floor: no reweighting below sensor noise
         weights = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
-        coefficients = _weighted_polyfit(x, y, degree, weights)
+        coefficients = _weighted_polyfit(x, y, degree, prior * weights)
     return coefficients
 
 
@@ -93,32 +98,45 @@ def moving_average(values: np.ndarray, window: int) -> np.ndarray:
     return (cumulative[stop] - cumulative[start]) / (stop - start)
 
 
+# A row's noise counts in the fit up to this many times a full row's (its weight down to 1 / 4):
+# weighed by its full noise, a far stereo row barely holds the quadratic's far end, and a row
+# given by the fit there (shadowed) is extrapolated from the near rows (22 cm off on
+# irregular_stress, tuning seeds 10-19, against 15 cm unweighted).
+MAX_RELATIVE_NOISE = 2.0
+
+
 def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
-    """The row centroids made into the line, as ``centerline_fit`` says.
+    """The row centroids made into the line, as ``centerline_fit`` says, with each row's sigma
+    (noise.row_sigmas: the settings' row_sigma, and range for a stereo sensor's).
 
     moving_average: the reference's shrinking moving average over the rows found. line /
     quadratic: a robust fit of the centroids against where their points lie along the row,
-    read off at the row centres (a quadratic needs four rows, a line two; fewer: as found);
-    of each row's residual r the part r^2 / (r^2 + fit_residual_sigma^2) is kept, none of a
+    each weighed by its noise (up to MAX_RELATIVE_NOISE), read off at the row centres (a
+    quadratic needs four rows, a line two; fewer: as found); of each row's residual r the part
+    r^2 / (r^2 + s^2) is kept, s = fit_residual_sigma scaled by the row's sigma / row_sigma (what
+    the windrow does beyond a quadratic is kept where it stands out of the row's noise), none of a
     shadowed row's (its centroid is what shows past a nearer part, not the windrow's centre).
     """
     raw = centerline.lateral_raw
+    sigma_rows = row_sigmas(centerline, settings.row_sigma, settings.stereo)
     if settings.centerline_fit == 'moving_average':
         lateral = moving_average(raw, settings.smoothing_window)
     else:
         degree = 2 if settings.centerline_fit == 'quadratic' and raw.size >= 4 else 1
         if raw.size >= degree + 1:
             along = centerline.forward_raw if centerline.forward_raw is not None else centerline.forward
-            coefficients = robust_polyfit(along, raw, degree)
+            noise = np.minimum(sigma_rows / settings.row_sigma, MAX_RELATIVE_NOISE)
+            coefficients = robust_polyfit(along, raw, degree, noise=noise)
             lateral = _polyval(coefficients, centerline.forward)
-            sigma = settings.fit_residual_sigma
-            if sigma > 0:
-                # keep what a row says beyond noise: a real bend of the windrow is not smoothed away
+            keep_sigma = settings.fit_residual_sigma
+            if keep_sigma > 0:
+                # keep what a row says beyond its noise: a real bend of the windrow is not smoothed away
                 residual = raw - _polyval(coefficients, along)
-                kept = residual**2 / (residual**2 + sigma**2)
+                scale = keep_sigma * sigma_rows / settings.row_sigma
+                kept = residual**2 / (residual**2 + scale**2)
                 if centerline.shadowed is not None:
                     kept = np.where(centerline.shadowed, 0.0, kept)
                 lateral = lateral + kept * residual
         else:
             lateral = raw.copy()
-    return replace(centerline, lateral=lateral)
+    return replace(centerline, lateral=lateral, sigma=sigma_rows)

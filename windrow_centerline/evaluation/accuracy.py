@@ -33,7 +33,9 @@ CANDIDATES = {'paper': PAPER, 'cells': DetectorSettings(row_centroid='cells'),
               'grid_slope': DetectorSettings(ground_model='grid_slope', stereo_ground_model='grid_slope'),
               'row_line': DetectorSettings(stereo_ground_model='row_line'),
               'no_edge_tilt': DetectorSettings(edge_ground_tilt=False), 'default': IMPROVED}
-DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope')
+DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope', 'irregular_stress')
+# Scenarios reported without a target: a windrow lumpier than a real one measured.
+UNTARGETED = ('irregular_stress',)
 
 
 def score_scenario(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...], dict[str, float | None]]

@@ -197,14 +197,19 @@ def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
 
 # The scenarios the guidance figures are given on; the neighbour is only in a wide grid.
 DEFAULT_SET = ('straight', 'curve', 'offset', 'yawed', 'irregular', 'slope', 'gaps', 'end', 'headland', 'two-windrows')
+# The look-ahead lateral RMSE target [m], on the scenarios but these (reported, without a target).
+LOOKAHEAD_RMSE_TARGET = 0.015
+UNTARGETED = ('headland', 'irregular', 'irregular_stress', 'empty')
 WIDE = {'two-windrows': {'x_min': -6.0, 'x_max': 6.0}}
 
 
-def scenario_guidance(name: str, seconds: float, seed: int, rate: float, odometry: bool) -> dict:
-    """guidance_summary of one scenario driven with the default parameters, each sensor at ``rate`` Hz."""
+def scenario_guidance(name: str, seconds: float, seed: int, rate: float, odometry: bool,
+                      sensors: Sequence[str] = ('ouster', 'zed')) -> dict:
+    """guidance_summary of one scenario driven with the default parameters by a rig of ``sensors``
+    (of the simulated ouster and zed; ``('zed',)``: a stereo-only rig), each at ``rate`` Hz."""
     scenario = build(name, seconds, seed)
-    records = follow(scenario_frames(scenario, {'ouster': rate, 'zed': rate}, seed, odometry=odometry),
-                     DetectorSettings(**WIDE.get(name, {})), GuidanceSettings())
+    records = follow(scenario_frames(scenario, {sensor: rate for sensor in sensors}, seed, odometry=odometry),
+                     DetectorSettings(**WIDE.get(name, {})), GuidanceSettings(), tuple(sensors))
     return guidance_summary(records, scenario.drive.speed)
 
 

@@ -8,10 +8,13 @@ import numpy as np
 
 from windrow_centerline.sim.truth import lateral_at
 
-# The accuracy target's bound: no centerline point further off while a windrow is in view [m].
-MAX_ERROR_TARGET = 0.06
-# The RMSE targets [m] over 4-10 m ahead: a LiDAR's and a stereo camera's.
+# The targets per scenario over 4-10 m ahead [m], a LiDAR's and a stereo camera's: RMSE and p99.
 RMSE_TARGETS = {'lidar': 0.02, 'stereo': 0.03}
+P99_TARGETS = {'lidar': 0.04, 'stereo': 0.05}
+# And no centerline point further off than this [m] over BOUND_BAND [m ahead): where the
+# look-ahead sits (the maximum over 4-10 m is reported, without a target).
+MAX_ERROR_TARGET = 0.06
+BOUND_BAND = (4.0, 8.0)
 # The distance bands [m ahead) the summaries are also given per (the paper's 4-10 m in thirds).
 DISTANCE_BANDS = ((4.0, 6.0), (6.0, 8.0), (8.0, 10.0))
 MIN_SECTION_ROWS = 4  # rows with a crest a frame needs before its crest variation means anything
@@ -53,27 +56,39 @@ def error_summary(per_frame: list[np.ndarray], frames: int, bound: float = MAX_E
     }
 
 
-def target_verdict(per_scenario: dict[str, dict[str, float]], stereo: bool) -> dict:
-    """One sensor's error_summary per scenario against the targets: the RMSE bound (stereo or
-    LiDAR) and the 6 cm bound, the scenarios that meet each, and those that miss with their
-    figure (RMSE [m]; points over the bound), and each scenario's 'rmse_spread' if its summary
-    has one (over the seeds drawn again). A scenario without points misses both."""
-    rmse_bound = RMSE_TARGETS['stereo' if stereo else 'lidar']
+def target_verdict(per_scenario: dict[str, dict], stereo: bool) -> dict:
+    """One sensor's FrameErrors.summary per scenario against its targets (stereo or LiDAR): the
+    RMSE and p99 bounds, and no point over MAX_ERROR_TARGET within BOUND_BAND (a summary's
+    'bound_band'; without one, all its points); the scenarios that meet each, those that miss
+    with their figure (RMSE, p99 [m]; points over the bound), and each scenario's 'rmse_spread'
+    if its summary has one (over the seeds drawn again). A scenario without points misses all."""
+    kind = 'stereo' if stereo else 'lidar'
     seen = {n: f for n, f in per_scenario.items() if f['points']}
-    return {'rmse_bound': rmse_bound, 'max_bound': MAX_ERROR_TARGET, 'scenarios': len(per_scenario),
-            'rmse_met': [n for n, f in seen.items() if f['rmse'] <= rmse_bound],
-            'max_met': [n for n, f in seen.items() if f['over_bound'] == 0],
-            'rmse_missed': {n: f['rmse'] for n, f in per_scenario.items() if n not in seen or f['rmse'] > rmse_bound},
+    over = {n: f.get('bound_band', f)['over_bound'] for n, f in per_scenario.items()}
+
+    def missed(key: str, bound: float) -> dict[str, float]:
+        return {n: f[key] for n, f in per_scenario.items() if n not in seen or f[key] > bound}
+
+    rmse_missed, p99_missed = missed('rmse', RMSE_TARGETS[kind]), missed('p99', P99_TARGETS[kind])
+    return {'rmse_bound': RMSE_TARGETS[kind], 'p99_bound': P99_TARGETS[kind], 'max_bound': MAX_ERROR_TARGET,
+            'max_band': list(BOUND_BAND), 'scenarios': len(per_scenario),
+            'rmse_met': [n for n in seen if n not in rmse_missed], 'p99_met': [n for n in seen if n not in p99_missed],
+            'max_met': [n for n in seen if over[n] == 0],
+            'rmse_missed': rmse_missed, 'p99_missed': p99_missed,
             'rmse_spread': {n: f['rmse_spread'] for n, f in per_scenario.items() if 'rmse_spread' in f},
-            'max_missed': {n: f['over_bound'] for n, f in per_scenario.items() if n not in seen or f['over_bound'] > 0}}
+            'max_missed': {n: over[n] for n in per_scenario if n not in seen or over[n] > 0}}
 
 
 def banded_summaries(per_frame: list[np.ndarray], forward: list[np.ndarray], frames: int,
                      bands: tuple[tuple[float, float], ...] = DISTANCE_BANDS) -> dict[str, dict[str, float]]:
     """error_summary per distance band ('4-6 m': ...) of the points whose ``forward`` position
     (one array per frame, as ``per_frame``) lies in [low, high)."""
-    return {f'{low:g}-{high:g} m': error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)],
+    return {_band_name((low, high)): error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)],
                                                  frames) for low, high in bands}
+
+
+def _band_name(band: tuple[float, float]) -> str:
+    return f'{band[0]:g}-{band[1]:g} m'
 
 
 def seed_squares(per_seed: list[list[np.ndarray]]) -> np.ndarray:
@@ -169,8 +184,10 @@ class FrameErrors:
 
     def summary(self, frames: int) -> dict:
         """error_summary over all points of ``frames`` frames, with 'bands': the same per
-        DISTANCE_BANDS, and 'crest_variation': the median over the frames that had one."""
+        DISTANCE_BANDS, 'bound_band': over BOUND_BAND (the maximum's target), and 'crest_variation':
+        the median over the frames that had one."""
         read = np.asarray(self.crest_variations, dtype=np.float64)
         read = read[np.isfinite(read)]
         return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames),
+                'bound_band': banded_summaries(self.errors, self.forward, frames, (BOUND_BAND,))[_band_name(BOUND_BAND)],
                 'crest_variation': float(np.median(read)) if read.size else float('nan')}

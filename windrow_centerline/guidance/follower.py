@@ -18,7 +18,8 @@ from typing import Sequence
 import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
-from windrow_centerline.guidance.fusion import FusedLine, fuse, row_sigmas
+from windrow_centerline.detection.noise import row_sigmas
+from windrow_centerline.guidance.fusion import FusedLine, fuse
 from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 
@@ -239,7 +240,8 @@ class Follower:
             self.tracker.reset()
             self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale
             self.stamp = None
-        sigma = row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
+        # the detector's (fit_line); a line made elsewhere gets them from the same model
+        sigma = line.sigma if line.sigma is not None else row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
         speed, yaw_rate = self.motion(received)
         if self.stamp is not None and stamp > self.stamp:
             self.odometer += speed * (stamp - self.stamp)

@@ -1,9 +1,5 @@
-"""Row noise of a sensor's centerline, and the sensors' lines fused row by row.
-
-Each row's lateral centroid gets a standard deviation from what makes it trustworthy:
-the points in its ridge cells, how high the ridge stands above the ground, and for
-stereo the range (depth noise grows with its square). Fusion weighs rows by 1 / sigma^2.
-"""
+"""The sensors' lines fused row by row, each row weighed by 1 / sigma^2 (its Centerline.sigma,
+from detection/noise.py)."""
 
 from __future__ import annotations
 
@@ -13,23 +9,6 @@ from typing import Sequence
 import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
-
-# A row of this many ridge points and a crest this high has row_sigma; fewer or lower, more.
-_FULL_ROW_POINTS = 30.0
-_FULL_CREST = 0.2  # [m]
-_STEREO_REFERENCE_RANGE = 5.0  # [m] where a stereo row has row_sigma
-
-
-def row_sigmas(line: Centerline, row_sigma: float, stereo: bool) -> np.ndarray:
-    """Lateral standard deviation [m] of each row centroid of ``line``."""
-    sigma = np.full(len(line), row_sigma)
-    if line.point_count is not None:
-        sigma *= np.sqrt(np.maximum(1.0, _FULL_ROW_POINTS / np.maximum(line.point_count, 1.0)))
-    if line.crest is not None:
-        sigma *= np.maximum(1.0, _FULL_CREST / np.maximum(line.crest, 1e-3))
-    if stereo:
-        sigma *= np.maximum(1.0, (line.forward / _STEREO_REFERENCE_RANGE) ** 2)
-    return sigma
 
 
 @dataclass(frozen=True)
@@ -49,7 +28,7 @@ class FusedLine:
         return int(self.rows.size)
 
     def as_centerline(self, forward_axis: str) -> Centerline:
-        return Centerline(self.rows, self.forward, self.lateral, self.height, self.lateral, forward_axis)
+        return Centerline(self.rows, self.forward, self.lateral, self.height, self.lateral, forward_axis, sigma=self.sigma)
 
 
 def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:

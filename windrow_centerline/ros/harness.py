@@ -26,7 +26,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Float64, Float64MultiArray, Header
 from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import topics
@@ -103,6 +103,7 @@ class Probe(Node):
         }
         self.paths: dict[str, list[tuple[float, Path]]] = defaultdict(list)
         self.ridge_clouds: dict[str, list[PointCloud2]] = defaultdict(list)
+        self.row_sigmas: dict[str, list[list[float]]] = defaultdict(list)
         self.markers: list[MarkerArray] = []
         self.agreement: list[float] = []
         self.diagnostics: list[DiagnosticArray] = []
@@ -114,6 +115,8 @@ class Probe(Node):
                                      lambda m, s=sensor: self.paths[s].append((time.perf_counter(), m)), 10)
             self.create_subscription(PointCloud2, of_node(topics.ridge_points(sensor)),
                                      lambda m, s=sensor: self.ridge_clouds[s].append(m), 10)
+            self.create_subscription(Float64MultiArray, of_node(topics.row_sigma(sensor)),
+                                     lambda m, s=sensor: self.row_sigmas[s].append(list(m.data)), 10)
         self.create_subscription(MarkerArray, of_node(topics.MARKERS), self.markers.append, 10)
         self.create_subscription(Float64, of_node(topics.AGREEMENT), lambda m: self.agreement.append(m.data), 10)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 10)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from dataclasses import dataclass, field
+from typing import Sequence
 
 # What a figure reads where rclpy does not give what it needs (Humble: no message info).
 NOT_AVAILABLE = 'not available on this distribution'
@@ -26,6 +27,7 @@ class SensorMonitor:
     points_in_grid: int = 0
     rows_found: int = 0
     rows_in_shadow: int = 0  # of those, rows the fit gives (detector.shadowed_rows)
+    row_sigma: tuple = ()  # the last centerline's sigma per row [m] (as ~/<sensor>/row_sigma)
     ground: str = ''  # the ground model the last cloud was detected with (and whether one was lent)
     stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
     lost: int = 0  # clouds the publisher sent that never reached the callback (sequence gaps)
@@ -73,8 +75,11 @@ class SensorMonitor:
         self._push(self.transport_ms, milliseconds)
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
-                     stages: dict[str, float] | None = None, rows_in_shadow: int = 0) -> None:
+                     stages: dict[str, float] | None = None, rows_in_shadow: int = 0,
+                     row_sigma: Sequence[float] | None = None) -> None:
+        """One cloud processed; ``row_sigma``: its centerline's sigma per row [m], near to far."""
         self.processed += 1
+        self.row_sigma = () if row_sigma is None else tuple(float(v) for v in row_sigma)
         self._push(self.processing_ms, elapsed_ms)
         for stage, ms in (stages or {}).items():
             self._push(self.stage_ms.setdefault(stage, deque()), ms)
@@ -105,6 +110,7 @@ class SensorMonitor:
             'points_in_grid': str(self.points_in_grid),
             'rows_found': str(self.rows_found),
             'rows_in_shadow': str(self.rows_in_shadow),
+            'row_sigma_m': ' '.join(f'{v:.4f}' for v in self.row_sigma),
             'ground_model': self.ground,
             'messages_received': str(self.received),
             'messages_processed': str(self.processed),

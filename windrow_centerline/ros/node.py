@@ -31,7 +31,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64, Header, String
+from std_msgs.msg import Float64, Float64MultiArray, Header, String
 from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import params, topics
@@ -85,6 +85,7 @@ class SensorState:
     monitor: SensorMonitor
     centerline_pub: Any
     ridge_pub: Any
+    row_sigma_pub: Any
     latest: Centerline | None = None
     latest_stamp: float | None = None
 
@@ -200,6 +201,7 @@ class WindrowCenterlineNode(Node):
                 sensor, index, SensorMonitor(),
                 self.create_publisher(Path, topics.centerline(sensor), 10),
                 self.create_publisher(PointCloud2, topics.ridge_points(sensor), 5),
+                self.create_publisher(Float64MultiArray, topics.row_sigma(sensor), 10),
             )
             self.sensors[sensor] = state
             topic = self.input_topic or values[params.sensor_topic_param(sensor)]
@@ -423,6 +425,8 @@ class WindrowCenterlineNode(Node):
         detection = processed.detection
         centerline = detection.centerline
         sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
+        # a Path has no covariance: how far each of its poses may be off, in the same order
+        sensor.row_sigma_pub.publish(Float64MultiArray(data=[] if centerline.sigma is None else centerline.sigma.tolist()))
         ridge = messages.xyz_cloud(detection.ridge_points, header) if want_ridge else None
         if ridge is not None:
             sensor.ridge_pub.publish(ridge)
@@ -439,7 +443,7 @@ class WindrowCenterlineNode(Node):
         stages['publish'] = (finished - core_done) * 1e3
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
-                                    shadowed)
+                                    shadowed, centerline.sigma)
 
     def publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
                           header: Header) -> None:

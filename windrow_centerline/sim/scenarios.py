@@ -19,11 +19,14 @@ DESCRIPTIONS = {
     'two-windrows': 'a neighbouring windrow 3.5 m to the left',
     'slope': 'ground sloping 6 % across and 3 % along the drive',
     'yawed': 'the tractor turned 10 degrees to the windrow (crossing it over the slice)',
-    'irregular': 'a lumpy windrow: centre meander 6 cm, width and height +-25 %',
+    'irregular': 'a lumpy windrow as a real one measured: centre meander 6 cm, width and height +-10 %',
+    'irregular_stress': 'a lumpier windrow than measured: centre meander 6 cm, width and height +-25 %',
     'headland': 'halfway through, the tractor turns left off the windrow (90 degrees in 4 s) as at a headland',
     'empty': 'a mown field with stubble and no windrow (the tractor drives straight across it)',
 }
 NAMES = tuple(DESCRIPTIONS)
+# The lumpy windrows' section variation (RMS share of width and height): a real windrow's, and a stress.
+IRREGULAR_SECTION = {'irregular': 0.10, 'irregular_stress': 0.25}
 
 
 @dataclass(frozen=True)
@@ -125,10 +128,10 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
         drive.update(turn_start=seconds / 2, turn_rate=math.radians(90.0) / 4.0)
     elif name == 'empty':
         windrow = replace(windrow, end=-1e9)  # the course the tractor drives, without hay on it
-    elif name == 'irregular':
+    elif name in IRREGULAR_SECTION:
         windrow = replace(windrow, meander=Wobble.random(rng, 0.06, (2.0, 8.0)),
-                          width_wobble=Wobble.random(rng, 0.25, (1.5, 6.0)),
-                          height_wobble=Wobble.random(rng, 0.25, (1.0, 5.0)))
+                          width_wobble=Wobble.random(rng, IRREGULAR_SECTION[name], (1.5, 6.0)),
+                          height_wobble=Wobble.random(rng, IRREGULAR_SECTION[name], (1.0, 5.0)))
     if speed_kmh is not None:
         drive['speed'] = speed_kmh / 3.6
     if meander is not None:
