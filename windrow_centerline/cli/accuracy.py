@@ -36,6 +36,7 @@ from windrow_centerline.evaluation.accuracy import (
     changed_values,
     pooled,
     score_scenario,
+    targeted,
 )
 from windrow_centerline.evaluation.metrics import (
     BOUND_BAND,
@@ -83,7 +84,7 @@ def print_figures(args: argparse.Namespace, candidates: dict, summaries: dict, w
                 for band in summary['ouster']['bands']:
                     cells = [_figures(summary[s]['bands'][band]) for s in ('ouster', 'zed')]
                     print(f"{'':16s} {'  ' + band:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
-    set_name = 'all ' + str(len([name for name in args.scenarios if name not in UNTARGETED]))
+    set_name = f'all {len(targeted(args.scenarios))}'
     for label, summary in zip(candidates, whole):
         cells = [_figures(summary[s]) for s in ('ouster', 'zed')]
         print(f"{set_name:16s} {label:{width}s} {cells[0]:>34s} {cells[1]:>34s}".rstrip())
@@ -104,12 +105,12 @@ def print_targets(args: argparse.Namespace, verdicts: dict, candidates: dict, su
                   width: int) -> None:
     """How many scenarios meet each target per settings, the stereo camera's RMSE against the
     LiDAR's per scenario, and the set's RMSE and points over the bound."""
-    targeted = [name for name in args.scenarios if name not in UNTARGETED]
+    with_target = targeted(args.scenarios)
     untargeted = [name for name in args.scenarios if name in UNTARGETED]
     without = f" ({', '.join(untargeted)}: reported, no target)" if untargeted else ''
     print(f'targets (RMSE: LiDAR {100 * RMSE_TARGETS["lidar"]:g} cm, stereo {100 * RMSE_TARGETS["stereo"]:g} cm; '
           f'p99: {100 * P99_TARGETS["lidar"]:g} / {100 * P99_TARGETS["stereo"]:g} cm; no point over {BOUND_CM} cm '
-          f'{BOUND_RANGE} ahead), scenarios met of {len(targeted)}{without}{_spread_note(args)}:')
+          f'{BOUND_RANGE} ahead), scenarios met of {len(with_target)}{without}{_spread_note(args)}:')
     for label, per_sensor in verdicts.items():
         print(f'  {label:{width}s} ' + '; '.join(_verdict_text(sensor, v) for sensor, v in per_sensor.items()))
     print('ZED RMSE / Ouster RMSE, per scenario:')
@@ -117,7 +118,7 @@ def print_targets(args: argparse.Namespace, verdicts: dict, candidates: dict, su
         ratios = ', '.join(f"{name} {_ratio(summaries[name][index])}" for name in args.scenarios)
         print(f'  {label:{width}s} {ratios}')
     if whole:
-        print(f'the {len(targeted)} scenarios with targets as one set (RMSE, points over {BOUND_CM} cm {BOUND_RANGE} ahead'
+        print(f'the {len(with_target)} scenarios with targets as one set (RMSE, points over {BOUND_CM} cm {BOUND_RANGE} ahead'
               f'{_spread_note(args)}):')
         for label, summary in zip(candidates, whole):
             print(f'  {label:{width}s} ' + '; '.join(_set_text(s, summary[s]) for s in ('ouster', 'zed')))
@@ -184,12 +185,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
     # the targets are set on the scenario set: its frames as one sample, too (those with a target)
-    targeted = [name for name in args.scenarios if name not in UNTARGETED]
-    whole = pooled(results, targeted, args.seeds) if len(targeted) > 1 else []
+    with_target = targeted(args.scenarios)
+    whole = pooled(results, with_target, args.seeds) if len(with_target) > 1 else []
     width = max(10, *map(len, candidates))
     print_figures(args, candidates, summaries, whole, width)
-    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in args.scenarios
-                                                if name not in UNTARGETED}, sensor in settings[index].stereo_sensors)
+    verdicts = {label: {sensor: target_verdict({name: summaries[name][index][sensor] for name in with_target},
+                                               sensor in settings[index].stereo_sensors)
                         for sensor in ('ouster', 'zed')}
                 for index, label in enumerate(candidates)}
     print_targets(args, verdicts, candidates, summaries, whole, width)

@@ -125,14 +125,14 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
         degree = 2 if settings.centerline_fit == 'quadratic' and raw.size >= 4 else 1
         if raw.size >= degree + 1:
             along = centerline.forward_raw if centerline.forward_raw is not None else centerline.forward
-            noise = np.minimum(sigma_rows / settings.row_sigma, MAX_RELATIVE_NOISE)
-            coefficients = robust_polyfit(along, raw, degree, noise=noise)
+            relative = sigma_rows / settings.row_sigma
+            coefficients = robust_polyfit(along, raw, degree, noise=np.minimum(relative, MAX_RELATIVE_NOISE))
             lateral = _polyval(coefficients, centerline.forward)
             keep_sigma = settings.fit_residual_sigma
             if keep_sigma > 0:
                 # keep what a row says beyond its noise: a real bend of the windrow is not smoothed away
                 residual = raw - _polyval(coefficients, along)
-                scale = keep_sigma * sigma_rows / settings.row_sigma
+                scale = keep_sigma * relative
                 kept = residual**2 / (residual**2 + scale**2)
                 if centerline.shadowed is not None:
                     kept = np.where(centerline.shadowed, 0.0, kept)

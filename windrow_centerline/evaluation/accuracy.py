@@ -38,6 +38,11 @@ DEFAULT_SET = ('straight', 'offset', 'yawed', 'curve', 'irregular', 'slope', 'ir
 UNTARGETED = ('irregular_stress',)
 
 
+def targeted(names: Sequence[str]) -> list[str]:
+    """Of the scenarios ``names``, those with a target (not UNTARGETED), in order."""
+    return [name for name in names if name not in UNTARGETED]
+
+
 def score_scenario(job: tuple[str, float, int, int, str, tuple[DetectorSettings, ...], dict[str, float | None]]
          ) -> tuple[tuple[str, int], list]:
     """One (scenario, seed) job: (scenario name, seconds, seed, frames, observation, the candidate

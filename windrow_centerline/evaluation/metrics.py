@@ -83,12 +83,14 @@ def banded_summaries(per_frame: list[np.ndarray], forward: list[np.ndarray], fra
                      bands: tuple[tuple[float, float], ...] = DISTANCE_BANDS) -> dict[str, dict[str, float]]:
     """error_summary per distance band ('4-6 m': ...) of the points whose ``forward`` position
     (one array per frame, as ``per_frame``) lies in [low, high)."""
-    return {_band_name((low, high)): error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)],
-                                                 frames) for low, high in bands}
+    return {f'{low:g}-{high:g} m': band_summary(per_frame, forward, frames, (low, high)) for low, high in bands}
 
 
-def _band_name(band: tuple[float, float]) -> str:
-    return f'{band[0]:g}-{band[1]:g} m'
+def band_summary(per_frame: list[np.ndarray], forward: list[np.ndarray], frames: int,
+                 band: tuple[float, float]) -> dict[str, float]:
+    """error_summary of the points whose ``forward`` position lies in [low, high) of ``band``."""
+    low, high = band
+    return error_summary([e[(f >= low) & (f < high)] for e, f in zip(per_frame, forward)], frames)
 
 
 def seed_squares(per_seed: list[list[np.ndarray]]) -> np.ndarray:
@@ -189,5 +191,5 @@ class FrameErrors:
         read = np.asarray(self.crest_variations, dtype=np.float64)
         read = read[np.isfinite(read)]
         return {**error_summary(self.errors, frames), 'bands': banded_summaries(self.errors, self.forward, frames),
-                'bound_band': banded_summaries(self.errors, self.forward, frames, (BOUND_BAND,))[_band_name(BOUND_BAND)],
+                'bound_band': band_summary(self.errors, self.forward, frames, BOUND_BAND),
                 'crest_variation': float(np.median(read)) if read.size else float('nan')}

@@ -76,10 +76,10 @@ class SensorMonitor:
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
                      stages: dict[str, float] | None = None, rows_in_shadow: int = 0,
-                     row_sigma: Sequence[float] | None = None) -> None:
+                     row_sigma: Sequence[float] = ()) -> None:
         """One cloud processed; ``row_sigma``: its centerline's sigma per row [m], near to far."""
         self.processed += 1
-        self.row_sigma = () if row_sigma is None else tuple(float(v) for v in row_sigma)
+        self.row_sigma = tuple(row_sigma)
         self._push(self.processing_ms, elapsed_ms)
         for stage, ms in (stages or {}).items():
             self._push(self.stage_ms.setdefault(stage, deque()), ms)

@@ -426,7 +426,8 @@ class WindrowCenterlineNode(Node):
         centerline = detection.centerline
         sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
         # a Path has no covariance: how far each of its poses may be off, in the same order
-        sensor.row_sigma_pub.publish(Float64MultiArray(data=[] if centerline.sigma is None else centerline.sigma.tolist()))
+        row_sigma = [] if centerline.sigma is None else centerline.sigma.tolist()
+        sensor.row_sigma_pub.publish(Float64MultiArray(data=row_sigma))
         ridge = messages.xyz_cloud(detection.ridge_points, header) if want_ridge else None
         if ridge is not None:
             sensor.ridge_pub.publish(ridge)
@@ -443,7 +444,7 @@ class WindrowCenterlineNode(Node):
         stages['publish'] = (finished - core_done) * 1e3
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
-                                    shadowed, centerline.sigma)
+                                    shadowed, row_sigma)
 
     def publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
                           header: Header) -> None:
