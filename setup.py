@@ -36,6 +36,7 @@ setup(
             'windrow_centerline_guidance = windrow_centerline.cli.guidance:main',
             'windrow_centerline_eval = windrow_centerline.cli.evaluate:main',
             'windrow_centerline_soak = windrow_centerline.cli.soak:main',
+            'windrow_centerline_calibrate = windrow_centerline.cli.calibrate:main',
         ],
     },
 )

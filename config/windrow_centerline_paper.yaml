@@ -6,8 +6,16 @@
     sensors: [ouster, zed]
     ouster:
       input_topic: /ouster/points
+      filter: false
+      filter_voxel: 0.3
+      filter_min_points: 4
+      filter_max_range: 12.0
     zed:
       input_topic: /zed/zed_node/point_cloud/cloud_registered
+      filter: false
+      filter_voxel: 0.3
+      filter_min_points: 4
+      filter_max_range: 12.0
     # Sensors whose clouds are stereo depth (stereo_ground_model, noise growing with range squared); the others are LiDARs.
     stereo_sensors: [zed]
     # URDF with the rig extrinsics; empty: the robot_description parameter, else the /robot_description topic.
@@ -97,6 +105,8 @@
     lost_distance: 1.0
     # Time [s] without seeing the windrow after which it is lost, also when standing still.
     lost_timeout: 1.0
+    # Which windrow to take when one is found: nearest, or the one ahead or on the left / right; set (or ~/select) to left / right: switch to that neighbour.
+    follow: nearest
     # Look-ahead lateral standard deviation [m] above which the state is uncertain.
     uncertain_sigma: 0.1
     # --- outputs ---
@@ -108,3 +118,11 @@
     agreement_max_stamp_diff: 0.2
     # Period [s] of /diagnostics.
     diagnostics_period: 1.0
+    # How often [s of stamps] each stereo sensor's ground is compared with a LiDAR's of the same moment (the mount check); 0: off.
+    mount_check_period: 1.0
+    # Frame pairs the mount check's offsets are the median of.
+    mount_check_pairs: 30
+    # Stereo ground height off the LiDAR's [m] above which the mount check warns.
+    mount_warn_height: 0.05
+    # Stereo ground pitch or roll off the LiDAR's [rad] above which the mount check warns (0.01: 0.57 deg).
+    mount_warn_angle: 0.01

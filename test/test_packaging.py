@@ -12,7 +12,7 @@ import pytest
 EXECUTABLES = {'windrow_centerline_node', 'windrow_centerline_demo', 'windrow_centerline_params',
                'windrow_centerline_benchmark', 'windrow_centerline_replay', 'windrow_centerline_make_slice',
                'windrow_centerline_pack_real', 'windrow_centerline_accuracy', 'windrow_centerline_guidance', 'windrow_centerline_eval',
-               'windrow_centerline_soak'}
+               'windrow_centerline_soak', 'windrow_centerline_calibrate'}
 
 
 @pytest.fixture(scope='module')

@@ -45,7 +45,8 @@ def test_stereo_sensors_get_the_stereo_ground_model():
     s = DetectorSettings()
     assert (s.for_sensor('ouster').ground_model, s.for_sensor('zed').ground_model) == ('row_line', 'lidar_rows')
     assert s.for_sensor('ouster') == s and s.for_sensor('zed') is s.for_sensor('zed')  # not rebuilt per cloud
-    assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows', stereo=True)
+    assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows', stereo=True,
+                                                   cloud_filter=s.filter_of('zed'))
     assert not s.for_sensor('ouster').stereo and s.for_sensor('zed').stereo  # its rows' noise grows with range^2
     assert DetectorSettings(stereo=True).for_sensor('ouster') == s  # a LiDAR's settings again
     other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
@@ -70,7 +71,8 @@ def test_committed_params_file_is_generated_from_the_table(repo):
     committed = (repo / 'config' / 'windrow_centerline.yaml').read_text()
     assert committed == params.params_yaml(), 'run `make params` after changing windrow_centerline/params.py'
     paper = (repo / 'config' / 'windrow_centerline_paper.yaml').read_text()
-    assert paper == params.params_yaml(params.PAPER_VALUES), 'run `make params`'
+    assert paper == params.params_yaml(params.PAPER_VALUES, sensor_values=params.PAPER_SENSOR_VALUES), \
+        'run `make params`'
 
 
 def test_params_file_loads_back_to_the_defaults(repo):
@@ -83,7 +85,9 @@ def test_params_file_loads_back_to_the_defaults(repo):
             assert spec.name not in values, spec.name  # set on the command line only
         else:
             assert values[spec.name] == spec.default, spec.name
-    assert values['ouster'] == {'input_topic': '/ouster/points'}
+    filters = {'filter_voxel': 0.3, 'filter_min_points': 4, 'filter_max_range': 12.0}
+    assert values['ouster'] == {'input_topic': '/ouster/points', 'filter': False, **filters}  # off for a LiDAR
+    assert values['zed']['filter'] is True
 
 
 def test_docs_parameter_table_is_current(repo):
@@ -93,7 +97,7 @@ def test_docs_parameter_table_is_current(repo):
 
 def test_every_description_is_one_short_sentence():
     # these texts are what `ros2 param describe` shows: what the parameter does, no measurements
-    for spec in params.PARAMETERS:
+    for spec in (*params.PARAMETERS, *params.SENSOR_PARAMETERS):
         text = spec.description
         assert len(text) <= params.DESCRIPTION_LIMIT, f'{spec.name}: {len(text)} characters'
         assert text.endswith('.') and not re.search(r'[.!?] [A-Z]', text), f'{spec.name}: not one sentence: {text}'
@@ -105,7 +109,8 @@ def test_the_table_file_gives_the_settings_their_fields():
 
     detector = {f.name for f in fields(DetectorSettings)}
     guidance = {f.name for f in fields(params.GuidanceSettings)}
-    assert detector == {s.name for s in params.PARAMETERS if s.detector} | {'stereo'}  # set by for_sensor
+    # not parameters: the per sensor filters, and what for_sensor sets
+    assert detector == {s.name for s in params.PARAMETERS if s.detector} | {'filters', 'stereo', 'cloud_filter'}
     assert not DetectorSettings.from_values({'stereo': True}).stereo  # not a parameter: values do not set it
     assert guidance == {s.name for s in params.PARAMETERS if s.guidance}
     assert {'stereo_sensors', 'row_sigma'} <= detector & guidance  # both need them
@@ -129,3 +134,36 @@ def test_grid_figures_are_kept_per_settings_object_and_stay_out_of_its_identity(
     assert copied == settings and copied.forward_cells == 7
     # a replaced value is a new object with figures of its own
     assert replace(settings, x_max=12.0).forward_cells == 9
+
+
+def test_the_per_sensor_filter_is_on_for_stereo_sensors_only_and_each_value_is_checked():
+    s = DetectorSettings()
+    zed = s.for_sensor('zed').cloud_filter
+    assert s.for_sensor('ouster').cloud_filter is None and zed is not None  # off for LiDARs
+    assert (zed.voxel, zed.min_points, zed.max_range) == (0.3, 4, 12.0)
+    values = {'zed.filter': False, 'ouster.filter': True, 'ouster.filter_voxel': 0.3}
+    given = DetectorSettings.from_values(values)
+    assert given.for_sensor('zed').cloud_filter is None
+    assert given.for_sensor('ouster').cloud_filter.voxel == 0.3
+    assert given.for_sensor('zed').for_sensor('zed') is given.for_sensor('zed')  # not rebuilt per cloud
+    assert DetectorSettings.paper().for_sensor('zed').cloud_filter is None  # its clouds came filtered
+    with pytest.raises(SettingsError, match='zed.filter_voxel must be >= 0.01, got 0.0'):
+        DetectorSettings.from_values({'zed.filter_voxel': 0.0})
+    with pytest.raises(SettingsError, match='front.filter_min_points must be an integer'):
+        params.check_parameter('front.filter_min_points', 2.5)
+    assert params.sensor_spec('filter_voxel') is None  # only as <sensor>.filter_voxel
+
+
+def test_the_params_files_give_each_sensor_its_filter(tmp_path):
+    from windrow_centerline.cli.arguments import params_file_values, parse_value  # noqa: PLC0415
+
+    text = params.params_yaml(sensors=['ouster', 'zed'])
+    path = tmp_path / 'p.yaml'
+    path.write_text(text.replace('      filter_voxel: 0.3\n', '      filter_voxel: 0.25\n', 1))
+    values = params_file_values(path)
+    assert values['ouster.filter'] is False and values['zed.filter'] is True
+    assert values['ouster.filter_voxel'] == 0.25  # the first sensor's block was changed
+    assert DetectorSettings.from_values(values).filter_of('ouster').voxel == 0.25
+    assert parse_value('zed.filter', 'false') is False
+    with pytest.raises(SettingsError, match='not a detector parameter'):
+        parse_value('zed.nothing', '1')

@@ -15,3 +15,7 @@ class UrdfError(WindrowError):
 
 class SettingsError(WindrowError):
     """A parameter value, or combination of values, that the detector cannot run with."""
+
+
+class CalibrationError(WindrowError):
+    """Clouds from which no mount correction can be estimated, or a rig it cannot be written to."""

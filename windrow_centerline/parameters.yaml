@@ -1,7 +1,8 @@
 # The node's parameters: one declarative table (read by params.py), grouped by what they belong to.
 # Per parameter: type, default, description (one sentence with its unit, at most 160 characters),
 # and the values it takes: range [minimum, maximum] or choices; applies: read_only (set at start
-# only), detector / guidance (part of those settings, changeable live). The grid and detector
+# only), detector / guidance (part of those settings, changeable live). The per sensor group is
+# declared once per sensor as <sensor>.<name> (lidar_default: its default for a LiDAR). The grid and detector
 # parameters keep the reference node's names and defaults, so its params files carry over.
 input and frames:
   sensors:
@@ -58,6 +59,31 @@ input and frames:
     default: ""
     description: "Optional nav_msgs/Odometry (forward speed, yaw rate) to predict the tracked line; empty: vehicle_speed, no turning."
     applies: [read_only]
+per sensor:
+  filter:
+    type: bool
+    default: true
+    lidar_default: false
+    description: "Filter this sensor's clouds near the grid: keep full colour alpha, drop isolated points and far ones (default on for stereo_sensors only)."
+    applies: [detector]
+  filter_voxel:
+    type: double
+    default: 0.3
+    description: "With filter: voxel size [m] of the isolated-point test."
+    range: [0.01, 10.0]
+    applies: [detector]
+  filter_min_points:
+    type: integer
+    default: 4
+    description: "With filter: points in a voxel with fewer points than this are dropped (1: none)."
+    range: [1, 1000]
+    applies: [detector]
+  filter_max_range:
+    type: double
+    default: 12.0
+    description: "With filter: points further than this [m] from the sensor are dropped; 0: no limit."
+    range: [0.0, 1000.0]
+    applies: [detector]
 grid:
   x_min:
     type: double
@@ -263,6 +289,12 @@ guidance:
     description: "Time [s] without seeing the windrow after which it is lost, also when standing still."
     range: [0.0, 60.0]
     applies: [guidance]
+  follow:
+    type: string
+    default: "nearest"
+    description: "Which windrow to take when one is found: nearest, or the one ahead or on the left / right; set (or ~/select) to left / right: switch to that neighbour."
+    choices: ["nearest", "left", "right"]
+    applies: [guidance]
   uncertain_sigma:
     type: double
     default: 0.1
@@ -290,6 +322,26 @@ outputs:
     description: "Period [s] of /diagnostics."
     range: [0.05, 60.0]
     applies: [read_only]
+  mount_check_period:
+    type: double
+    default: 1.0
+    description: "How often [s of stamps] each stereo sensor's ground is compared with a LiDAR's of the same moment (the mount check); 0: off."
+    range: [0.0, 3600.0]
+  mount_check_pairs:
+    type: integer
+    default: 30
+    description: "Frame pairs the mount check's offsets are the median of."
+    range: [1, 10000]
+  mount_warn_height:
+    type: double
+    default: 0.05
+    description: "Stereo ground height off the LiDAR's [m] above which the mount check warns."
+    range: [0.0, 10.0]
+  mount_warn_angle:
+    type: double
+    default: 0.01
+    description: "Stereo ground pitch or roll off the LiDAR's [rad] above which the mount check warns (0.01: 0.57 deg)."
+    range: [0.0, 1.0]
 reference node:
   input_topic:
     type: string

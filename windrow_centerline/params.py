@@ -35,10 +35,13 @@ class ParamSpec:
     detector: bool = False  # part of DetectorSettings (changeable live)
     guidance: bool = False  # part of GuidanceSettings (changeable live)
     group: str = ''  # what the parameter belongs to (GROUPS)
+    lidar_default: Any = None  # per sensor parameters: the default for a LiDAR, if not ``default``
 
 
 # What the parameters belong to, in the order the table and the params file give them.
-GROUPS = ('input and frames', 'grid', 'detector', 'guidance', 'outputs', 'reference node')
+GROUPS = ('input and frames', 'per sensor', 'grid', 'detector', 'guidance', 'outputs', 'reference node')
+# Declared once per sensor, as <sensor>.<name> (SENSOR_SPECS), not as the name itself.
+SENSOR_GROUP = 'per sensor'
 # The reference node's interface (its one-sensor mode), left out of the generated params files.
 REFERENCE_GROUP = 'reference node'
 GROUND_MODELS = ('none', 'row_line', 'grid_slope', 'lidar_rows')
@@ -57,12 +60,15 @@ def _load_table(path: Path) -> tuple[ParamSpec, ...]:
             applies = set(entry.get('applies', ()))
             specs.append(ParamSpec(name, entry['type'], entry['default'], entry['description'], low, high,
                                    tuple(entry.get('choices', ())), 'read_only' in applies, 'detector' in applies,
-                                   'guidance' in applies, group))
+                                   'guidance' in applies, group, entry.get('lidar_default')))
     return tuple(specs)
 
 
-PARAMETERS: tuple[ParamSpec, ...] = _load_table(TABLE_FILE)
+_TABLE = _load_table(TABLE_FILE)
+PARAMETERS: tuple[ParamSpec, ...] = tuple(spec for spec in _TABLE if spec.group != SENSOR_GROUP)
 SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in PARAMETERS}
+SENSOR_PARAMETERS: tuple[ParamSpec, ...] = tuple(spec for spec in _TABLE if spec.group == SENSOR_GROUP)
+SENSOR_SPECS: Mapping[str, ParamSpec] = {spec.name: spec for spec in SENSOR_PARAMETERS}
 
 # The paper's method, where our defaults differ from it (README: "The paper's behaviour").
 PAPER_VALUES: Mapping[str, Any] = {
@@ -70,6 +76,8 @@ PAPER_VALUES: Mapping[str, Any] = {
     'min_ridge_height': 0.0, 'min_line_rows': 1, 'row_centroid': 'cells', 'edge_ground_tilt': False,
     'line_window': 0.0,
 }
+# ... and per sensor: the paper's clouds came filtered by the dataset's tooling, not by the node.
+PAPER_SENSOR_VALUES: Mapping[str, Any] = {'filter': False}
 MAX_GRID_CELLS = 1_000_000
 
 
@@ -84,6 +92,45 @@ PARAMS_FILE_KEY = f'/**/{topics.NODE_NAME}'
 
 def sensor_topic_param(sensor: str) -> str:
     return f'{sensor}.input_topic'
+
+
+def sensor_default(spec: ParamSpec, stereo: bool) -> Any:
+    """A per sensor parameter's default for a stereo sensor or a LiDAR."""
+    return spec.default if stereo or spec.lidar_default is None else spec.lidar_default
+
+
+def sensor_spec(name: str) -> ParamSpec | None:
+    """The spec of ``<sensor>.<parameter>`` (named so in its messages), or None."""
+    sensor, _, parameter = name.rpartition('.')
+    spec = SENSOR_SPECS.get(parameter)
+    return replace(spec, name=name) if spec is not None and sensor else None
+
+
+@dataclass(frozen=True)
+class CloudFilter:
+    """One sensor's cloud filter (the per sensor parameters): applied to the points near the grid."""
+
+    enabled: bool
+    voxel: float  # [m]
+    min_points: int
+    max_range: float  # [m]; 0: no limit
+
+    @classmethod
+    def for_sensor(cls, sensor: str, stereo: bool, values: Mapping[str, Any] | None = None) -> CloudFilter:
+        """The filter of ``sensor`` from ``values`` (``<sensor>.filter`` ...), defaults where absent;
+        each value checked, with a message naming it."""
+        values = values or {}
+        got = {}
+        for spec in SENSOR_PARAMETERS:
+            name = f'{sensor}.{spec.name}'
+            got[spec.name] = values.get(name, sensor_default(spec, stereo))
+            _check_value(replace(spec, name=name), got[spec.name])
+        return cls(**{key: got[name] for name, key in FILTER_PARAMETERS.items()})
+
+
+# Each per sensor parameter's CloudFilter field.
+FILTER_PARAMETERS = {'filter': 'enabled', 'filter_voxel': 'voxel', 'filter_min_points': 'min_points',
+                     'filter_max_range': 'max_range'}
 
 
 class _Settings:
@@ -144,14 +191,35 @@ class _DetectorRules(_Settings):
             raise SettingsError(msg)
 
     @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> DetectorSettings:
+        """Settings from parameter values, with the filters of the sensors that ``values`` gives
+        any ``<sensor>.filter*`` of (the others: their defaults); other names are ignored."""
+        names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
+        chosen = {k: v for k, v in values.items() if k in names}
+        stereo = values.get('stereo_sensors', SPECS['stereo_sensors'].default)
+        given = sorted({name.rpartition('.')[0] for name in values if sensor_spec(name) is not None})
+        filters = tuple((sensor, CloudFilter.for_sensor(sensor, sensor in stereo, values)) for sensor in given)
+        return cls(**chosen, filters=filters)
+
+    @classmethod
     def paper(cls, **changes: Any) -> DetectorSettings:
-        """The paper's and reference node's method exactly, with ``changes``."""
-        return cls(**{**PAPER_VALUES, **changes})
+        """The paper's and reference node's method exactly (no cloud filter on the default
+        sensors), with ``changes``."""
+        sensors = dict.fromkeys((*SPECS['sensors'].default, *SPECS['stereo_sensors'].default))
+        values = {f'{sensor}.{name}': value for sensor in sensors for name, value in PAPER_SENSOR_VALUES.items()}
+        filters = tuple((sensor, CloudFilter.for_sensor(sensor, True, values)) for sensor in sensors)
+        return cls(**{**PAPER_VALUES, 'filters': filters, **changes})
 
     def for_sensor(self, sensor: str) -> DetectorSettings:
         """The settings the clouds of ``sensor`` are detected with: for a stereo sensor,
-        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range^2)."""
-        return _sensor_settings(self, sensor in self.stereo_sensors)
+        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range^2);
+        ``cloud_filter`` is the sensor's filter (``filters``, else its default), None when off."""
+        return _sensor_settings(self, sensor)
+
+    def filter_of(self, sensor: str) -> CloudFilter:
+        """The filter ``sensor``'s clouds get (on or off): from ``filters``, else the default."""
+        given = dict(self.filters).get(sensor)
+        return given if given is not None else CloudFilter.for_sensor(sensor, sensor in self.stereo_sensors)
 
     # The grid in (lateral, forward) terms, whichever target axis is forward.
     lateral_min = _AlongAxis('lateral', 'min')
@@ -211,11 +279,13 @@ def _settings_class(name: str, rules: type, member: str, doc: str, extra: tuple 
     return made
 
 
-# Not a parameter: set by for_sensor on a stereo sensor's settings (which sensors are is stereo_sensors).
-_STEREO_FIELD = ('stereo', bool, field(default=False))
+# Not parameters: the sensors' filters given by <sensor>.filter* ((sensor, CloudFilter) pairs); and
+# what for_sensor sets: whether the sensor is stereo (stereo_sensors), its filter (None: off).
+_SENSOR_FIELDS = (('filters', tuple, field(default=())), ('stereo', bool, field(default=False)),
+                  ('cloud_filter', Any, field(default=None)))
 DetectorSettings = _settings_class('DetectorSettings', _DetectorRules, 'detector',
                                    'Everything the detector needs, validated as a whole; build a new one to change it.',
-                                   (_STEREO_FIELD,))
+                                   _SENSOR_FIELDS)
 
 
 def _read_only(values: np.ndarray) -> np.ndarray:
@@ -224,13 +294,15 @@ def _read_only(values: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=1024)
-def _sensor_settings(settings: DetectorSettings, stereo: bool) -> DetectorSettings:
+def _sensor_settings(settings: DetectorSettings, sensor: str) -> DetectorSettings:
     # cached: the node asks per cloud, and building settings validates every field
-    if stereo == settings.stereo and (not stereo or settings.stereo_ground_model == settings.ground_model):
+    stereo = sensor in settings.stereo_sensors
+    ground_model = settings.stereo_ground_model if stereo else settings.ground_model
+    cloud_filter = settings.filter_of(sensor)
+    cloud_filter = cloud_filter if cloud_filter.enabled else None
+    if (stereo, ground_model, cloud_filter) == (settings.stereo, settings.ground_model, settings.cloud_filter):
         return settings
-    if not stereo:
-        return replace(settings, stereo=False)
-    return replace(settings, ground_model=settings.stereo_ground_model, stereo=True)
+    return replace(settings, ground_model=ground_model, stereo=stereo, cloud_filter=cloud_filter)
 
 
 class _GuidanceRules(_Settings):
@@ -270,7 +342,7 @@ def _check_value(spec: ParamSpec, value: Any) -> None:
 
 def check_parameter(name: str, value: Any) -> None:
     """Validate one node parameter value on its own (cross-checks are DetectorSettings')."""
-    spec = SPECS.get(name)
+    spec = SPECS.get(name) or sensor_spec(name)
     if spec is not None:
         _check_value(spec, value)
     elif name.endswith('.input_topic') and (not isinstance(value, str) or not value):
@@ -296,8 +368,10 @@ def _yaml_scalar(value: Any) -> str:
     return str(value)
 
 
-def params_yaml(values: Mapping[str, Any] | None = None, sensors: Iterable[str] | None = None) -> str:
-    """A ROS 2 params file with ``values`` over the defaults (the form --params-file takes)."""
+def params_yaml(values: Mapping[str, Any] | None = None, sensors: Iterable[str] | None = None,
+                sensor_values: Mapping[str, Any] | None = None) -> str:
+    """A ROS 2 params file with ``values`` over the defaults (the form --params-file takes);
+    ``sensor_values``: per sensor parameters given every sensor (else their defaults)."""
     merged = defaults()
     merged.update(values or {})
     sensor_list = list(sensors if sensors is not None else merged['sensors'])
@@ -319,6 +393,10 @@ def params_yaml(values: Mapping[str, Any] | None = None, sensors: Iterable[str] 
                 topic = merged.get(sensor_topic_param(sensor), topics.sensor_topic_default(sensor))
                 lines.append(f'    {sensor}:')
                 lines.append(f'      input_topic: {topic}')
+                for sensor_spec_ in SENSOR_PARAMETERS:
+                    value = (sensor_values or {}).get(sensor_spec_.name, sensor_default(
+                        sensor_spec_, sensor in merged['stereo_sensors']))
+                    lines.append(f'      {sensor_spec_.name}: {_yaml_scalar(value)}')
     return '\n'.join(lines) + '\n'
 
 
@@ -342,11 +420,15 @@ def markdown_table() -> str:
     for group in GROUPS:
         rows = [f'### {group.capitalize()}', '', '| parameter | type | default | range | live | description |',
                 '|---|---|---|---|---|---|']
-        for spec in (s for s in PARAMETERS if s.group == group):
+        for spec in (s for s in _TABLE if s.group == group):
             text = spec.description.replace('<', '&lt;')  # <sensor> is not an HTML tag
             live = 'no' if spec.read_only else 'yes'
-            rows.append(f'| `{spec.name}` | {spec.type} | `{_yaml_scalar(spec.default)}` | {_allowed(spec)} | {live} '
-                        f'| {text} |')
+            name, default = spec.name, f'`{_yaml_scalar(spec.default)}`'
+            if spec.group == SENSOR_GROUP:
+                name = f'<sensor>.{name}'
+                if spec.lidar_default is not None:
+                    default = f'stereo: {default}, LiDAR: `{_yaml_scalar(spec.lidar_default)}`'
+            rows.append(f'| `{name}` | {spec.type} | {default} | {_allowed(spec)} | {live} | {text} |')
             if spec.name == 'sensors':
                 rows.append('| `<sensor>.input_topic` | string | '
                             + ', '.join(f'{s}: `{t}`' for s, t in topics.DEFAULT_SENSOR_TOPICS.items())

@@ -35,6 +35,7 @@ LATERAL_ERROR = '~/lateral_error'
 HEADING_ERROR = '~/heading_error'
 CURVATURE = '~/curvature'
 STATE = '~/state'
+SELECT = '~/select'  # input: std_msgs/String nearest / left / right, a switch of windrow
 AGREEMENT = '~/agreement'
 DIAGNOSTICS = '/diagnostics'
 

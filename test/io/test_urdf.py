@@ -9,7 +9,7 @@ import pytest
 
 from windrow_centerline.errors import UrdfError
 from windrow_centerline.geometry import RigidTransform, rotation_from_rpy, rpy_from_rotation
-from windrow_centerline.io.urdf import load_urdf, parse_urdf
+from windrow_centerline.io.urdf import load_urdf, parse_urdf, with_joint_origin
 
 
 def robot(*joints: str, links: str = '') -> str:
@@ -162,3 +162,26 @@ def test_packaged_urdf_has_the_msa_figures(repo, real_dir):
     for frame in ('os_sensor', 'zed_left_camera_frame'):
         np.testing.assert_allclose(ours.transform('base_link', frame).matrix(),
                                    theirs.transform('base_link', frame).matrix(), atol=1e-12)
+
+
+def test_a_joint_origin_is_rewritten_in_place_and_nothing_else():
+    # CRLF lines, a commented-out joint of the same name and a commented origin inside the joint stay
+    # as they are; the new origin resolves to the transform given
+    text = ('<robot name="r">\r\n  <!-- <joint name="cam"><origin xyz="9 9 9"/></joint> -->\r\n'
+            '  <joint name="cam" type="fixed">\r\n    <!-- <origin xyz="8 8 8" rpy="0 0 0"/> -->\r\n'
+            '    <parent link="base"/><child link="c"/>\r\n    <origin rpy="0 0 0.1"  xyz="1 2 3"/>\r\n'
+            '  </joint>\r\n  <joint name="other" type="fixed"><parent link="base"/><child link="o"/></joint>\r\n</robot>\r\n')
+    origin = RigidTransform.from_xyz_rpy((0.5, -0.25, 2.0), (0.01, -0.02, 0.03))
+    out = with_joint_origin(text, 'cam', origin)
+    changed = [(a, b) for a, b in zip(text.split('\r\n'), out.split('\r\n')) if a != b]
+    assert changed == [('    <origin rpy="0 0 0.1"  xyz="1 2 3"/>',
+                        '    <origin rpy="0.010000 -0.020000 0.030000"  xyz="0.500000 -0.250000 2.000000"/>')]
+    resolved = parse_urdf(out).transform('base', 'c')
+    np.testing.assert_allclose(resolved.matrix(), origin.matrix(), atol=1e-6)
+    # a joint without an origin gets one; one missing or repeated is refused by name
+    added = with_joint_origin(text, 'other', origin)
+    np.testing.assert_allclose(parse_urdf(added).transform('base', 'o').matrix(), origin.matrix(), atol=1e-6)
+    with pytest.raises(UrdfError, match="joint 'nope' is not in"):
+        with_joint_origin(text, 'nope', origin)
+    with pytest.raises(UrdfError, match="joint 'cam' is defined 2 times"):
+        with_joint_origin(text.replace('<joint name="other"', '<joint name="cam"'), 'cam', origin)

@@ -45,7 +45,10 @@ def test_a_pcd_file_timed_beside_the_reference(real_dir, tmp_path, program):
     assert result.returncode == 0, result.stderr
     assert 'ouster_frame_000.pcd (34603 pts)' in result.stdout and 'core/C++' in result.stdout
     (figures,) = json.loads(out.read_text()).values()
-    for stage in (*STAGES, 'core', 'callback', 'paper', 'C++'):
+    for stage in (*STAGES, 'core', 'callback', 'mount_check', 'paper', 'C++'):
+        if stage == 'filter':  # a LiDAR's clouds are not filtered
+            assert stage not in figures
+            continue
         assert 0 < figures[stage]['median_ms'] <= figures[stage]['p90_ms'], (stage, figures[stage])
     assert figures['ratio_to_reference']['core'] > 0 and figures['ratio_to_reference']['paper'] > 0
     # the paper settings and the reference are one method: the same line on the real frame

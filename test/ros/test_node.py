@@ -14,14 +14,16 @@ import pytest
 from windrow_centerline import params, topics
 from windrow_centerline.detection.agreement import paper_score
 from windrow_centerline.detection.detector import detect
-from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, decode_xyz, xyz_view
-from windrow_centerline.io.urdf import load_urdf
+from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection
+from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, alpha_view, decode_xyz, xyz_view
+from windrow_centerline.io.urdf import load_urdf, with_joint_origin
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.compat import SIMULATE_HUMBLE
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.sim.frames import sensor_frame, zed_model_for
 from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.sensors import OusterModel
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
 
 URDF = str(config_file(DEFAULT_URDF))
@@ -43,7 +45,7 @@ DEFAULTS = DetectorSettings()
 def expected(sensor: str, layout, data, settings: DetectorSettings = DEFAULTS, lent_by=None):
     """The core's detection; ``lent_by``: the LiDAR detection the node lends a stereo cloud."""
     return detect(xyz_view(layout, data), TREE.transform('base_link', FRAMES[sensor]), settings.for_sensor(sensor),
-                  lent_tilt=None if lent_by is None else lent_by.row_tilt)
+                  lent_tilt=None if lent_by is None else lent_by.row_tilt, alpha=alpha_view(layout, data))
 
 
 # The node's tests run twice: with this rclpy's APIs, and with those Humble's rclpy lacks taken
@@ -219,6 +221,40 @@ def test_diagnostics_by_value(node):
         assert values['messages_lost'] == '0' and float(values['transport_ms_mean']) >= 0
 
 
+def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
+    # A raw ZED cloud (lens artifacts, low alpha): with the filter (on for the ZED by default) the
+    # node's line is the core's with it, and the diagnostics count what each step removed; with
+    # zed.filter set false live, the line the core gives unfiltered; a LiDAR's filter is off.
+    probe, _ = node
+    scenario = build('straight', 2.0, seed=5)
+    raw = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(60_000, raw=True))
+    filtered = expected('zed', *raw)
+    counts = filtered.filtered
+    assert counts.alpha > 0 and counts.isolated > 0
+    send(probe, 'zed', *raw)
+    probe.diagnostics.clear()
+    assert probe.spin_until(lambda: probe.latest_diagnostics('zed') is not None, 5)
+    _, _, values = probe.latest_diagnostics('zed')
+    assert values['filter'] == 'on' and values['filter_points_near_grid'] == str(counts.near_grid)
+    assert (values['filter_removed_alpha'], values['filter_removed_range'], values['filter_removed_isolated']) == (
+        str(counts.alpha), str(counts.range), str(counts.isolated))
+    assert values['filter_removed_share'] == f'{counts.removed_share:.3f}' and float(values['stage_ms_filter']) > 0
+    _, path = send(probe, 'zed', *raw)
+    np.testing.assert_allclose(path_xyz(path), filtered.centerline.xyz(), atol=1e-9)
+    unfiltered = expected('zed', *raw, DetectorSettings.from_values({'zed.filter': False}))
+    assert np.max(np.abs(unfiltered.centerline.lateral[:len(filtered.centerline)] - filtered.centerline.lateral
+                         [:len(unfiltered.centerline)])) > 0.05  # the artifacts move the line
+    with parameters_changed(probe, {'zed.filter': False}, {'zed.filter': True}):
+        _, path = send(probe, 'zed', *raw)
+        np.testing.assert_allclose(path_xyz(path), unfiltered.centerline.xyz(), atol=1e-9)
+    (result,) = probe.set_parameters({'zed.filter_voxel': 0.0})
+    assert not result.successful and 'zed.filter_voxel' in result.reason
+    send(probe, 'ouster', *scene_cloud('ouster', RidgeScene()))
+    probe.diagnostics.clear()
+    assert probe.spin_until(lambda: probe.latest_diagnostics('ouster') is not None, 5)
+    assert probe.latest_diagnostics('ouster')[2]['filter'] == 'off'
+
+
 def test_refused_parameter_changes_say_why(node):
     probe, _ = node
     (result,) = probe.set_parameters({'x_min': 3.0})
@@ -346,6 +382,118 @@ def test_robot_description_and_a_custom_sensor(ros, tmp_path):
             assert math.isclose(2 * math.atan2(q.z, q.w), 0.0, abs_tol=1e-6)  # along +x
         finally:
             probe.destroy_node()
+
+
+def own_node(name: str) -> tuple[list[str], dict[str, str]]:
+    """Arguments and sensor topics for a node of a test's own: its own name and input topics, so
+    the module's node (running meanwhile) neither takes its clouds nor mixes into its diagnostics."""
+    own_topics = {sensor: f'/{name}/{sensor}/points' for sensor in FRAMES}
+    args = ['-r', f'__node:={name}', *[a for s, t in own_topics.items() for a in ('-p', f'{s}.input_topic:={t}')]]
+    return args, own_topics
+
+
+def test_a_switch_of_windrow_asked_for_on_select(ros, tmp_path):
+    # Two windrows 3.5 m apart on a grid that sees both: right (nothing there) is refused on
+    # ~/select and as the follow parameter, which keeps its value; left shifts the track onto the
+    # neighbour, confirmed over the next clouds before guidance resumes, the Path on it.
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    # stale_after: the clouds come at the test's pace, which a busy machine slows; the windrow must
+    # not be lost to silence between them
+    own_args, own_topics = own_node('select_node')
+    args = [*own_args, '-p', f'urdf_file:={URDF}', '-p', 'diagnostics_period:=0.1', '-p', 'x_min:=-6.0',
+            '-p', 'x_max:=6.0', '-p', 'stale_after:=10.0']
+    scenario = build('two-windrows', 3.0, seed=8)
+    frames = [sensor_frame(scenario, 'ouster', t, model=OusterModel(columns=512)) for t in np.arange(0.0, 2.0, 0.1)]
+    with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
+        probe = Probe({'ouster': own_topics['ouster']}, node_name='select_node', probe_name='select_probe')
+        try:
+            assert probe.wait_for_node(30.0, process), process.log()
+
+            def guidance_after(check):
+                probe.diagnostics.clear()
+                assert probe.spin_until(lambda: probe.latest_diagnostics('guidance') is not None and check(
+                    probe.latest_diagnostics('guidance')[2]), 5), probe.latest_diagnostics('guidance')
+                return probe.latest_diagnostics('guidance')[2]
+
+            for t, frame in zip(np.arange(0.0, 0.6, 0.1), frames[:6]):
+                _, path = send(probe, 'ouster', *frame, seconds=200.0 + t)
+            assert abs(np.median(path_xyz(path)[:, 0])) < 0.3  # on the windrow under the tractor
+            values = guidance_after(lambda v: v['state'] == 'detected')
+            probe.publish_select('right')
+            values = guidance_after(lambda v: 'refused' in v['last_selection'])
+            assert 'no windrow seen on the right' in values['last_selection'] and values['follow'] == 'nearest'
+            (result,) = probe.set_parameters({'follow': 'right'})
+            assert not result.successful and 'no windrow seen on the right' in result.reason
+            probe.publish_select('left')
+            values = guidance_after(lambda v: v['state'] == 'switching')
+            assert values['follow'] == 'left' and values['last_selection'].startswith('left: switching by -3.')
+            assert 'lateral_error_m' not in values  # no guidance while switching
+            states = []
+            for t, frame in zip(np.arange(0.6, 2.0, 0.1), frames[6:]):
+                _, path = send(probe, 'ouster', *frame, seconds=200.0 + t)
+                states.append(guidance_after(lambda v: True)['state'])
+                if states[-1] == 'detected':
+                    break
+            assert states[0] == 'switching' and states[-1] == 'detected', states
+            assert abs(np.median(path_xyz(path)[:, 0]) + 3.5) < 0.3  # the Path on the neighbour
+            assert abs(float(guidance_after(lambda v: 'lateral_error_m' in v)['lateral_error_m']) + 3.5) < 0.3
+        finally:
+            probe.destroy_node()
+    assert 'Traceback' not in process.log()
+
+
+def test_a_stereo_camera_knocked_out_of_place_is_a_warning(ros, tmp_path):
+    # The node's rig says the ZED is pitched 1.5 degrees and 10 cm lower than it is (the clouds are
+    # rendered from where it is): the mount check compares its ground with the Ouster's of the same
+    # moment and warns, with the core's figures; the same clouds through the true rig: no warning.
+    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+
+    text = config_file(DEFAULT_URDF).read_text()
+    axes = (DEFAULTS.lateral_axis_index, DEFAULTS.forward_axis_index)
+    knocked = MountCorrection(pitch=math.radians(1.5), height=-0.10).corrected(TREE.transform('base_link', 'zed_left_camera_frame'), axes)
+    joint = TREE.parent_joint['zed_left_camera_frame']
+    origin = TREE.transform('base_link', joint.parent).inverse() @ knocked
+    (tmp_path / 'knocked.urdf').write_text(with_joint_origin(text, joint.name, origin))
+    scenario = build('straight', 2.0, seed=2)
+    ouster = sensor_frame(scenario, 'ouster', 1.0, model=OusterModel(columns=512))
+    zed = sensor_frame(scenario, 'zed', 1.02)
+    for urdf, warned in ((tmp_path / 'knocked.urdf', True), (URDF, False)):
+        check = MountCheck(['zed'])  # what the node should find
+        rig = load_urdf(urdf)
+        lidar = None
+        for sensor, frame in (('ouster', ouster), ('zed', zed)):
+            mount = rig.transform('base_link', FRAMES[sensor])
+            lidar = detect(xyz_view(*frame), mount, DEFAULTS.for_sensor(sensor), alpha=alpha_view(*frame),
+                           lent_tilt=None if lidar is None else lidar.row_tilt)
+            check.on_cloud(sensor, 100.0 + (0.02 if sensor == 'zed' else 0.0), xyz_view(*frame), mount,
+                           lidar.centerline, DEFAULTS.for_sensor(sensor))
+        offset, pairs = check.estimate('zed')
+        assert pairs == 1
+        own_args, own_topics = own_node('mount_node')
+        args = [*own_args, '-p', f'urdf_file:={urdf}', '-p', 'diagnostics_period:=0.1']
+        (tmp_path / str(warned)).mkdir()
+        with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path / str(warned)) as process:
+            probe = Probe(own_topics, node_name='mount_node', probe_name='mount_probe')
+            try:
+                assert probe.wait_for_node(30.0, process), process.log()
+                send(probe, 'ouster', *ouster, seconds=100.0)
+                send(probe, 'zed', *zed, seconds=100.02)
+                probe.diagnostics.clear()
+                assert probe.spin_until(lambda: (probe.latest_diagnostics('mount check') or (0, '', {}))[2].get(
+                    'zed_pairs') == '1', 5), probe.latest_diagnostics('mount check')
+                level, message, values = probe.latest_diagnostics('mount check')
+            finally:
+                probe.destroy_node()
+        # the node's ZED line (which leaves the windrow out of the ground) had the followed line's prior
+        assert float(values['zed_ground_height_m']) == pytest.approx(offset.height, abs=0.002)
+        assert float(values['zed_ground_pitch_rad']) == pytest.approx(offset.pitch, abs=0.0003)
+        if warned:
+            assert level == 1 and 'zed ground off the ouster' in message and 'windrow_centerline_calibrate' in message
+            assert abs(offset.pitch) > math.radians(1.0) and abs(offset.height) > 0.05
+        else:
+            assert level == 0 and 'stereo ground within 5 cm' in message, message
+            assert abs(offset.pitch) < math.radians(0.2) and abs(offset.height) < 0.02
 
 
 def load_urdf_text(text: str):

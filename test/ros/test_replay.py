@@ -18,7 +18,7 @@ from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.evaluation.hil import unaccounted_drops
 from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
-from windrow_centerline.io.cloud import CloudLayout, xyz_view
+from windrow_centerline.io.cloud import CloudLayout, alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
@@ -56,19 +56,21 @@ def expected_lines(bag: Path) -> dict[tuple[str, float], list[np.ndarray]]:
             message = reader.deserialize(raw, CLOUD_TYPE)
             stamp = round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
             transform = tree.transform('base_link', message.header.frame_id)
-            clouds.append((TOPICS[topic], stamp, xyz_view(CloudLayout.from_msg(message), message.data), transform))
+            layout = CloudLayout.from_msg(message)
+            clouds.append((TOPICS[topic], stamp, xyz_view(layout, message.data), transform,
+                           alpha_view(layout, message.data)))  # the node reads alpha for the ZED's filter
     lidar = {}
-    for sensor, stamp, points, transform in clouds:
+    for sensor, stamp, points, transform, _ in clouds:
         if sensor not in base.stereo_sensors:
             lidar[stamp] = detect(points, transform, base.for_sensor(sensor))
     out = {}
-    for sensor, stamp, points, transform in clouds:
+    for sensor, stamp, points, transform, alpha in clouds:
         if sensor not in base.stereo_sensors:
             out[sensor, stamp] = [lidar[stamp].centerline.xyz()]
             continue
         lenders = [None] + [d.row_tilt for s, d in lidar.items() if abs(s - stamp) <= LEND_MAX_AGE]
-        out[sensor, stamp] = [detect(points, transform, base.for_sensor(sensor), lent_tilt=tilt).centerline.xyz()
-                              for tilt in lenders]
+        out[sensor, stamp] = [detect(points, transform, base.for_sensor(sensor), lent_tilt=tilt,
+                                     alpha=alpha).centerline.xyz() for tilt in lenders]
     return out
 
 

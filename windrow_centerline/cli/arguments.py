@@ -18,10 +18,12 @@ from windrow_centerline.errors import SettingsError
 
 
 def parse_value(name: str, text: str) -> Any:
-    """A detector parameter's value from text, typed by the parameter table."""
-    spec = params.SPECS.get(name)
+    """A detector parameter's value from text (a per sensor one as ``<sensor>.<name>``), typed by
+    the parameter table."""
+    spec = params.SPECS.get(name) or params.sensor_spec(name)
     if spec is None or not spec.detector:
-        known = ', '.join(s.name for s in params.PARAMETERS if s.detector)
+        known = ', '.join([s.name for s in params.PARAMETERS if s.detector]
+                          + [f'<sensor>.{s.name}' for s in params.SENSOR_PARAMETERS])
         msg = f"'{name}' is not a detector parameter (one of: {known})"
         raise SettingsError(msg)
     try:
@@ -58,7 +60,11 @@ def params_file_values(path: Path) -> dict[str, Any]:
                 *topics.reference_node_keys()):
         section = document.get(key, {}).get('ros__parameters') if isinstance(document.get(key), dict) else None
         if section is not None:
-            return {k: v for k, v in section.items() if k in params.SPECS and params.SPECS[k].detector}
+            values = {k: v for k, v in section.items() if k in params.SPECS and params.SPECS[k].detector}
+            # a sensor's own parameters sit in its block (zed: {filter: true}), as ROS nests them
+            values.update({f'{sensor}.{k}': v for sensor, block in section.items() if isinstance(block, dict)
+                           for k, v in block.items() if k in params.SENSOR_SPECS})
+            return values
     msg = f'{path} has no {topics.NODE_NAME}: ros__parameters section'
     raise SettingsError(msg)
 

@@ -2,10 +2,13 @@
 reference node's C++ core built -O2 on the same points.
 
 Stages: decode (serialized PointCloud2 to a points view, see cdr.py), transform (to the target
-frame, cropped to the grid), grid, centroid (row centroids and smoothing), ridge,
+frame, cropped to the grid), filter (a stereo sensor's cloud filter, on the cropped points; the
+raw ZED frame is the simulator's before the dataset's filter), grid, centroid (row centroids and
+smoothing), ridge,
 messages (Path, ridge cloud, markers). 'core' is decode to ridge; 'callback' is
 the node's whole cloud callback including publishing, measured on a node in this
-process with a subscriber attached. A stereo frame is timed as the default settings run it:
+process with a subscriber attached; 'mount_check' the node's ground fit of the cloud for its mount
+check, once a second, not in the core. A stereo frame is timed as the default settings run it:
 lent the ground of the LiDAR frame of the same scene (stereo_ground_model lidar_rows).
 'paper' is the core with the paper's settings; 'C++' the reference core (reference_core.cpp),
 timed inside its own process. Each is timed in rounds taken in turn, so a machine that slows
@@ -43,8 +46,8 @@ if TYPE_CHECKING:  # rclpy and the node are imported once the DDS environment is
     from windrow_centerline.guidance.pipeline import CloudPipeline
     from windrow_centerline.ros.node import WindrowCenterlineNode
 
-STAGES = ('decode', 'transform', 'grid', 'centroid', 'ridge', 'messages')
-COLUMNS = (*STAGES, 'core', 'callback', 'paper', 'C++')
+STAGES = ('decode', 'transform', 'filter', 'grid', 'centroid', 'ridge', 'messages')
+COLUMNS = (*STAGES, 'core', 'callback', 'mount_check', 'paper', 'C++')
 
 
 @dataclass(frozen=True)
@@ -75,6 +78,8 @@ def frames(real_dir: FilePath | None) -> list[Frame]:
     out.append(Frame('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf, DEFAULT_SENSOR_FRAMES['ouster']))
     layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000))
     out.append(Frame(f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
+    layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000, raw=True))
+    out.append(Frame(f'sim raw ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
     return out
 
 
@@ -103,25 +108,33 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
     points (the reference node's part: without the guidance stage). ``prefix`` names them."""
     from visualization_msgs.msg import MarkerArray  # noqa: PLC0415
 
+    from windrow_centerline.detection.mount_correction import cloud_ground  # noqa: PLC0415
     from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
-    from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
+    from windrow_centerline.io.cloud import alpha_view, xyz_view  # noqa: PLC0415
     from windrow_centerline.ros import messages  # noqa: PLC0415
 
+    filtered = pipeline.detector_settings.for_sensor(sensor).cloud_filter is not None
     for _ in range(repeats):
         timings: dict[str, float] = {}
         started = time.perf_counter()
         cloud = parse_pointcloud2(raw)
         points = xyz_view(cloud.layout, cloud.data)
+        alpha = alpha_view(cloud.layout, cloud.data) if filtered else None  # as the node reads it
         timings['decode'] = (time.perf_counter() - started) * 1e3
         # stamped as the scene's LiDAR frame: a stereo frame is lent its ground (a LiDAR's own
         # frame only replaces what it keeps to lend)
-        detection = pipeline.process(sensor, points, transform, 1.0, time.monotonic(), timings=timings).detection
+        detection = pipeline.process(sensor, points, transform, 1.0, time.monotonic(), timings=timings,
+                                     alpha=alpha).detection
         core_done = time.perf_counter()
         messages.centerline_path(detection.centerline, header)
         messages.xyz_cloud(detection.ridge_points, header)
         MarkerArray(markers=messages.centerline_markers(sensor, 0, detection.centerline, header, 1.0))
         timings['messages'] = (time.perf_counter() - core_done) * 1e3
         timings['core'] = (core_done - started) * 1e3 - timings.pop('guidance')
+        if not prefix:  # the node's mount check, once a second (not part of the core)
+            checked = time.perf_counter()
+            cloud_ground(points, transform, detection.centerline, pipeline.detector_settings)
+            timings['mount_check'] = (time.perf_counter() - checked) * 1e3
         for stage, value in timings.items():
             samples.setdefault(prefix + stage, []).append(value)
 

@@ -37,6 +37,9 @@ def main(argv: list[str] | None = None) -> int:
                         help='stamp Ouster clouds from the sensor clock: ROS time minus OFFSET seconds')
     parser.add_argument('--sensor-off', action='append', default=[], metavar='SENSOR=SECONDS',
                         help='the sensor (ouster or zed) stops sending this far into the slice (a dropout)')
+    parser.add_argument('--raw-zed', action='store_true',
+                        help="the ZED's cloud as its wrapper sends it: about 230k points with a worn lens's artifacts "
+                             "(for the node's zed.filter), not the dataset's filtered 66k")
     add_irregularity_arguments(parser)
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args(argv)
@@ -53,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.error(f'--sensor-off {item}: the sensor is ouster or zed')
     options = SliceOptions(ouster_columns=args.ouster_columns, ouster_rate=args.ouster_rate,
                            sensor_clock_offset=args.ouster_sensor_clock, workers=args.workers,
-                           sensor_off=tuple(sensor_off))
+                           sensor_off=tuple(sensor_off), raw_zed=args.raw_zed)
     started = time.perf_counter()
     try:
         scenario = build(args.scenario, args.seconds, args.seed, args.speed_kmh, args.meander, args.section)

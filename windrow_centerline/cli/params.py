@@ -33,8 +33,9 @@ def main(argv: list[str] | None = None) -> int:
         end = text.index(TABLE_END)
         write_atomically(args.update_table, text[:start] + '\n' + params.markdown_table() + text[end:])
         return 0
-    values = params.PAPER_VALUES if args.paper else None
-    sys.stdout.write(params.params_yaml(values) if args.format == 'yaml' else params.markdown_table())
+    values, sensor_values = (params.PAPER_VALUES, params.PAPER_SENSOR_VALUES) if args.paper else (None, None)
+    sys.stdout.write(params.params_yaml(values, sensor_values=sensor_values) if args.format == 'yaml'
+                     else params.markdown_table())
     return 0
 
 

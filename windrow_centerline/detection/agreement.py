@@ -6,6 +6,8 @@ import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
 
+PAIR_MAX_DIFF = 0.05  # [s]: two sensors' clouds this near in time are a frame pair, as the paper pairs them
+
 
 def common_rows(a: Centerline, b: Centerline) -> tuple[np.ndarray, np.ndarray]:
     """Indices into ``a`` and ``b`` of the grid rows both centerlines have (by row index: each

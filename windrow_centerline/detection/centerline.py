@@ -25,6 +25,8 @@ class Centerline:
     neighbour: np.ndarray | None = None  # lateral centroid of the nearest other ridge; NaN: none
     shadowed: np.ndarray | None = None  # the row lies in the shadow of a nearer part (see detector.shadowed_rows)
     sigma: np.ndarray | None = None  # lateral standard deviation of each row centroid [m] (noise.row_sigmas)
+    # (K, 2): lateral centroid of the next ridge below and above this one on the lateral axis; NaN: none
+    neighbours: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.rows.size)
@@ -41,7 +43,7 @@ class Centerline:
     def take(self, keep: np.ndarray) -> Centerline:
         """The rows where ``keep`` (a bool per row) holds."""
         arrays = ('rows', 'forward', 'lateral', 'height', 'lateral_raw', 'forward_raw', 'point_count', 'crest',
-                  'ridge_count', 'neighbour', 'shadowed', 'sigma')
+                  'ridge_count', 'neighbour', 'shadowed', 'sigma', 'neighbours')
         return replace(self, **{name: getattr(self, name)[keep] for name in arrays if getattr(self, name) is not None})
 
     @classmethod
@@ -49,4 +51,4 @@ class Centerline:
         nothing = np.empty(0)
         no_rows = np.empty(0, dtype=np.int64)
         return cls(no_rows, nothing, nothing, nothing, nothing, forward_axis, nothing, nothing, nothing, no_rows, nothing,
-                   np.empty(0, dtype=bool), nothing)
+                   np.empty(0, dtype=bool), nothing, np.empty((0, 2)))

@@ -27,6 +27,7 @@ import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.centroid import point_centroids
+from windrow_centerline.detection.cloud_filter import FilterCounts, filter_region
 from windrow_centerline.detection.fit import fit_line
 from windrow_centerline.detection.grid import (
     HeightGrid,
@@ -56,6 +57,7 @@ class Detection:
     # slope (NaN: no line); a LiDAR cloud's lends a stereo cloud the ground's roughness (None:
     # the settings lend none, see lends_ground)
     row_tilt: np.ndarray | None = None
+    filtered: FilterCounts | None = None  # what the sensor's cloud filter removed (None: no filter)
 
 
 class _StageClock:
@@ -132,10 +134,10 @@ def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarr
 
 
 def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.ndarray, prior: np.ndarray | None,
-                    n_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                    n_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Of the ``kept`` ridges, per row that has one: (rows, the ridge nearest ``prior`` (NaN or
     None: the vehicle's centre), how many ridges the row has, the lateral of the nearest other
-    one or NaN)."""
+    one or NaN, the laterals of the next ridge below and above the chosen one (K, 2) or NaN)."""
     rows_of_kept = ridge_row[kept]
     if prior is None:
         wanted = np.zeros(n_rows)
@@ -155,7 +157,18 @@ def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.n
     neighbour = np.full(rows.size, np.nan)
     has_second = ridges > 1
     neighbour[has_second] = ridge_lateral[kept[order[first[has_second] + 1]]]
-    return rows, kept[order[first]], ridges, neighbour
+    # the ridges beside the chosen one on either side: the windrows a switch may move to
+    lateral_of_kept = ridge_lateral[kept]
+    across = np.lexsort((lateral_of_kept, rows_of_kept))
+    position = np.empty(across.size, dtype=np.int64)
+    position[across] = np.arange(across.size)
+    at = position[order[first]]
+    sides = np.full((rows.size, 2), np.nan)
+    for column, step in ((0, -1), (1, 1)):
+        beside = np.clip(at + step, 0, max(across.size - 1, 0))
+        same_row = (at + step >= 0) & (at + step < across.size) & (rows_of_kept[across[beside]] == rows)
+        sides[same_row, column] = lateral_of_kept[across[beside[same_row]]]
+    return rows, kept[order[first]], ridges, neighbour, sides
 
 
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
@@ -217,7 +230,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                                                        ridge_lateral, settings)
         ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
 
-    rows, chosen, ridges, neighbour = _nearest_ridges(keep.nonzero()[0], ridge_row, ridge_lateral, prior, n_rows)
+    rows, chosen, ridges, neighbour, sides = _nearest_ridges(keep.nonzero()[0], ridge_row, ridge_lateral, prior, n_rows)
     if rows.size < settings.min_line_rows:
         return Centerline.empty(settings.forward_axis)
     lateral = ridge_lateral[chosen]
@@ -230,7 +243,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     shadowed = shadowed_rows(grid.counts[rows], lateral, cell_lateral, shadow_ratio, settings.min_points_per_cell)
     return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
                       ridge_forward[chosen], ridge_points[chosen], None if crest is None else crest[chosen], ridges,
-                      neighbour, shadowed)
+                      neighbour, shadowed, neighbours=sides)
 
 
 def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.ndarray, ratio: float,
@@ -329,26 +342,35 @@ def detect(
     with_ridge: bool = True,
     prior: np.ndarray | None = None,
     lent_tilt: np.ndarray | None = None,
-    grids: MutableMapping[tuple, tuple[RegionPoints, HeightGrid]] | None = None,
+    grids: MutableMapping[tuple, tuple[RegionPoints, HeightGrid, FilterCounts | None]] | None = None,
+    alpha: np.ndarray | None = None,
 ) -> Detection:
     """The whole detector on one cloud's (..., 3) sensor-frame points.
 
     ``timings``, when given, gets the milliseconds of each stage added under
-    'transform', 'grid', 'centroid', 'ridge'. ``prior``: the followed line's lateral position
-    per grid row (see row_centroids). ``lent_tilt``: a LiDAR cloud's row_tilt, for
-    ground_model lidar_rows (see GroundLender). ``grids``: the first pass's points and grid of
-    this cloud by grid_key, shared by several settings run on it (filled as they are made).
+    'transform', 'filter' (with a cloud_filter), 'grid', 'centroid', 'ridge'. ``prior``: the
+    followed line's lateral position per grid row (see row_centroids). ``lent_tilt``: a LiDAR
+    cloud's row_tilt, for ground_model lidar_rows (see GroundLender). ``grids``: the first
+    pass's points and grid of this cloud by grid_key, shared by several settings run on it
+    (filled as they are made). ``alpha``: the cloud's colour alpha per point (io.cloud.alpha_view),
+    for the settings' cloud_filter.
     """
     clock = _StageClock(timings)
     key = grid_key(settings)
     if grids is not None and key in grids:
-        region, grid = grids[key]
+        region, grid, filtered = grids[key]
     else:
-        region = region_points(points, transform, settings)
+        cloud_filter = settings.cloud_filter
+        region = region_points(points, transform, settings, with_index=cloud_filter is not None and alpha is not None)
         clock.lap('transform')
+        filtered = None
+        if cloud_filter is not None:
+            region, filtered = filter_region(region, cloud_filter, transform,
+                                             (settings.lateral_axis_index, settings.forward_axis_index), alpha)
+            clock.lap('filter')
         grid = build_grid(region, settings)
         if grids is not None:
-            grids[key] = region, grid
+            grids[key] = region, grid, filtered
     clock.lap('grid')
     points_in_grid = grid.points_in_grid
 
@@ -370,7 +392,7 @@ def detect(
     clock.lap('centroid')
     ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
-    return Detection(centerline, ridge, points_in_grid, tilt)
+    return Detection(centerline, ridge, points_in_grid, tilt, filtered)
 
 
 def uses_ground_line(settings: DetectorSettings) -> bool:
@@ -389,7 +411,7 @@ def lends_ground(settings: DetectorSettings) -> bool:
 def grid_key(settings: DetectorSettings) -> tuple:
     """What the first pass's points and grid depend on: settings equal in it share them."""
     return (settings.x_min, settings.x_max, settings.y_min, settings.y_max, settings.x_grid_resolution,
-            settings.y_grid_resolution, settings.forward_axis, settings.use_median)
+            settings.y_grid_resolution, settings.forward_axis, settings.use_median, settings.cloud_filter)
 
 
 def points_near_line(region: RegionPoints, line: Centerline, half_width: float) -> RegionPoints:
@@ -399,7 +421,7 @@ def points_near_line(region: RegionPoints, line: Centerline, half_width: float) 
     lies higher or lower and tilts otherwise than the ground under the windrow."""
     centre = np.interp(region.forward, line.forward, line.lateral)
     keep = np.abs(region.lateral - centre) <= half_width
-    return RegionPoints(region.points[keep], region.lateral[keep], region.forward[keep], region.height[keep])
+    return region.subset(keep)
 
 
 def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
@@ -409,5 +431,8 @@ def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
         return line
     at = np.minimum(np.searchsorted(first.rows, line.rows), len(first) - 1)
     found = first.rows[at] == line.rows
+    sides = line.neighbours
+    if first.neighbours is not None and sides is not None:
+        sides = np.where(found[:, None], first.neighbours[at], sides)
     return replace(line, ridge_count=np.where(found, first.ridge_count[at], line.ridge_count),
-                   neighbour=np.where(found, first.neighbour[at], line.neighbour))
+                   neighbour=np.where(found, first.neighbour[at], line.neighbour), neighbours=sides)

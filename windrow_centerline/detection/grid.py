@@ -26,6 +26,14 @@ class RegionPoints:
     lateral: np.ndarray
     forward: np.ndarray
     height: np.ndarray
+    index: np.ndarray | None = None  # each point's index in the flattened cloud (when asked for)
+
+    def subset(self, keep: np.ndarray, with_index: bool = True) -> RegionPoints:
+        """The points ``keep`` (a mask or indices) selects; ``with_index`` False leaves out their index."""
+        chosen = np.flatnonzero(keep) if keep.dtype == bool else keep
+        # np.take copies whole rows; indexing (M, 3) rows costs four times as much
+        return RegionPoints(np.take(self.points, chosen, axis=0), self.lateral[chosen], self.forward[chosen],
+                            self.height[chosen], None if self.index is None or not with_index else self.index[chosen])
 
 
 @dataclass(frozen=True)
@@ -42,8 +50,10 @@ class HeightGrid:
         return int(self.counts.sum())
 
 
-def region_points(points: np.ndarray, transform: RigidTransform, settings: DetectorSettings) -> RegionPoints:
+def region_points(points: np.ndarray, transform: RigidTransform, settings: DetectorSettings,
+                  with_index: bool = False) -> RegionPoints:
     """Transform the points near the grid into the target frame; drop NaN and no-returns.
+    ``with_index``: keep each point's index in the flattened cloud (to read its other fields).
 
     ``points`` is (..., 3) float32 in the sensor frame, usually a view of the cloud
     buffer. Only the lateral and forward coordinates of all points are computed (one
@@ -89,6 +99,7 @@ def region_points(points: np.ndarray, transform: RigidTransform, settings: Detec
         columns[lat_i].astype(np.float64),
         columns[fwd_i].astype(np.float64),
         columns[2].astype(np.float64),
+        index[returned] if with_index else None,
     )
 
 

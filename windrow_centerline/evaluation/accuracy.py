@@ -14,16 +14,17 @@ import numpy as np
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.evaluation.metrics import FrameErrors, rmse_difference, rmse_spread, seed_squares
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.io.cloud import xyz_view
+from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.params import FILTER_PARAMETERS, SPECS, DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.render import Renderer
 from windrow_centerline.sim.scenarios import Scenario, build
 from windrow_centerline.sim.sensors import OusterModel, SurfaceSampler, ZedModel
 
-# How a scenario is observed: its sensor models, or the true surface itself (the method's own error).
-OBSERVATIONS = ('sensors', 'perfect')
+# How a scenario is observed: its sensor models, the same with the ZED's raw cloud (before the
+# dataset's filter, lens artifacts and all), or the true surface itself (the method's own error).
+OBSERVATIONS = ('sensors', 'raw_stereo', 'perfect')
 SENSORS = ('ouster', 'zed')  # the LiDAR first: it lends its ground to the stereo camera
 
 PAPER = DetectorSettings.paper()
@@ -96,12 +97,13 @@ def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSe
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:
     one {sensor: FrameErrors} per settings. Frames are rendered once and shared.
 
-    ``observation``: ``sensors`` renders each sensor's cloud; ``perfect`` gives both sensors'
-    settings the true surface sampled densely (SurfaceSampler): the method's own error."""
+    ``observation``: ``sensors`` renders each sensor's cloud (``raw_stereo``: the ZED's raw,
+    ZedModel.raw); ``perfect`` gives both sensors' settings the true surface sampled densely
+    (SurfaceSampler): the method's own error."""
     if observation not in OBSERVATIONS:
         msg = f"observation '{observation}' is not one of {', '.join(OBSERVATIONS)}"
         raise ValueError(msg)
-    renderer = Renderer(scenario, {'ouster': OusterModel(), 'zed': ZedModel()},
+    renderer = Renderer(scenario, {'ouster': OusterModel(), 'zed': ZedModel(raw=observation == 'raw_stereo')},
                         load_urdf(urdf_path or config_file(DEFAULT_URDF)))
     rng = np.random.default_rng(seed)
     errors = [{sensor: FrameErrors() for sensor in SENSORS} for _ in settings_list]
@@ -112,12 +114,14 @@ def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSe
             surface_points = SurfaceSampler().sample(scenario.surface, vehicle, rng)
         for sensor in SENSORS:
             if observation == 'perfect':
-                points, mount = surface_points, RigidTransform.identity()
+                points, mount, alpha = surface_points, RigidTransform.identity(), None
             else:
                 frame = renderer.render(sensor, float(t), rng)
                 points, mount, truth = xyz_view(frame.layout, frame.data), frame.mount, frame.truth
+                alpha = alpha_view(frame.layout, frame.data)
             for index, settings in enumerate(settings_list):
-                line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False).centerline
+                line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False,
+                                             alpha=alpha).centerline
                 errors[index][sensor].add(line.xyz(), truth.centre, line.crest)
     return errors
 
@@ -132,5 +136,11 @@ def scenario_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings
 
 def changed_values(settings: DetectorSettings) -> dict:
     """The settings' values that differ from the defaults (what the JSON names a candidate by)."""
-    values = {item.name: getattr(settings, item.name) for item in fields(settings)}  # not the cached figures
-    return {k: v for k, v in values.items() if getattr(IMPROVED, k) != v}
+    values = {item.name: getattr(settings, item.name) for item in fields(settings)  # not the cached figures
+              if item.name in SPECS}
+    changed = {k: v for k, v in values.items() if getattr(IMPROVED, k) != v}
+    for sensor, cloud_filter in settings.filters:  # as the per sensor parameters that differ
+        default = IMPROVED.filter_of(sensor)
+        changed.update({f'{sensor}.{name}': getattr(cloud_filter, key) for name, key in FILTER_PARAMETERS.items()
+                        if getattr(cloud_filter, key) != getattr(default, key)})
+    return changed

@@ -14,6 +14,7 @@ from typing import Callable
 import numpy as np
 
 from windrow_centerline import topics
+from windrow_centerline.detection.agreement import PAIR_MAX_DIFF
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.evaluation.metrics import (
@@ -27,7 +28,6 @@ from windrow_centerline.io import bagwrite, messages
 from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, open_reader, pair_by_time, raw_messages
 from windrow_centerline.params import DetectorSettings
 
-PAIR_MAX_DIFF = 0.05  # [s] of recording time, as the paper's pairing
 SCORES = ('paper', 'analyzer')
 
 
@@ -56,7 +56,8 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
     out = []
     lender = GroundLender()  # in recording order, as the node gets them
     for cloud in BagClouds(bag, urdf_path, target_frame):
-        line = lender.detect(cloud.points, cloud.mount, settings, cloud.sensor, cloud.stamp, with_ridge=False).centerline
+        line = lender.detect(cloud.points, cloud.mount, settings, cloud.sensor, cloud.stamp, with_ridge=False,
+                             alpha=cloud.alpha).centerline
         out.append(FrameLine(cloud.sensor, cloud.stamp, cloud.recorded * 1e-9, line.xyz(), line.rows, cloud.truth,
                              line.shadowed, line.crest))
     return out

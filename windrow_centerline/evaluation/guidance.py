@@ -17,7 +17,7 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import LOST
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.bagread import BagClouds
-from windrow_centerline.io.cloud import xyz_view
+from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import Scenario, build
@@ -33,6 +33,7 @@ class Frame:
     mount: RigidTransform  # target <- sensor
     truth: np.ndarray | None  # (K, 3) truth centre in the target frame
     motion: tuple[float, float] | None = None  # odometry: (forward speed m/s, yaw rate rad/s)
+    alpha: np.ndarray | None = None  # colour alpha per point, if the cloud has colour
 
 
 @dataclass(frozen=True)
@@ -85,7 +86,8 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
     for frame in frames:
         if frame.motion is not None:
             pipeline.follower.on_odometry(*frame.motion, frame.stamp)
-        processed = pipeline.process(frame.sensor, frame.points, frame.mount, frame.stamp, frame.stamp, with_ridge=False)
+        processed = pipeline.process(frame.sensor, frame.points, frame.mount, frame.stamp, frame.stamp, with_ridge=False,
+                                     alpha=frame.alpha)
         line, result = processed.detection.centerline, processed.follow
         truth = np.nan
         in_view = False
@@ -104,7 +106,7 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
 def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'base_link') -> Iterator[Frame]:
     """The clouds of a bag in recording order, with their truth where the bag has it."""
     for cloud in BagClouds(bag, urdf_path, target_frame):
-        yield Frame(cloud.sensor, cloud.stamp, cloud.points, cloud.mount, cloud.truth)
+        yield Frame(cloud.sensor, cloud.stamp, cloud.points, cloud.mount, cloud.truth, alpha=cloud.alpha)
 
 
 def drive_motion(scenario: Scenario, t: float, step: float = 0.01) -> tuple[float, float]:
@@ -128,7 +130,7 @@ def scenario_frames(scenario: Scenario, rates: dict[str, float], seed: int = 0, 
     for scheduled in frame_schedule(scenario.seconds, rates, off):
         frame = renderer.render(scheduled.sensor, scheduled.time, rng)
         yield Frame(frame.sensor, frame.time, xyz_view(frame.layout, frame.data), frame.mount, frame.truth.centre,
-                    drive_motion(scenario, frame.time) if odometry else None)
+                    drive_motion(scenario, frame.time) if odometry else None, alpha_view(frame.layout, frame.data))
 
 
 JITTER_WINDOW = 0.25  # [s] either side: slower change is the line moving, faster is noise

@@ -87,7 +87,7 @@ def evaluate_chunk(chunk: Chunk, combos: Sequence[dict[str, Any]], urdf: str | N
         grids: dict = {}
         for index, setting in enumerate(settings):
             line = lenders[index].detect(cloud.points, cloud.mount, setting, cloud.sensor, cloud.stamp,
-                                         with_ridge=False, grids=grids).centerline
+                                         with_ridge=False, grids=grids, alpha=cloud.alpha).centerline
             lines[index].append(FrameLine(cloud.sensor, cloud.stamp, cloud.recorded * 1e-9, line.xyz(), line.rows,
                                           cloud.truth, line.shadowed, line.crest))
         owned.append(chunk.start_ns <= cloud.recorded < chunk.stop_ns)  # in ns: seconds as floats round

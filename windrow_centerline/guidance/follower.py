@@ -2,8 +2,9 @@
 
 The Follower keeps each sensor's latest line, fuses the fresh ones row by row, feeds
 every frame's rows to the LineTracker, decides the windrow state (detected /
-uncertain / lost, with hysteresis) and reads the guidance off the tracked line at
-the look-ahead distance. Signs: ``lateral`` is the target's coordinate on the target
+uncertain / lost, with hysteresis; switching while it moves to a neighbouring windrow) and
+reads the guidance off the tracked line at the look-ahead distance. ``follow`` says which
+windrow is taken when one is found, and select() moves to a neighbour. Signs: ``lateral`` is the target's coordinate on the target
 frame's lateral axis (Vario base_link x: right; REP-103 y: left); ``heading`` and
 ``curvature`` are counter-clockwise positive (REP-103 yaw), so a positive curvature
 steers left.
@@ -23,8 +24,13 @@ from windrow_centerline.guidance.fusion import FusedLine, fuse
 from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 
-DETECTED, UNCERTAIN, LOST = 'detected', 'uncertain', 'lost'
-STATES = (DETECTED, UNCERTAIN, LOST)
+DETECTED, UNCERTAIN, LOST, SWITCHING = 'detected', 'uncertain', 'lost', 'switching'
+STATES = (DETECTED, UNCERTAIN, LOST, SWITCHING)
+NEAREST, LEFT, RIGHT = 'nearest', 'left', 'right'
+SIDES = (NEAREST, LEFT, RIGHT)
+# A windrow whose centre lies within this [m] of the vehicle's forward axis is ahead: it counts as
+# on either side (windrows are 1-2 m wide and lie 4-8 m apart).
+AHEAD = 1.0
 # Odometry older than this [s] is not used for prediction (vehicle_speed is, again).
 ODOMETRY_MAX_AGE = 1.0
 # Frames stamped further than lost_timeout, and at least this [s], from the last one (either way)
@@ -58,7 +64,8 @@ class WindrowState:
 
     lost -> detected after ``confirm_frames`` frames in a row see the windrow; detected ->
     uncertain on a frame that does not (or when the look-ahead is too uncertain); uncertain
-    -> lost after ``lost_distance`` of travel or ``lost_timeout`` without seeing it.
+    -> lost after ``lost_distance`` of travel or ``lost_timeout`` without seeing it. switching
+    (moving to a neighbouring windrow) is confirmed as lost is, and lost as uncertain is.
     """
 
     def __init__(self, settings: GuidanceSettings) -> None:
@@ -79,7 +86,7 @@ class WindrowState:
         if seen:
             self.streak += 1
             self.last_seen = (stamp, odometer)
-            if self.state == LOST and self.streak < s.confirm_frames:
+            if self.state in (LOST, SWITCHING) and self.streak < s.confirm_frames:
                 self.reason = f'confirming: {self.streak} of {s.confirm_frames} frames'
             elif lateral_sigma > s.uncertain_sigma:
                 self._set(UNCERTAIN, f'look-ahead uncertain: +-{lateral_sigma:.3f} m')
@@ -94,9 +101,15 @@ class WindrowState:
         travelled, waited = odometer - since_odometer, stamp - since_stamp
         if travelled >= s.lost_distance or waited >= s.lost_timeout:
             self._set(LOST, f'not seen for {travelled:.2f} m / {waited:.2f} s')
-        else:
+        elif self.state != SWITCHING:
             self._set(UNCERTAIN, f'not seen for {travelled:.2f} m')
         return self.state
+
+    def on_switch(self, reason: str, stamp: float, odometer: float) -> None:
+        """A move to a neighbouring windrow began: no guidance until confirm_frames frames see it."""
+        self.streak = 0
+        self.last_seen = (stamp, odometer)
+        self._set(SWITCHING, reason)
 
     def on_silence(self, reason: str) -> None:
         self.streak = 0
@@ -129,6 +142,7 @@ class FollowerStats:
     rows_in_shadow: int = 0  # rows left out because a nearer part of the windrow hid them (detector.shadowed_rows)
     neighbour_rows: int = 0  # rows of the latest frames that held another ridge
     neighbour_lateral: float = math.nan  # median lateral of the nearest other ridge, latest frame
+    selection: str = ''  # what the last switch request (select) did, or the side rule did
     stale: dict[str, str] = field(default_factory=dict)
 
 
@@ -146,6 +160,8 @@ class Follower:
         self.settings = settings
         self.tracker = self._new_tracker()
         self.windrow = WindrowState(settings)
+        self.latest_received = 0.0  # the receive time of the newest line
+        self.wanted: float | None = None  # while lost: the lateral of the windrow ``follow`` asks for
 
     def _new_tracker(self) -> LineTracker:
         s = self.settings
@@ -196,10 +212,104 @@ class Follower:
         """The followed line's lateral position at each grid row centre at ``stamp``, for the
         detector to keep the right ridge of ``sensor``'s cloud; None while no track or across a
         jump of the stamps."""
-        if not self.tracker.started or self.windrow.state == LOST or self.jumped(stamp, sensor):
+        if self.jumped(stamp, sensor):
+            return None
+        if self.windrow.state == LOST and self.wanted is not None and not self.tracker.started:
+            # ``follow`` asked for the windrow beside the one found (see _on_wanted_side)
+            return np.full(self.detector_settings.row_centres.shape, self.wanted)
+        if (self.windrow.state == LOST and self.wanted is None) or not self.tracker.started:
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
         return self.tracker.lateral_at(self.detector_settings.row_centres, state)
+
+    def _left_of(self, lateral: np.ndarray) -> np.ndarray:
+        """How far left of the vehicle's forward axis ``lateral`` lies."""
+        return -self.tracker.lateral_sign * np.asarray(lateral, dtype=np.float64)
+
+    def _neighbour_offsets(self, side: str) -> np.ndarray:
+        """Per row of the fresh sensors' latest lines: how far [m, lateral] the next ridge on
+        ``side`` lies from the followed one (rows without one left out)."""
+        column = 0 if (side == LEFT) == (self.tracker.lateral_sign > 0) else 1  # left: lower lateral on x right
+        offsets = []
+        for name in self.fresh_sensors(self.latest_received):
+            line = self.latest[name].line
+            if line.neighbours is not None and len(line):
+                offsets.append(line.neighbours[:, column] - line.lateral_raw)
+        found = np.concatenate(offsets) if offsets else np.empty(0)
+        return found[np.isfinite(found)]
+
+    def select(self, side: str) -> tuple[bool, str]:
+        """Move to the neighbouring windrow on ``side`` (left or right; nearest: to the one
+        nearest the vehicle's axis, if that is a neighbour): the track is shifted onto it and
+        must be confirmed (state switching, no guidance) before guidance resumes. Refused with
+        the reason (``refusal``) when no neighbour is seen there: the current windrow is kept.
+        While lost, it only says which windrow the next found is (``follow``). Returns
+        (accepted, what it did)."""
+        refused = self.refusal(side)
+        if refused is not None:
+            return self._selected(False, refused)
+        if not self._following():
+            return self._selected(True, f'{side}: the next windrow found is taken by that rule')
+        s = self.settings
+        shift = self._nearest_shift() if side == NEAREST else float(np.median(self._neighbour_offsets(side)))
+        if shift == 0.0:
+            return self._selected(True, 'nearest: the followed windrow is the nearest, kept')
+        self.tracker.state = self.tracker.state + np.array([shift, 0.0, 0.0])
+        self.latest.clear()  # lines of the windrow left behind must not fuse with the new one's
+        self.windrow.on_switch(f'switching {side} by {shift:+.2f} m: confirming', self.stamp or 0.0, self.odometer)
+        return self._selected(True, f'{side}: switching by {shift:+.2f} m, confirming over {s.confirm_frames} frames')
+
+    def refusal(self, side: str) -> str | None:
+        """Why select(``side``) would be refused (None: it would not), changing nothing: not a
+        side, or following and no neighbour seen on that side."""
+        if side not in SIDES:
+            return f"'{side}' is not one of {', '.join(SIDES)}"
+        if side == NEAREST or not self._following():
+            return None
+        seen, needed = self._neighbour_offsets(side).size, self.settings.min_rows
+        if seen >= needed:
+            return None
+        return (f'{side}: refused, no windrow seen on the {side} of the followed one ({seen} rows, {needed} needed; '
+                'a grid wider than the windrow spacing sees them): kept')
+
+    def _following(self) -> bool:
+        return self.windrow.state != LOST and self.tracker.started
+
+    def _nearest_shift(self) -> float:
+        """The shift onto whichever of the followed windrow and its neighbours lies nearest the
+        vehicle's axis at the look-ahead [m] (0: the followed one)."""
+        s = self.settings
+        current = float(self.tracker.lateral_at(np.array([s.lookahead_distance]))[0])
+        candidates = [(abs(current), 0.0)]
+        for side in (LEFT, RIGHT):
+            offsets = self._neighbour_offsets(side)
+            if offsets.size >= s.min_rows:
+                shift = float(np.median(offsets))
+                candidates.append((abs(current + shift), shift))
+        return min(candidates)[1]
+
+    def _selected(self, accepted: bool, text: str) -> tuple[bool, str]:
+        self.stats.selection = text
+        return accepted, text
+
+    def _on_wanted_side(self, line: Centerline) -> bool:
+        """While lost, whether ``line`` (a found windrow) is one ``follow`` takes: any with
+        nearest; with left / right one ahead (within AHEAD of the axis) or on that side. If not
+        and a neighbour lies on that side, the next clouds look for that one (``wanted``)."""
+        side = self.settings.follow
+        if side == NEAREST or not len(line):
+            return True
+        left = float(np.median(self._left_of(line.lateral_raw)))
+        if abs(left) <= AHEAD or (left > 0) == (side == LEFT):
+            return True
+        column = 0 if (side == LEFT) == (self.tracker.lateral_sign > 0) else 1
+        beside = line.neighbours[:, column] if line.neighbours is not None else np.empty(0)
+        beside = beside[np.isfinite(beside)]
+        self.wanted = float(np.median(beside)) if beside.size >= self.settings.min_rows else None
+        self.stats.selection = (f'follow {side}: the windrow found lies {abs(left):.2f} m to the '
+                                f"{LEFT if left > 0 else RIGHT}, " + ('looking for the one beside it'
+                                                                      if self.wanted is not None else 'not taken'))
+        return False
 
     def fresh_sensors(self, received: float) -> list[str]:
         """Sensors whose latest line is recent (received) and not lagging (stamped) behind."""
@@ -246,12 +356,15 @@ class Follower:
         if self.stamp is not None and stamp > self.stamp:
             self.odometer += speed * (stamp - self.stamp)
         self.stamp = stamp if self.stamp is None else max(self.stamp, stamp)
+        self.latest_received = received
 
         forward = line.forward_raw if line.forward_raw is not None else line.forward
         predicted_state, predicted_covariance = self.tracker.predicted(stamp, speed, yaw_rate)
         in_shadow = line.shadowed if line.shadowed is not None else np.zeros(len(line), dtype=bool)
         used = self.tracker.gate(forward, line.lateral_raw, sigma, s.outlier_gate,
                                  predicted_state, predicted_covariance) & ~in_shadow
+        if self.windrow.state == LOST and int(used.sum()) >= s.min_rows and not self._on_wanted_side(line.take(used)):
+            used = np.zeros_like(used)  # not the windrow ``follow`` asks for: neither tracked nor confirmed
         self.latest[sensor] = SensorLine(line.take(used), sigma[used], stamp, received)
         fresh = self.fresh_sensors(received)
         fused = fuse([(self.latest[name].line, self.latest[name].sigma) for name in fresh])
@@ -270,8 +383,10 @@ class Follower:
         state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead)
         if state == LOST and (previous != LOST or not seen):
             self.tracker.reset()  # a new windrow starts a new track
+        if state != LOST:
+            self.wanted = None
         self._count(line, used, in_shadow)
-        guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state != LOST else None
+        guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state not in (LOST, SWITCHING) else None
         return FollowResult(fused, tuple(fresh), state, guidance)
 
     def _count(self, line: Centerline, used: np.ndarray, in_shadow: np.ndarray) -> None:

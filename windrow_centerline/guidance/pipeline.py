@@ -40,14 +40,16 @@ class CloudPipeline:
         self.follower.configure(detector_settings, guidance_settings)
 
     def process(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
-                timings: MutableMapping[str, float] | None = None, with_ridge: bool = True) -> CloudResult:
+                timings: MutableMapping[str, float] | None = None, with_ridge: bool = True,
+                alpha: np.ndarray | None = None) -> CloudResult:
         """The cloud of ``sensor`` stamped ``stamp`` (received at ``received``, any monotonic
-        clock): ``points`` (..., 3) in its frame, ``mount`` target <- sensor. ``timings`` gets the
+        clock): ``points`` (..., 3) in its frame, ``mount`` target <- sensor, ``alpha`` its colour
+        alpha per point if it has one (for the sensor's cloud filter). ``timings`` gets the
         milliseconds of each detector stage and of 'guidance'."""
         # the followed line tells the detector which ridge is ours when there are several
         prior = self.follower.prior(stamp, received, sensor)
         detection = self.lender.detect(points, mount, self.follower.detector_settings, sensor, stamp,
-                                       timings=timings, with_ridge=with_ridge, prior=prior)
+                                       timings=timings, with_ridge=with_ridge, prior=prior, alpha=alpha)
         started = time.perf_counter()
         follow = self.follower.on_line(sensor, detection.centerline, stamp, received)
         if timings is not None:

@@ -17,7 +17,7 @@ from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cdr import parse_pointcloud2, path_positions
-from windrow_centerline.io.cloud import xyz_view
+from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 
@@ -189,6 +189,8 @@ class BagCloud:
     mount: RigidTransform  # target frame <- the cloud's frame
     truth: np.ndarray | None  # (K, 3) the simulator's truth centre stamped like the cloud, if the bag has it
     raw: bytes  # the serialized PointCloud2
+    alpha: np.ndarray | None = None  # the colour alpha per point (a view of ``raw``), if the cloud has colour
+    frame_id: str = ''  # header.frame_id: the frame ``mount`` is of
 
 
 class BagClouds:
@@ -235,7 +237,8 @@ class BagClouds:
             known = truths.get(round(cloud.stamp, 6))
             yield BagCloud(topic, topics.sensor_for_topic(topic), cloud.stamp, recorded,
                            xyz_view(cloud.layout, cloud.data), mounts[cloud.frame_id],
-                           None if known is None else known[1], raw)
+                           None if known is None else known[1], raw, alpha_view(cloud.layout, cloud.data),
+                           cloud.frame_id)
         if waiting:  # the truth of clouds read long ago is not needed again: memory stays flat
             old = waiting[-1][1] - _TRUTH_KEPT_NS
             for stamp in [k for k, (at, _) in truths.items() if at < old]:

@@ -200,6 +200,27 @@ def xyz_view(layout: CloudLayout, data: Any) -> np.ndarray:
     return points
 
 
+# Fields that pack 0xAARRGGBB into 4 bytes (the ZED wrapper's 'rgb'); A is the colour's alpha.
+PACKED_COLOUR_FIELDS = ('rgb', 'rgba')
+
+
+def alpha_view(layout: CloudLayout, data: Any) -> np.ndarray | None:
+    """The colour alpha of every point as a (height, width) uint8 view of ``data`` (the ZED
+    wrapper's confidence: 255 full), or None when the cloud has no packed colour field."""
+    names = [f.name for f in layout.fields]
+    name = next((n for n in PACKED_COLOUR_FIELDS if names.count(n) == 1), None)
+    if name is None or layout.field(name).datatype not in (FLOAT32, UINT32):
+        return None
+    buffer = as_byte_buffer(data)
+    check_layout(layout, buffer.nbytes, (name,))
+    if layout.n_points == 0:
+        return np.empty((layout.height, layout.width), dtype=np.uint8)
+    # the alpha byte is the packed value's most significant one
+    offset = layout.field(name).offset + (0 if layout.is_bigendian else 3)
+    return np.ndarray(shape=(layout.height, layout.width), dtype=np.uint8, buffer=buffer, offset=offset,
+                      strides=(layout.row_step, layout.point_step))
+
+
 def valid_points(points: np.ndarray) -> np.ndarray:
     """Compact (N, 3) float32 copy of the finite points, without no-returns (NaN or all zero)."""
     flat = points.reshape(-1, 3)

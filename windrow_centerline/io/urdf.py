@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import difflib
 import math
 from pathlib import Path
+import re
 import xml.etree.ElementTree as ET
 
 from windrow_centerline.errors import UrdfError
-from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.geometry import RigidTransform, rpy_from_rotation
 
 
 @dataclass(frozen=True)
@@ -176,3 +177,49 @@ def load_urdf(path: str | Path) -> UrdfTree:
         msg = f'URDF file {path} is not UTF-8 text: {err}'
         raise UrdfError(msg) from err
     return parse_urdf(text, str(path))
+
+
+_COMMENT = re.compile(r'<!--.*?-->', re.DOTALL)
+
+
+def origin_values(origin: RigidTransform) -> tuple[str, str]:
+    """A joint origin's xyz and rpy attribute values, to a micrometre and a microradian."""
+    return (' '.join(f'{v:.6f}' for v in origin.translation),
+            ' '.join(f'{v:.6f}' for v in rpy_from_rotation(origin.rotation)))
+
+
+def origin_element(origin: RigidTransform) -> str:
+    xyz, rpy = origin_values(origin)
+    return f'<origin xyz="{xyz}" rpy="{rpy}"/>'
+
+
+def with_joint_origin(text: str, joint: str, origin: RigidTransform, source: str = '<URDF>') -> str:
+    """``text`` with joint ``joint``'s <origin> set to ``origin`` and every other byte kept (its
+    xyz and rpy attributes rewritten in place, or an <origin/> added after the joint's start tag).
+    Raises UrdfError when the joint is not there, or is there more than once."""
+    visible = _COMMENT.sub(lambda m: ' ' * len(m.group()), text)  # commented-out joints and origins do not count
+    starts = [m for m in re.finditer(r'<joint\b[^>]*>', visible)
+              if re.search(r'\bname\s*=\s*(["\'])' + re.escape(joint) + r'\1', m.group())]
+    if len(starts) != 1:
+        msg = (f"joint '{joint}' is not in {source}" if not starts
+               else f"joint '{joint}' is defined {len(starts)} times in {source}: which to correct is unclear")
+        raise UrdfError(msg)
+    start = starts[0]
+    end = visible.find('</joint>', start.end())
+    if start.group().endswith('/>') or end < 0:
+        msg = f"joint '{joint}' in {source} has no body to hold an <origin>"
+        raise UrdfError(msg)
+    xyz, rpy = origin_values(origin)
+    found = re.search(r'<origin\b[^>]*>', visible[start.end():end])
+    if found is None:
+        at = start.end()
+        return f'{text[:at]}{origin_element(origin)}{text[at:]}'
+    tag_start, tag_end = start.end() + found.start(), start.end() + found.end()
+    tag = text[tag_start:tag_end]
+    for name, value in (('xyz', xyz), ('rpy', rpy)):
+        attribute = re.compile(r'\b' + name + r'\s*=\s*(["\'])[^"\']*\1')
+        if attribute.search(tag):
+            tag = attribute.sub(lambda m, v=value, n=name: f'{n}={m.group(1)}{v}{m.group(1)}', tag, count=1)
+        else:
+            tag = re.sub(r'\s*/?>$', lambda m, v=value, n=name: f' {n}="{v}"{m.group()}', tag, count=1)
+    return text[:tag_start] + tag + text[tag_end:]

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import Float64, Float64MultiArray, Header
+from std_msgs.msg import Float64, Float64MultiArray, Header, String
 from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import topics
@@ -121,6 +121,7 @@ class Probe(Node):
         self.create_subscription(Float64, of_node(topics.AGREEMENT), lambda m: self.agreement.append(m.data), 10)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 10)
         self.parameter_client = self.create_client(SetParameters, f'/{node_name}/set_parameters')
+        self.select_pub = self.create_publisher(String, of_node(topics.SELECT), 10)
 
     def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -166,6 +167,10 @@ class Probe(Node):
 
     def publish_message(self, sensor: str, message: PointCloud2) -> None:
         self.cloud_pubs[sensor].publish(message)
+
+    def publish_select(self, side: str) -> None:
+        """Ask the node for a switch of windrow (its ~/select)."""
+        self.select_pub.publish(String(data=side))
 
     def answers(self, sensor: str, seconds: float) -> list[Path]:
         """Centerlines received for the cloud stamped ``seconds``."""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections import Counter, deque
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 # What a figure reads where rclpy does not give what it needs (Humble: no message info).
 NOT_AVAILABLE = 'not available on this distribution'
@@ -29,6 +29,7 @@ class SensorMonitor:
     rows_in_shadow: int = 0  # of those, rows the fit gives (detector.shadowed_rows)
     row_sigma: tuple = ()  # the last centerline's sigma per row [m] (as ~/<sensor>/row_sigma)
     ground: str = ''  # the ground model the last cloud was detected with (and whether one was lent)
+    filtered: Any = None  # what the cloud filter took of the last cloud (FilterCounts), None: no filter
     stage_ms: dict = field(default_factory=dict)  # stage -> deque of recent milliseconds
     lost: int = 0  # clouds the publisher sent that never reached the callback (sequence gaps)
     lost_reported: int = 0
@@ -76,9 +77,11 @@ class SensorMonitor:
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
                      stages: dict[str, float] | None = None, rows_in_shadow: int = 0,
-                     row_sigma: Sequence[float] = ()) -> None:
-        """One cloud processed; ``row_sigma``: its centerline's sigma per row [m], near to far."""
+                     row_sigma: Sequence[float] = (), filtered: Any = None) -> None:
+        """One cloud processed; ``row_sigma``: its centerline's sigma per row [m], near to far;
+        ``filtered``: what the cloud filter took of it (detection.cloud_filter.FilterCounts, None: off)."""
         self.processed += 1
+        self.filtered = filtered
         self.row_sigma = tuple(row_sigma)
         self._push(self.processing_ms, elapsed_ms)
         for stage, ms in (stages or {}).items():
@@ -100,6 +103,18 @@ class SensorMonitor:
         span = self.arrivals[-1] - self.arrivals[0]
         return (len(self.arrivals) - 1) / span if span > 0 else 0.0
 
+    def _filter_values(self) -> dict[str, str]:
+        """The last cloud's filter: the share of the points near the grid it removed, and per step."""
+        counts = self.filtered
+        if counts is None:
+            return {'filter': 'off'}
+        if counts.came_filtered:
+            return {'filter': 'on, left as it came (every point near the grid at full alpha: filtered before)',
+                    'filter_points_near_grid': str(counts.near_grid), 'filter_removed_share': '0.000'}
+        return {'filter': 'on', 'filter_points_near_grid': str(counts.near_grid),
+                'filter_removed_share': f'{counts.removed_share:.3f}', 'filter_removed_alpha': str(counts.alpha),
+                'filter_removed_range': str(counts.range), 'filter_removed_isolated': str(counts.isolated)}
+
     def status(self, now: float) -> tuple[int, str, dict[str, str]]:
         """(level, message, key/values) for one DiagnosticStatus."""
         times = list(self.processing_ms)
@@ -112,6 +127,7 @@ class SensorMonitor:
             'rows_in_shadow': str(self.rows_in_shadow),
             'row_sigma_m': ' '.join(f'{v:.4f}' for v in self.row_sigma),
             'ground_model': self.ground,
+            **self._filter_values(),
             'messages_received': str(self.received),
             'messages_processed': str(self.processed),
             'messages_rejected': str(sum(self.rejected.values())),

@@ -8,7 +8,8 @@ next cloud uses.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+import math
 import os
 import time
 import traceback
@@ -39,13 +40,14 @@ from windrow_centerline.detection.agreement import paper_score
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.lending import LEND_MAX_AGE
+from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import DETECTED, LOST, FollowResult
+from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.messages import REFERENCE_MARKER_NAMESPACES
-from windrow_centerline.io.cloud import xyz_view
+from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.urdf import UrdfTree, load_urdf, parse_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros import compat, messages
@@ -142,6 +144,11 @@ class WindrowCenterlineNode(Node):
             self._declare(name, topics.sensor_topic_default(sensor), ParameterDescriptor(
                 name=name, type=ParameterType.PARAMETER_STRING, read_only=True,
                 description=f'PointCloud2 input topic of sensor {sensor}.'))
+        stereo_at_start = self.get_parameter('stereo_sensors').value
+        for sensor in self.sensor_names:
+            for spec in params.SENSOR_PARAMETERS:
+                named = replace(spec, name=f'{sensor}.{spec.name}')
+                self._declare(named.name, params.sensor_default(spec, sensor in stereo_at_start), descriptor(named))
         # diagnostics name the node with its namespace: one node per sensor publishes there too
         self.status_prefix = self.get_fully_qualified_name().lstrip('/')
         values = self._current_values()
@@ -184,6 +191,9 @@ class WindrowCenterlineNode(Node):
         self.agreement_max_stamp_diff: float = values['agreement_max_stamp_diff']
         self.marker_lifetime: float = values['marker_lifetime']
         self.publish_ridge: bool = values['publish_ridge_points']
+        self.mount_check = MountCheck(self.settings.stereo_sensors, values['mount_check_period'],
+                                      values['mount_check_pairs'])
+        self.mount_warn: tuple[float, float] = (values['mount_warn_height'], values['mount_warn_angle'])
 
         qos = QoSProfile(
             history=QoSHistoryPolicy.KEEP_LAST,
@@ -240,6 +250,8 @@ class WindrowCenterlineNode(Node):
         if self.odometry_topic:
             self.create_subscription(Odometry, self.odometry_topic, self.on_odometry, 10)
             self.get_logger().info(f'odometry from {self.odometry_topic}')
+        # a switch of windrow asked for on a topic is the follow parameter set: one way through
+        self.create_subscription(String, topics.SELECT, self.on_select, 10)
         self.agreement_pub = self.create_publisher(Float64, topics.AGREEMENT, 10)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
@@ -311,6 +323,11 @@ class WindrowCenterlineNode(Node):
             params.GuidanceSettings.from_values(candidate)
         except SettingsError as err:
             return SetParametersResult(successful=False, reason=str(err))
+        # a switch with no windrow on that side is refused here, so follow keeps its value
+        for change in changes:
+            refused = self.pipeline.follower.refusal(change.value) if change.name == 'follow' else None
+            if refused is not None:
+                return SetParametersResult(successful=False, reason=f'follow {refused}')
         return SetParametersResult(successful=True)
 
     def validate_and_defer(self, changes: list[Parameter]) -> SetParametersResult:
@@ -334,7 +351,21 @@ class WindrowCenterlineNode(Node):
         self.agreement_max_stamp_diff = values['agreement_max_stamp_diff']
         self.marker_lifetime = values['marker_lifetime']
         self.publish_ridge = values['publish_ridge_points']
+        self.mount_check.configure(self.settings.stereo_sensors, values['mount_check_period'], values['mount_check_pairs'])
+        self.mount_warn = (values['mount_warn_height'], values['mount_warn_angle'])
         self.get_logger().info('parameters changed: ' + ', '.join(f'{p.name}={p.value}' for p in changes))
+        for change in changes:
+            if change.name == 'follow':  # set again to the same side: one more windrow that way
+                accepted, text = self.pipeline.follower.select(change.value)
+                (self.get_logger().info if accepted else self.get_logger().warning)(f'follow {text}')
+                self.publish_state(self.pipeline.follower.windrow.state)
+
+    def on_select(self, message: String) -> None:
+        """A request on ~/select: the follow parameter set to it (validated there)."""
+        results = self.set_parameters([Parameter('follow', Parameter.Type.STRING, message.data)])
+        if not results[0].successful:
+            self.pipeline.follower.stats.selection = f'{topics.SELECT} {message.data!r}: {results[0].reason}'
+            self.get_logger().warning(self.pipeline.follower.stats.selection)
 
     # ----- clouds ------------------------------------------------------------------------
 
@@ -399,13 +430,17 @@ class WindrowCenterlineNode(Node):
             sensor.monitor.on_stamp(cloud.stamp)
             transform = self.extrinsics(cloud.frame_id)
             points = xyz_view(cloud.layout, cloud.data)
+            alpha = alpha_view(cloud.layout, cloud.data) if settings.cloud_filter is not None else None
             stages['decode'] = (time.perf_counter() - started) * 1e3
             # Ridge points and markers cost a few ms a cloud: only made when someone listens.
             reference = self.reference
             want_ridge = self.publish_ridge and (sensor.ridge_pub.get_subscription_count() > 0 or (
                 reference is not None and reference.ridge_points.get_subscription_count() > 0))
             processed = self.pipeline.process(sensor.name, points, transform, cloud.stamp, time.monotonic(),
-                                              timings=stages, with_ridge=want_ridge)
+                                              timings=stages, with_ridge=want_ridge, alpha=alpha)
+            # once a period a ground fit of this cloud, for the mount check (a few ms, not every cloud)
+            self.mount_check.on_cloud(sensor.name, cloud.stamp, points, transform, processed.detection.centerline,
+                                      settings)
             if settings.ground_model == 'lidar_rows':
                 sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if self.pipeline.lender.lent_last else \
                     f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)'
@@ -444,7 +479,7 @@ class WindrowCenterlineNode(Node):
         stages['publish'] = (finished - core_done) * 1e3
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
-                                    shadowed, row_sigma)
+                                    shadowed, row_sigma, detection.filtered)
 
     def publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
                           header: Header) -> None:
@@ -545,15 +580,51 @@ class WindrowCenterlineNode(Node):
             'rows_in_shadow': str(stats.rows_in_shadow),
             'neighbour_rows': str(stats.neighbour_rows),
             'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
+            'follow': self.guidance_settings.follow, 'last_selection': stats.selection or 'none',
             'motion': (f'odometry {self.odometry_topic}' if self.pipeline.follower.odometry_fresh(now)
                        else f'assumed {self.guidance_settings.vehicle_speed} m/s'),
         }
-        if result is not None and result.guidance is not None and state != LOST:
+        if result is not None and result.guidance is not None and state not in (LOST, SWITCHING):
             g = result.guidance
             values.update(lateral_error_m=f'{g.lateral:.4f}', heading_error_rad=f'{g.heading:.4f}',
                           curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
         return messages.diagnostic_status(f'{self.status_prefix}: guidance', 'guidance', level,
                                           f'{state}: {windrow.reason}', values)
+
+    def mount_status(self) -> DiagnosticStatus:
+        """Each stereo sensor's ground against the LiDAR's (MountCheck): WARN when a median offset
+        passes mount_warn_height or mount_warn_angle, as a camera knocked out of place does."""
+        check, (warn_height, warn_angle) = self.mount_check, self.mount_warn
+        name = f'{self.status_prefix}: mount check'
+        stereo = [s for s in self.sensor_names if s in self.settings.stereo_sensors]
+        lidars = [s for s in self.sensor_names if s not in self.settings.stereo_sensors]
+        if check.period <= 0 or not stereo or not lidars:
+            why = 'off (mount_check_period 0)' if check.period <= 0 else 'no stereo sensor and LiDAR to compare'
+            return messages.diagnostic_status(name, 'mount check', 0, why, {})
+        values, problems, waiting = {'reference': check.reference[0] if check.reference else lidars[0]}, [], []
+        for sensor in stereo:
+            offset, pairs = check.estimate(sensor)
+            values[f'{sensor}_pairs'] = str(pairs)
+            values[f'{sensor}_pairs_without_ground'] = str(check.without_ground.get(sensor, 0))
+            if offset is None:
+                waiting.append(sensor)
+                continue
+            values.update({f'{sensor}_ground_height_m': f'{offset.height:.3f}',
+                           f'{sensor}_ground_pitch_rad': f'{offset.pitch:.4f}',
+                           f'{sensor}_ground_roll_rad': f'{offset.roll:.4f}'})
+            off = [f'height {offset.height * 100:+.1f} cm'] if abs(offset.height) > warn_height else []
+            off += [f'{label} {math.degrees(angle):+.2f} deg' for label, angle in (('pitch', offset.pitch),
+                                                                                 ('roll', offset.roll))
+                    if abs(angle) > warn_angle]
+            if off:
+                problems.append(f"{sensor} ground off the {values['reference']}'s: {', '.join(off)}")
+        if problems:
+            text = '; '.join(problems) + ' (has the camera moved? windrow_centerline_calibrate corrects its mount)'
+            return messages.diagnostic_status(name, 'mount check', 1, text, values)
+        text = (f"waiting for frame pairs of {', '.join(waiting)}" if waiting
+                else f"stereo ground within {warn_height * 100:g} cm and {math.degrees(warn_angle):.2f} deg of the "
+                     f"{values['reference']}'s")
+        return messages.diagnostic_status(name, 'mount check', 0, text, values)
 
     def process_status(self, now: float) -> DiagnosticStatus:
         """The node process's CPU time: its share of one core since the last diagnostics, and the
@@ -582,6 +653,7 @@ class WindrowCenterlineNode(Node):
                 for frame, t in self._extrinsics.items()}}))
         array.status.append(self.guidance_status(now))
         array.status.append(self.process_status(now))
+        array.status.append(self.mount_status())
         for sensor in self.sensors.values():
             level, text, values = sensor.monitor.status(now)
             array.status.append(messages.diagnostic_status(

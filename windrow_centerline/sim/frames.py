@@ -12,11 +12,12 @@ from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 
 
-def zed_model_for(points: int) -> ZedModel:
-    """A ZED model whose filtered cloud has about ``points`` points (66k at the defaults)."""
-    scale = np.sqrt(points / 66_000)
+def zed_model_for(points: int, raw: bool = False) -> ZedModel:
+    """A ZED model whose filtered cloud (``raw``: raw cloud) has about ``points`` points (66k, raw
+    91k at the defaults, looking at a windrow)."""
+    scale = np.sqrt(points / (91_000 if raw else 66_000))
     base = ZedModel()
-    return ZedModel(columns=int(base.columns * scale), rows=int(base.rows * scale))
+    return ZedModel(columns=int(base.columns * scale), rows=int(base.rows * scale), raw=raw)
 
 
 def sensor_frame(scenario: Scenario, sensor: str, time: float = 0.0, seed: int = 0,

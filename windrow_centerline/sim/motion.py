@@ -1,4 +1,5 @@
-"""The tractor's motion: driving along a windrow with a wandering offset, yaw, roll and pitch."""
+"""The tractor's motion: driving along a windrow with a wandering offset, yaw, roll and pitch; or,
+from a time on, steered by a controller's commands (closed loop)."""
 
 from __future__ import annotations
 
@@ -39,6 +40,7 @@ class Drive:
     pitch: Oscillation = Oscillation()
     turn_start: float = math.inf  # [s] when the tractor leaves the row in a turn (a headland)
     turn_rate: float = 0.0  # [rad/s] of that turn, positive to the left
+    turn_angle: float = math.inf  # [rad] turned, after which it drives straight on (pi: round onto the next row)
 
     def vehicle_to_world(self, t: float, surface: Field) -> RigidTransform:
         """T_world_vehicle at time t (base_link on the ground under the tractor)."""
@@ -49,13 +51,64 @@ class Drive:
         x = float(self.windrow.course(y)) + self.offset(following)
         if t > self.turn_start and self.turn_rate != 0.0:
             # on an arc: forward (base_link y) is (-sin h, cos h) in the world
-            turned = heading + self.turn_rate * (t - self.turn_start)
+            turning = min(t - self.turn_start, abs(self.turn_angle / self.turn_rate))
+            turned = heading + self.turn_rate * turning
             radius = self.speed / self.turn_rate
             x += radius * (math.cos(turned) - math.cos(heading))
             y += radius * (math.sin(turned) - math.sin(heading))
+            onwards = self.speed * (t - self.turn_start - turning)  # straight on after the turn
+            x -= math.sin(turned) * onwards
+            y += math.cos(turned) * onwards
             heading = turned
         z = float(surface.ground(np.array(x), np.array(y)))
         # base_link: x right, y forward, z up; roll is about y (forward), pitch about x (lateral).
         rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.pitch(t), 0.0, 0.0)
                     @ rotation_from_rpy(0.0, self.roll(t), 0.0))
+        return RigidTransform(rotation, np.array([x, y, z]))
+
+
+class SteeredDrive:
+    """``base``'s drive until ``start`` [s], then steered: each steer() sets the curvature it
+    drives on (a controller's command, CCW positive), at ``base``'s speed, until the next. Times
+    asked for must not go back before the last steer()."""
+
+    def __init__(self, base: Drive, start: float, max_curvature: float = 0.2) -> None:
+        self.base, self.start, self.max_curvature = base, start, max_curvature
+        self.windrow, self.speed, self.start_y, self.turn_start = base.windrow, base.speed, base.start_y, base.turn_start
+        self._segment: tuple[float, float, float, float, float] | None = None  # (t, x, y, heading, curvature)
+
+    def _from_base(self, surface: Field) -> tuple[float, float, float, float, float]:
+        pose = self.base.vehicle_to_world(self.start, surface)
+        heading = math.atan2(-pose.rotation[0, 1], pose.rotation[1, 1])  # forward is (-sin h, cos h)
+        return self.start, float(pose.translation[0]), float(pose.translation[1]), heading, 0.0
+
+    def _pose(self, t: float, surface: Field) -> tuple[float, float, float]:
+        t0, x, y, heading, curvature = self._segment or self._from_base(surface)
+        travelled = self.speed * (t - t0)
+        if abs(curvature) < 1e-9:
+            return x - math.sin(heading) * travelled, y + math.cos(heading) * travelled, heading
+        turned = heading + curvature * travelled
+        return (x + (math.cos(turned) - math.cos(heading)) / curvature,
+                y + (math.sin(turned) - math.sin(heading)) / curvature, turned)
+
+    def steer(self, t: float, curvature: float, surface: Field) -> None:
+        """From ``t`` on (at least ``start``), drive on ``curvature`` [1/m] (limited to max_curvature)."""
+        if t < self.start:
+            return
+        x, y, heading = self._pose(t, surface)
+        self._segment = (t, x, y, heading, max(-self.max_curvature, min(self.max_curvature, curvature)))
+
+    def yaw_rate(self, t: float) -> float:
+        """The yaw rate [rad/s] at ``t`` (odometry's): the curvature driven times the speed."""
+        if t < self.start:
+            return self.base.turn_rate if self.base.turn_start < t < self.start else 0.0
+        return self.speed * (self._segment[4] if self._segment else 0.0)
+
+    def vehicle_to_world(self, t: float, surface: Field) -> RigidTransform:
+        if t <= self.start:
+            return self.base.vehicle_to_world(t, surface)
+        x, y, heading = self._pose(t, surface)
+        z = float(surface.ground(np.array(x), np.array(y)))
+        rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.base.pitch(t), 0.0, 0.0)
+                    @ rotation_from_rpy(0.0, self.base.roll(t), 0.0))
         return RigidTransform(rotation, np.array([x, y, z]))

@@ -23,6 +23,8 @@ DESCRIPTIONS = {
     'irregular_stress': 'a lumpier windrow than measured: centre meander 6 cm, width and height +-25 %',
     'headland': 'halfway through, the tractor turns left off the windrow (90 degrees in 4 s) as at a headland',
     'empty': 'a mown field with stubble and no windrow (the tractor drives straight across it)',
+    'next_windrow': ('windrows 4-8 m apart; past the end of the first the tractor turns round to the left on the '
+                     'headland and comes back between the second and the third'),
 }
 NAMES = tuple(DESCRIPTIONS)
 # The lumpy windrows' section variation (RMS share of width and height): a real windrow's, and a stress.
@@ -47,8 +49,30 @@ class Scenario:
         """The field rasterized over the whole drive, ``margin`` to the sides and behind, and
         ``margin`` plus 10 m ahead of the end (what the sensors can see of it)."""
         ends = self.followed.course(np.array([self.drive.start_y, self.drive.start_y + self.distance()]))
-        return HeightRaster.build(self.surface, (float(ends.min()) - margin, float(ends.max()) + margin),
-                                  (self.drive.start_y - margin / 2, self.drive.start_y + self.distance() + margin + 10.0))
+        x_range = [float(ends.min()) - margin, float(ends.max()) + margin]
+        y_range = [self.drive.start_y - margin / 2, self.drive.start_y + self.distance() + margin + 10.0]
+        if math.isfinite(self.drive.turn_start):  # a drive turning round: wherever it goes, as far around
+            path = np.array([self.drive.vehicle_to_world(t, self.surface).translation[:2]
+                             for t in np.linspace(0.0, self.seconds, 64)])
+            x_range = [min(x_range[0], path[:, 0].min() - margin), max(x_range[1], path[:, 0].max() + margin)]
+            y_range = [min(y_range[0], path[:, 1].min() - margin), max(y_range[1], path[:, 1].max() + margin)]
+        return HeightRaster.build(self.surface, tuple(x_range), tuple(y_range))
+
+
+def next_windrow_field(rng: np.random.Generator, first: Windrow, seconds: float, speed: float
+                       ) -> tuple[Windrow, tuple[Windrow, ...], dict]:
+    """The next_windrow scenario's field and turn: the followed windrow and two more to its left
+    (-X) 4-8 m apart, all ending 4 m before the tractor, a third of the way into the drive, turns
+    round to the left on a half circle; it lands between the second and the third, a third of
+    their spacing from one of them (the drive's turn fields)."""
+    spacings = rng.uniform(4.0, 8.0, 2)
+    turn_start = seconds / 3
+    end = speed * turn_start - 4.0  # the headland: 4 m of stubble before the turn
+    followed = replace(first, end=end)
+    others = tuple(irregular_windrow(rng, x0=-float(x0), end=end) for x0 in np.cumsum(spacings))
+    # a third (or two thirds) of the way from the second windrow to the third: nearer one of them
+    landing = float(spacings[0] + spacings[1] * (1 / 3 if rng.random() < 0.5 else 2 / 3))
+    return followed, others, {'turn_start': turn_start, 'turn_rate': speed / (landing / 2), 'turn_angle': math.pi}
 
 
 def irregular_windrow(rng: np.random.Generator, **fields) -> Windrow:
@@ -128,6 +152,10 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
         drive.update(turn_start=seconds / 2, turn_rate=math.radians(90.0) / 4.0)
     elif name == 'empty':
         windrow = replace(windrow, end=-1e9)  # the course the tractor drives, without hay on it
+    elif name == 'next_windrow':
+        drive['speed'] = 8 / 3.6
+        windrow, others, turn = next_windrow_field(rng, windrow, seconds, drive['speed'])
+        drive.update(turn)
     elif name in IRREGULAR_SECTION:
         windrow = replace(windrow, meander=Wobble.random(rng, 0.06, (2.0, 8.0)),
                           width_wobble=Wobble.random(rng, IRREGULAR_SECTION[name], (1.5, 6.0)),

@@ -77,6 +77,12 @@ class ZedModel:
     The disparity error has a smooth part (stereo matching errs in patches) and a white part.
     ``columns`` x ``rows`` rays stand for the wrapper's downsampled cloud; returns beyond
     ``max_depth`` are clipped and isolated points removed, as the dataset's filter did.
+
+    ``raw``: the cloud as the wrapper sends it, before that filter, with a worn lens's artifacts
+    after the surface's points: in smudged patches of the image a second point per pixel pulled
+    towards the lens (hanging between the surface and the camera, mostly with low alpha),
+    isolated speckle at random depths, and low alpha on some good points; depth up to
+    ``raw_max_depth``.
     """
 
     columns: int = 440
@@ -92,6 +98,15 @@ class ZedModel:
     max_depth: float = 10.0
     min_depth: float = 0.3
     voxel: float = 0.15  # isolated-point filter: voxels with fewer than 2 points are dropped
+    raw: bool = False
+    raw_max_depth: float = 20.0  # the ZED2i's depth range
+    smudges: int = 6  # smudged patches on the lens, each a disc of the image
+    smudge_radius: tuple[float, float] = (0.04, 0.12)  # of the image width
+    smear_depth: tuple[float, float] = (0.3, 0.9)  # a smudged pixel's depth, of the surface's
+    smear_full_alpha: float = 0.1  # share of smeared points the wrapper still gives full alpha
+    speckle: float = 0.03  # share of pixels that also return a random depth
+    speckle_full_alpha: float = 0.5
+    low_alpha: float = 0.1  # share of good points with low alpha anyway (texture-poor patches)
 
     def directions(self) -> np.ndarray:
         """(rows, columns, 3) rays (x = 1) in zed_left_camera_frame."""
@@ -111,7 +126,8 @@ class ZedModel:
         norms = np.linalg.norm(rays, axis=-1)
         unit = (rays / norms[..., None]).reshape(-1, 3)
         world = unit @ sensor_to_world.rotation.T
-        distance = raster.cast(sensor_to_world.translation, world, self.max_depth * norms.max())
+        reach = self.raw_max_depth if self.raw else self.max_depth
+        distance = raster.cast(sensor_to_world.translation, world, reach * norms.max())
         depth = distance / norms.reshape(-1)  # along the optical axis (x)
         # disparity error: smooth over the image plus white
         v, u = np.meshgrid(np.linspace(0, 1, self.rows), np.linspace(0, 1, self.columns), indexing='ij')
@@ -121,14 +137,57 @@ class ZedModel:
             smooth += np.cos(k[0] * u + k[1] * v + rng.uniform(0, 2 * np.pi)) / math.sqrt(2)
         error = (self.smooth_fraction * smooth / 2 + (1 - self.smooth_fraction) * rng.normal(size=u.shape))
         depth = depth + self.depth_sigma(depth) * error.reshape(-1)
-        valid = np.isfinite(depth) & (depth >= self.min_depth) & (depth <= self.max_depth)
-        points = rays.reshape(-1, 3)[valid] * depth[valid, None]
+        returned = np.isfinite(depth) & (depth >= self.min_depth)
+        valid = returned & (depth <= self.max_depth)
+        points = self._on_surface(rays.reshape(-1, 3)[valid] * depth[valid, None], surface, sensor_to_world, rng)
+        if not self.raw:
+            keep = self._not_isolated(points)
+            return zed_cloud(points[keep].astype(np.float32), self._colour(points[keep], surface, sensor_to_world))
+        # the raw cloud's own draws come from a stream split off this one, which they leave as
+        # the filtered cloud leaves it: raw and filtered clouds of a drive share their noise
+        extra = np.random.Generator(rng.bit_generator.jumped())
+        far = returned & (depth > self.max_depth) & (depth <= self.raw_max_depth)
+        points = np.concatenate([points, self._on_surface(rays.reshape(-1, 3)[far] * depth[far, None], surface,
+                                                          sensor_to_world, extra)])
+        seen = np.concatenate([valid.nonzero()[0], far.nonzero()[0]])
+        points, source, alpha = self._worn(points, u.reshape(-1)[seen], v.reshape(-1)[seen], extra)
+        colour = self._colour(points[:seen.size], surface, sensor_to_world)  # of each surface point
+        return zed_cloud(points.astype(np.float32), colour[source], alpha)
+
+    @staticmethod
+    def _on_surface(points: np.ndarray, surface: Field, sensor_to_world: RigidTransform,
+                    rng: np.random.Generator) -> np.ndarray:
+        """``points`` (sensor frame) lifted as the stubble lifts ground returns."""
         hits = sensor_to_world.apply(points)
-        points = points + _stubble_lift(surface, hits, rng)[:, None] * sensor_to_world.rotation[2]
-        keep = self._not_isolated(points)
-        hay = surface.hay(hits[keep, 0], hits[keep, 1]) > 0.02
-        colour = np.where(hay, 0xD8B040, 0x6B5B3A)  # straw on brown stubble
-        return zed_cloud(points[keep].astype(np.float32), colour)
+        return points + _stubble_lift(surface, hits, rng)[:, None] * sensor_to_world.rotation[2]
+
+    @staticmethod
+    def _colour(points: np.ndarray, surface: Field, sensor_to_world: RigidTransform) -> np.ndarray:
+        """0xRRGGBB of each point: straw on brown stubble."""
+        hits = sensor_to_world.apply(points)
+        return np.where(surface.hay(hits[:, 0], hits[:, 1]) > 0.02, 0xD8B040, 0x6B5B3A)
+
+    def _worn(self, points: np.ndarray, u: np.ndarray, v: np.ndarray, rng: np.random.Generator
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``points`` (pixel positions ``u``, ``v`` in [0, 1]) with the raw cloud's artifacts after
+        them, the point of ``points`` each comes from (for its colour), and the alpha of all (255 full)."""
+        count = points.shape[0]
+        # a pixel under a smudge sees its surface point and, blurred, one pulled towards the lens
+        aspect = self.rows / self.columns
+        smudged = np.zeros(count, dtype=bool)
+        for centre_u, centre_v, radius in zip(rng.random(self.smudges), rng.random(self.smudges),
+                                              rng.uniform(*self.smudge_radius, self.smudges)):
+            smudged |= (u - centre_u) ** 2 + ((v - centre_v) * aspect) ** 2 <= radius**2
+        smudged = smudged.nonzero()[0]
+        smeared = points[smudged] * rng.uniform(*self.smear_depth, (smudged.size, 1))
+        speckle = (rng.random(count) < self.speckle).nonzero()[0]
+        speckled = points[speckle] * (rng.uniform(self.min_depth, self.raw_max_depth, speckle.size)
+                                      / points[speckle, 0])[:, None]
+        full = np.concatenate([rng.random(count) >= self.low_alpha, rng.random(len(smeared)) < self.smear_full_alpha,
+                               rng.random(len(speckled)) < self.speckle_full_alpha])
+        alpha = np.where(full, 255, rng.integers(0, 255, full.size)).astype(np.uint8)
+        return (np.concatenate([points, smeared, speckled]), np.concatenate([np.arange(count), smudged, speckle]),
+                alpha)
 
     def _not_isolated(self, points: np.ndarray) -> np.ndarray:
         keys = np.floor(points / self.voxel).astype(np.int64)

@@ -41,6 +41,7 @@ class SliceOptions:
     sensor_clock_offset: float | None = None  # Ouster stamps from its own clock: EPOCH - this
     workers: int = 2
     sensor_off: tuple[tuple[str, float], ...] = ()  # (sensor, seconds into the slice it stops sending)
+    raw_zed: bool = False  # the ZED's raw cloud (ZedModel raw), not the dataset's filtered one
 
 
 _WORKER: dict = {}
@@ -49,7 +50,7 @@ _WORKER: dict = {}
 def _init_worker(scenario: Scenario, urdf_text: str, options: SliceOptions) -> None:
     """Per process: the renderer, with the rasterized field (the field is static)."""
     models = {'ouster': OusterModel(columns=options.ouster_columns, rate_hz=options.ouster_rate),
-              'zed': ZedModel(rate_hz=options.zed_rate)}
+              'zed': ZedModel(rate_hz=options.zed_rate, raw=options.raw_zed)}
     _WORKER['renderer'] = Renderer(scenario, models, parse_urdf(urdf_text, 'slice URDF'))
 
 

@@ -107,15 +107,18 @@ def ouster_cloud(points_sensor: np.ndarray, rows: int = 128, columns: int = 1024
     return layout, encode_points(OUSTER_FIELDS, OUSTER_POINT_STEP, values)
 
 
-def zed_cloud(points_sensor: np.ndarray, colour: np.ndarray | None = None) -> tuple[CloudLayout, bytes]:
+def zed_cloud(points_sensor: np.ndarray, colour: np.ndarray | None = None,
+              alpha: np.ndarray | None = None) -> tuple[CloudLayout, bytes]:
     """An unorganized cloud in the ZED wrapper's x y z rgb layout (16 bytes a point).
 
-    ``colour``: 0xRRGGBB per point (default straw yellow); packed with alpha 255 in the top
-    byte as the wrapper does, so the float32 'rgb' is a NaN bit pattern, as in real data.
+    ``colour``: 0xRRGGBB per point (default straw yellow); packed with ``alpha`` (default 255,
+    full) in the top byte as the wrapper does, so the float32 'rgb' is a NaN bit pattern, as in
+    real data.
     """
     count = points_sensor.shape[0]
     rgb24 = np.full(count, 0xD8B040, dtype=np.uint32) if colour is None else colour.astype(np.uint32)
-    rgb = ((rgb24 & 0xFFFFFF) | np.uint32(0xFF000000)).view(np.float32)
+    top = np.uint32(0xFF000000) if alpha is None else alpha.astype(np.uint32) << np.uint32(24)
+    rgb = ((rgb24 & 0xFFFFFF) | top).view(np.float32)
     values = {'x': points_sensor[:, 0], 'y': points_sensor[:, 1], 'z': points_sensor[:, 2], 'rgb': rgb}
     layout = CloudLayout.packed(ZED_FIELDS, ZED_POINT_STEP, 1, count)
     return layout, encode_points(ZED_FIELDS, ZED_POINT_STEP, values)

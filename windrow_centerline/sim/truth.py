@@ -44,9 +44,11 @@ def lateral_at(centre: np.ndarray, forward: np.ndarray) -> np.ndarray:
 
 def truth_in_vehicle(windrow: Windrow, surface: Field, vehicle_to_world: RigidTransform,
                      behind: float = 2.0, ahead: float = 25.0, step: float = 0.1) -> Truth:
-    """Sample the windrow over world Y around the vehicle and express it in the vehicle frame."""
+    """Sample the windrow over world Y around the vehicle and express it in the vehicle frame
+    (``behind`` and ``ahead`` along world Y the way the vehicle faces: turned round, the other way)."""
     y0 = vehicle_to_world.translation[1]
-    y = np.arange(y0 - behind, y0 + ahead, step)
+    facing_back = vehicle_to_world.rotation[1, 1] < 0  # base_link y (forward) points down world Y
+    y = np.arange(y0 - ahead, y0 + behind, step) if facing_back else np.arange(y0 - behind, y0 + ahead, step)
     width, height = windrow.section(y)
     keep = windrow.presence(y) >= PRESENT
     y, width, height = y[keep], width[keep], height[keep]

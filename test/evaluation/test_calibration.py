@@ -1,0 +1,133 @@
+"""windrow_centerline_calibrate: the stereo camera's mount corrected against the LiDAR, on
+simulated drives with the camera mounted off by known amounts, on the real frame pair from each
+of its URDFs, and as a user runs the command on a bag.
+
+Tolerances, derived: roll, pitch and height come from the two ground planes (thousands of points
+4-10 m ahead, 1-3 cm of noise and stubble): 0.1 deg and 1 cm. Yaw and lateral come from the two
+centerlines' rows 4.5-9.5 m ahead, which carry each sensor's own row errors (the ZED's RMSE about
+1.3 cm, partly a slow bias along the windrow that the frames of one drive share): 1 cm across the
+5 m of rows is 0.11 deg of yaw, so 0.2 deg; the rows pin the lateral where they are (1 cm at the
+look-ahead), the lateral at the camera, 7 m behind their middle, to 0.2 deg x 7 m + 0.5 cm = 3 cm.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from windrow_centerline.cli import calibrate as calibrate_cli
+from windrow_centerline.detection.mount_correction import MountCorrection
+from windrow_centerline.errors import CalibrationError
+from windrow_centerline.evaluation.calibration import calibrate, total_correction
+from windrow_centerline.io.bagread import BagCloud
+from windrow_centerline.io.cloud import alpha_view, xyz_view
+from windrow_centerline.io.pcd import read_pcd
+from windrow_centerline.io.urdf import load_urdf, parse_urdf
+from windrow_centerline.params import DetectorSettings
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.sim.render import Renderer, frame_schedule
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.sensors import OusterModel, ZedModel
+
+SETTINGS = DetectorSettings()
+AXES = (SETTINGS.lateral_axis_index, SETTINGS.forward_axis_index)
+FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}
+ANGLE_TOLERANCE = {'roll': math.radians(0.1), 'pitch': math.radians(0.1), 'yaw': math.radians(0.2)}
+HEIGHT_TOLERANCE, LATERAL_TOLERANCE, LATERAL_AT_CAMERA_TOLERANCE = 0.01, 0.01, 0.03
+LOOKAHEAD = 6.0
+
+
+@pytest.fixture(scope='module')
+def drive():
+    """12 frame pairs over 6 s of the straight scenario, both sensors mounted as the packaged rig says."""
+    tree = load_urdf(config_file(DEFAULT_URDF))
+    renderer = Renderer(build('straight', 6.0, 3), {'ouster': OusterModel(columns=512), 'zed': ZedModel()}, tree)
+    rng = np.random.default_rng(0)
+    clouds = []
+    for scheduled in frame_schedule(6.0, {'ouster': 2.0, 'zed': 2.0}):
+        frame = renderer.render(scheduled.sensor, scheduled.time, rng)
+        clouds.append(BagCloud(scheduled.sensor, scheduled.sensor, frame.time, int(frame.time * 1e9),
+                               np.array(xyz_view(frame.layout, frame.data)), frame.mount, None, b'',
+                               alpha_view(frame.layout, frame.data), FRAMES[scheduled.sensor]))
+    return clouds
+
+
+def with_stereo_mount(clouds: list[BagCloud], mount) -> list[BagCloud]:
+    """The clouds as a rig URDF with this stereo mount would read them."""
+    return [c if c.sensor != 'zed' else BagCloud(c.topic, c.sensor, c.stamp, c.recorded, c.points, mount, None, b'',
+                                                 c.alpha, c.frame_id) for c in clouds]
+
+
+def assert_within_tolerance(found: MountCorrection, wanted: MountCorrection, start) -> None:
+    for name, tolerance in ANGLE_TOLERANCE.items():
+        assert abs(getattr(found, name) - getattr(wanted, name)) <= tolerance, (name, found, wanted)
+    assert abs(found.height - wanted.height) <= HEIGHT_TOLERANCE, (found, wanted)
+    assert abs(found.lateral - wanted.lateral) <= LATERAL_AT_CAMERA_TOLERANCE, (found, wanted)
+    point = np.array([0.0, LOOKAHEAD, 0.0])
+    moved = [c.motion(start.translation, AXES).apply(point)[0] for c in (found, wanted)]
+    assert abs(moved[0] - moved[1]) <= LATERAL_TOLERANCE, (moved, found, wanted)
+
+
+@pytest.mark.parametrize('off', [
+    MountCorrection(math.radians(1.0), math.radians(1.5), math.radians(2.0), 0.05, 0.10),
+    MountCorrection(math.radians(-1.0), math.radians(-1.5), math.radians(-2.0), -0.05, -0.10),
+    MountCorrection(),
+], ids=['off', 'off the other way', 'correct'])
+def test_a_stereo_mount_off_by_known_amounts_is_recovered(drive, off):
+    # the URDF says the camera sits ``off`` from where it is; the correction takes it back
+    true_mount = next(c.mount for c in drive if c.sensor == 'zed')
+    start = off.corrected(true_mount, AXES)
+    result = calibrate(lambda: with_stereo_mount(drive, start), SETTINGS)
+    assert result.pairs_used == 12 and not result.pairs_refused
+    assert_within_tolerance(result.correction, total_correction(start, true_mount, AXES), start)
+    assert result.after.agreement >= 0.99 and abs(result.after.ground_offset) <= 0.005
+    if off.vector().any():
+        assert result.before.agreement < 0.9 and abs(result.before.ground_offset) > 0.1  # as it started: far off
+
+
+def real_clouds(real_dir: Path, urdf: str) -> list[BagCloud]:
+    tree = load_urdf(real_dir / f'vario700_sensorrig_{urdf}.urdf')
+    out = []
+    for sensor, name, recorded in (('ouster', 'ouster_frame_000.pcd', 0), ('zed', 'zed2i_frame_000.pcd', 10_000_000)):
+        points = read_pcd(real_dir / name).xyz()
+        out.append(BagCloud(sensor, sensor, 0.0, recorded, points, tree.transform('base_link', FRAMES[sensor]), None,
+                            b'', None, FRAMES[sensor]))
+    return out
+
+
+def test_the_real_pair_from_the_kalibr_urdf_reaches_the_msa_agreement(real_dir):
+    settings = DetectorSettings()
+    start = calibrate(lambda: real_clouds(real_dir, 'msa'), settings).before.agreement
+    result = calibrate(lambda: real_clouds(real_dir, 'kalibr'), settings)
+    assert result.before.agreement < 0.95 and result.before.ground_offset < -0.4
+    assert result.after.agreement >= max(start, 0.978) and abs(result.after.ground_offset) <= 0.02
+    # from msa too; msa_new (the mount after the cameras moved, months after these frames) puts the
+    # ZED's windrow outside the grid: refused, saying so
+    from_msa = calibrate(lambda: real_clouds(real_dir, 'msa'), settings)
+    assert from_msa.after.agreement >= from_msa.before.agreement and abs(from_msa.after.ground_offset) <= 0.02
+    with pytest.raises(CalibrationError, match='0 rows in both lines, 3 needed .*needs a closer start'):
+        calibrate(lambda: real_clouds(real_dir, 'msa_new'), settings)
+
+
+@pytest.mark.slow
+def test_the_command_writes_the_corrected_urdf_and_only_that_joint(slices, real_dir, tmp_path, capsys):
+    bag, urdf = Path(slices['real']['path']), real_dir / 'vario700_sensorrig_kalibr.urdf'
+    out = tmp_path / 'corrected.urdf'
+    assert calibrate_cli.main([str(bag), '--urdf', str(urdf), '--out', str(out), '--json', str(tmp_path / 'c.json')]) == 0
+    printed = capsys.readouterr().out
+    assert "joint 'zed_left_camera_joint' given the corrected origin" in printed and 'after : agreement 0.99' in printed
+    before, after = urdf.read_bytes().split(b'\n'), out.read_bytes().split(b'\n')
+    changed = [i for i, (a, b) in enumerate(zip(before, after)) if a != b]
+    assert len(before) == len(after) and len(changed) == 1 and b'<origin xyz=' in after[changed[0]]
+    corrected = parse_urdf(out.read_text())
+    assert set(corrected.frames()) == set(load_urdf(urdf).frames())
+    # without --out: the origin to paste; never over its input
+    assert calibrate_cli.main([str(bag), '--urdf', str(urdf)]) == 0
+    assert '<origin xyz=' in capsys.readouterr().out
+    assert calibrate_cli.main([str(bag), '--urdf', str(out), '--out', str(out)]) == 2
+    assert 'is the URDF it reads' in capsys.readouterr().err
+    assert calibrate_cli.main([str(tmp_path / 'no_bag')]) == 2
+    assert 'does not exist' in capsys.readouterr().err

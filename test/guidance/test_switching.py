@@ -1,0 +1,110 @@
+"""Switching windrows: the next windrow after a headland turn taken on the side ``follow`` names,
+a switch to a neighbour on request (and one refused where there is none), checked against the
+truth of a simulated field of parallel windrows driven in closed loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.evaluation.switching import (
+    NO_GUIDANCE_STATES,
+    drive_field,
+    followed_windrows,
+    guidance_while,
+    settled_rmse,
+)
+from windrow_centerline.evaluation.guidance import LOOKAHEAD_RMSE_TARGET
+from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, Follower
+from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.sim.scenarios import build
+
+SEED = 0  # windrows at 0, -4.9 and -11.4 m; after the turn the second lies 2.3 m left, the third 4.2 m right
+FORWARD = np.arange(4.5, 10.0, 1.0)
+LIDAR = ('ouster',)
+
+
+def two_ridges(followed: float, other: float | None) -> Centerline:
+    """A line on the ridge at ``followed`` with a neighbour at ``other`` (None: none) in every row."""
+    n = FORWARD.size
+    lateral = np.full(n, followed)
+    sides = np.full((n, 2), np.nan)
+    if other is not None:
+        sides[:, 0 if other < followed else 1] = other
+    return Centerline(np.arange(n), FORWARD, lateral, np.full(n, 0.4), lateral, 'y', FORWARD, np.full(n, 100.0),
+                      np.full(n, 0.4), np.ones(n, dtype=np.int64), np.full(n, np.nan if other is None else other),
+                      neighbours=sides)
+
+
+def test_a_switch_shifts_the_track_and_is_confirmed_before_guidance_resumes():
+    # Vario base_link: x is right, so the neighbour at x = -5 is on the left
+    follower = Follower(['ouster'], DetectorSettings(x_min=-9.0, x_max=9.0), GuidanceSettings(confirm_frames=3))
+    for k in range(4):
+        result = follower.on_line('ouster', two_ridges(0.0, -5.0), 0.1 * k, 0.1 * k)
+    assert result.state == DETECTED
+    accepted, text = follower.select('right')
+    assert not accepted and 'no windrow seen on the right' in text and follower.windrow.state == DETECTED
+    accepted, text = follower.select('left')
+    assert accepted and 'switching by -5.00 m' in text and follower.windrow.state == SWITCHING
+    prior = follower.prior(0.4, 0.4)
+    np.testing.assert_allclose(prior, -5.0, atol=0.05)  # the detector now keeps the neighbour
+    states = []
+    for k in range(4, 7):
+        result = follower.on_line('ouster', two_ridges(-5.0, 0.0), 0.1 * k, 0.1 * k)
+        states.append(result.state)
+        assert (result.guidance is None) == (result.state == SWITCHING)
+    assert states == [SWITCHING, SWITCHING, DETECTED]
+    assert result.guidance.lateral == pytest.approx(-5.0, abs=0.05)
+    assert follower.select('sideways')[0] is False
+
+
+def test_while_lost_follow_takes_the_windrow_on_its_side():
+    # lost, the detector finds the ridge nearest the axis: 2 m right, a neighbour 3 m left; with
+    # follow left that one is not taken, the next clouds look for the one beside it
+    follower = Follower(['ouster'], DetectorSettings(x_min=-9.0, x_max=9.0), GuidanceSettings(follow='left'))
+    result = follower.on_line('ouster', two_ridges(2.0, -3.0), 0.0, 0.0)
+    assert result.state == LOST and 'looking for the one beside it' in follower.stats.selection
+    np.testing.assert_allclose(follower.prior(0.1, 0.1), -3.0)
+    for k in range(1, 4):
+        result = follower.on_line('ouster', two_ridges(-3.0, 2.0), 0.1 * k, 0.1 * k)
+    assert result.state == DETECTED and result.guidance.lateral == pytest.approx(-3.0, abs=0.05)
+    # a windrow ahead (within a metre of the axis) is taken whichever side is asked for
+    ahead = Follower(['ouster'], DetectorSettings(), GuidanceSettings(follow='right', confirm_frames=1))
+    assert ahead.on_line('ouster', two_ridges(-0.6, -5.0), 0.0, 0.0).state == DETECTED
+
+
+@pytest.fixture(scope='module')
+def after_the_turn():
+    """The next_windrow drive with each follow setting (the Ouster at 10 Hz, steered by the guidance
+    once the turn is done; the ZED's rendering would triple the time and the fusion is tested apart)."""
+    scenario = build('next_windrow', 27.0, SEED)
+    return {follow: drive_field(scenario, follow, sensors=LIDAR, seed=SEED)[0]
+            for follow in ('nearest', 'left', 'right')}
+
+
+@pytest.mark.parametrize('follow, windrow', [('nearest', 1), ('left', 1), ('right', 2)])
+def test_after_the_headland_the_windrow_follow_names_is_taken(after_the_turn, follow, windrow):
+    records = after_the_turn[follow]
+    stretches = followed_windrows(records)
+    assert [w for w, _, _ in stretches] == [0, windrow], stretches  # the first, then the one asked for
+    states = [r.state for r in records]
+    assert LOST in states[states.index(DETECTED):]  # the first windrow's end was lost, then the next found
+    assert all(guidance_while(records, state) == 0 for state in NO_GUIDANCE_STATES)
+    assert settled_rmse(records, windrow) <= LOOKAHEAD_RMSE_TARGET
+
+
+def test_a_switch_on_request_moves_to_the_neighbour_and_a_refused_one_keeps_the_windrow():
+    # on the first windrow, right is asked for (nothing there: refused), then left: the tractor,
+    # steered by the guidance, closes in on the second windrow and follows it
+    scenario = build('next_windrow', 60.0, SEED)  # the windrows run 40 m: long enough to close in
+    records, answers = drive_field(scenario, 'nearest', {1.0: 'right', 1.5: 'left'}, sensors=LIDAR, seed=SEED,
+                                   steer_from=0.0, seconds=15.0)
+    assert answers[0].startswith('right: refused') and answers[1].startswith('left: switching')
+    assert [w for w, _, _ in followed_windrows(records)] == [0, 1]
+    switching = [r for r in records if r.state == SWITCHING]
+    assert switching and all(math.isnan(r.guidance) for r in switching)  # no guidance while switching
+    assert max(r.stamp for r in switching) - min(r.stamp for r in switching) < 0.5  # confirmed at once
+    assert settled_rmse(records, 1) <= LOOKAHEAD_RMSE_TARGET
