@@ -393,10 +393,10 @@ def params_yaml(values: Mapping[str, Any] | None = None, sensors: Iterable[str] 
                 topic = merged.get(sensor_topic_param(sensor), topics.sensor_topic_default(sensor))
                 lines.append(f'    {sensor}:')
                 lines.append(f'      input_topic: {topic}')
-                for sensor_spec_ in SENSOR_PARAMETERS:
-                    value = (sensor_values or {}).get(sensor_spec_.name, sensor_default(
-                        sensor_spec_, sensor in merged['stereo_sensors']))
-                    lines.append(f'      {sensor_spec_.name}: {_yaml_scalar(value)}')
+                for per_sensor in SENSOR_PARAMETERS:
+                    value = (sensor_values or {}).get(per_sensor.name, sensor_default(
+                        per_sensor, sensor in merged['stereo_sensors']))
+                    lines.append(f'      {per_sensor.name}: {_yaml_scalar(value)}')
     return '\n'.join(lines) + '\n'
 
 

@@ -53,15 +53,14 @@ def filter_region(region: RegionPoints, cloud_filter: CloudFilter, mount: RigidT
     forward axis (0 x, 1 y); ``alpha``: the cloud's colour alpha per point (any shape, flattened
     as the cloud), or None."""
     given = region.points.shape[0]
-    keep = np.ones(given, dtype=bool)
+    chosen, n_alpha = None, 0  # the points kept so far (None: all)
     if alpha is not None and given:
-        keep &= alpha.reshape(-1)[region.index] == FULL_ALPHA
-    n_alpha = given - int(np.count_nonzero(keep))
-    if alpha is not None and given and n_alpha == 0:
-        # a raw stereo cloud always holds low-confidence points: with none it was filtered before
-        # (the dataset's tooling kept full alpha only), and the voxel test would only thin its far rows
-        return region, FilterCounts(given, 0, 0, 0, came_filtered=True)
-    chosen = None if n_alpha == 0 else np.flatnonzero(keep)
+        chosen = np.flatnonzero(alpha.reshape(-1)[region.index] == FULL_ALPHA)
+        if chosen.size == given:
+            # a raw stereo cloud always holds low-confidence points: with none it was filtered before
+            # (the dataset's tooling kept full alpha only), and the voxel test would only thin its far rows
+            return region, FilterCounts(given, 0, 0, 0, came_filtered=True)
+        n_alpha = given - chosen.size
     # range and voxels in the sensor's frame, as the dataset's tooling ran on the camera's cloud
     sensor = sensor_columns(region, mount, axes, chosen)
     n_range = 0

@@ -197,17 +197,17 @@ def pair_correction(reference_plane: GroundPlane | None, stereo_plane: GroundPla
         return np.concatenate([heights, laterals])
 
     values = np.zeros(len(COMPONENTS))
-    before = residuals(values)
+    before = current = residuals(values)
     step = 1e-6
     for _ in range(6):
-        current = residuals(values)
         jacobian = np.column_stack([(residuals(values + step * unit) - current) / step
                                     for unit in np.eye(len(COMPONENTS))])
         delta = np.linalg.lstsq(jacobian, -current, rcond=None)[0]
         values = values + delta
+        current = residuals(values)
         if np.max(np.abs(delta)) < 1e-9:
             break
-    final = residuals(values)
+    final = current
     dof = max(final.size - len(COMPONENTS), 1)
     covariance = float(final @ final) / dof * np.linalg.pinv(jacobian.T @ jacobian)
     return PairEstimate(MountCorrection.from_vector(values), np.sqrt(np.clip(np.diag(covariance), 0.0, None)),

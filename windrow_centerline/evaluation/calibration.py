@@ -19,6 +19,7 @@ from windrow_centerline.detection.mount_correction import (
     CombinedCorrection,
     GroundPlane,
     MountCorrection,
+    PairEstimate,
     combine,
     ground_plane,
     pair_correction,
@@ -85,9 +86,14 @@ class PairFigures:
     lateral_offset: float  # stereo line minus reference line [m]
 
 
-def figures_of(pairs: Sequence[tuple[CloudView, CloudView]], settings: DetectorSettings) -> PairFigures:
+def estimates_of(pairs: Sequence[tuple[CloudView, CloudView]], settings: DetectorSettings) -> list[PairEstimate]:
+    """Each pair's correction (and its offsets before it), the stereo camera at its mount as seen."""
+    return [pair_correction(a.plane, b.plane, a.line, b.line, b.mount.translation, settings) for a, b in pairs]
+
+
+def figures_of(pairs: Sequence[tuple[CloudView, CloudView]], estimates: Sequence[PairEstimate]) -> PairFigures:
+    """The pairs' agreement and offsets (``estimates``: estimates_of the pairs)."""
     scores = [s for s in (paper_score(a.line, b.line) for a, b in pairs) if s is not None]
-    estimates = [pair_correction(a.plane, b.plane, a.line, b.line, b.mount.translation, settings) for a, b in pairs]
     ground = [e.ground_offset for e in estimates if e.correction is not None]
     lateral = [e.lateral_offset for e in estimates if e.correction is not None]
 
@@ -150,9 +156,9 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
             msg = (f'no {reference} and {stereo} clouds within {PAIR_MAX_DIFF * 1000:.0f} ms of each other in '
                    f'recording time ({counts[reference]} {reference}, {counts[stereo]} {stereo} clouds)')
             raise CalibrationError(msg)
+        estimates = estimates_of(pairs, settings)
         if before is None:
-            before, start_mount, frame_id = figures_of(pairs, settings), pairs[0][1].mount, pairs[0][1].frame_id
-        estimates = [pair_correction(a.plane, b.plane, a.line, b.line, b.mount.translation, settings) for a, b in pairs]
+            before, start_mount, frame_id = figures_of(pairs, estimates), pairs[0][1].mount, pairs[0][1].frame_id
         step = combine(estimates)
         if step is None:
             reasons = '; '.join(f'{n} {why}' for why, n in sorted(Counter(e.reason for e in estimates).items()))
@@ -162,11 +168,12 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
         combined = step
         end_mount = step.correction.corrected(correction.corrected(start_mount, axes), axes)
         correction = total_correction(start_mount, end_mount, axes)
-    after = figures_of(view_pairs(views_of(clouds_of(), settings, reference, stereo, correction), reference, stereo),
-                       settings)
+    pairs = view_pairs(views_of(clouds_of(), settings, reference, stereo, correction), reference, stereo)
+    after = figures_of(pairs, estimates_of(pairs, settings))
     return Calibration(correction, combined.uncertainty, combined.pairs_used, combined.pairs_refused, before, after,
                        start_mount, axes, frame_id)
 
 
-__all__ = ['PASSES', 'Calibration', 'CloudView', 'PairFigures', 'calibrate', 'figures_of', 'total_correction',
+__all__ = ['PASSES', 'Calibration', 'CloudView', 'PairFigures', 'calibrate', 'estimates_of', 'figures_of',
+           'total_correction',
            'view_of', 'view_pairs', 'views_of']

@@ -214,10 +214,10 @@ class Follower:
         jump of the stamps."""
         if self.jumped(stamp, sensor):
             return None
-        if self.windrow.state == LOST and self.wanted is not None and not self.tracker.started:
-            # ``follow`` asked for the windrow beside the one found (see _on_wanted_side)
-            return np.full(self.detector_settings.row_centres.shape, self.wanted)
-        if (self.windrow.state == LOST and self.wanted is None) or not self.tracker.started:
+        if not self.tracker.started:
+            # lost, ``follow`` may have asked for the windrow beside the one found (see _on_wanted_side)
+            return None if self.wanted is None else np.full(self.detector_settings.row_centres.shape, self.wanted)
+        if self.windrow.state == LOST and self.wanted is None:
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
         return self.tracker.lateral_at(self.detector_settings.row_centres, state)
@@ -226,10 +226,15 @@ class Follower:
         """How far left of the vehicle's forward axis ``lateral`` lies."""
         return -self.tracker.lateral_sign * np.asarray(lateral, dtype=np.float64)
 
+    def _side_column(self, side: str) -> int:
+        """The column of Centerline.neighbours that lies on ``side`` (left or right): 0 holds the
+        lower lateral, which is left where the lateral axis points right (Vario x)."""
+        return 0 if (side == LEFT) == (self.tracker.lateral_sign > 0) else 1
+
     def _neighbour_offsets(self, side: str) -> np.ndarray:
         """Per row of the fresh sensors' latest lines: how far [m, lateral] the next ridge on
         ``side`` lies from the followed one (rows without one left out)."""
-        column = 0 if (side == LEFT) == (self.tracker.lateral_sign > 0) else 1  # left: lower lateral on x right
+        column = self._side_column(side)
         offsets = []
         for name in self.fresh_sensors(self.latest_received):
             line = self.latest[name].line
@@ -302,8 +307,7 @@ class Follower:
         left = float(np.median(self._left_of(line.lateral_raw)))
         if abs(left) <= AHEAD or (left > 0) == (side == LEFT):
             return True
-        column = 0 if (side == LEFT) == (self.tracker.lateral_sign > 0) else 1
-        beside = line.neighbours[:, column] if line.neighbours is not None else np.empty(0)
+        beside = line.neighbours[:, self._side_column(side)] if line.neighbours is not None else np.empty(0)
         beside = beside[np.isfinite(beside)]
         self.wanted = float(np.median(beside)) if beside.size >= self.settings.min_rows else None
         self.stats.selection = (f'follow {side}: the windrow found lies {abs(left):.2f} m to the '

@@ -60,11 +60,16 @@ class Drive:
             x -= math.sin(turned) * onwards
             y += math.cos(turned) * onwards
             heading = turned
-        z = float(surface.ground(np.array(x), np.array(y)))
-        # base_link: x right, y forward, z up; roll is about y (forward), pitch about x (lateral).
-        rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.pitch(t), 0.0, 0.0)
-                    @ rotation_from_rpy(0.0, self.roll(t), 0.0))
-        return RigidTransform(rotation, np.array([x, y, z]))
+        return vehicle_pose(x, y, heading, self.roll(t), self.pitch(t), surface)
+
+
+def vehicle_pose(x: float, y: float, heading: float, roll: float, pitch: float, surface: Field) -> RigidTransform:
+    """T_world_vehicle of a tractor at (x, y) heading ``heading`` (forward is (-sin h, cos h)), on
+    the ground there. base_link: x right, y forward, z up; roll is about y (forward), pitch about x."""
+    z = float(surface.ground(np.array(x), np.array(y)))
+    rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(pitch, 0.0, 0.0)
+                @ rotation_from_rpy(0.0, roll, 0.0))
+    return RigidTransform(rotation, np.array([x, y, z]))
 
 
 class SteeredDrive:
@@ -108,7 +113,4 @@ class SteeredDrive:
         if t <= self.start:
             return self.base.vehicle_to_world(t, surface)
         x, y, heading = self._pose(t, surface)
-        z = float(surface.ground(np.array(x), np.array(y)))
-        rotation = (rotation_from_rpy(0.0, 0.0, heading) @ rotation_from_rpy(self.base.pitch(t), 0.0, 0.0)
-                    @ rotation_from_rpy(0.0, self.base.roll(t), 0.0))
-        return RigidTransform(rotation, np.array([x, y, z]))
+        return vehicle_pose(x, y, heading, self.base.roll(t), self.base.pitch(t), surface)
