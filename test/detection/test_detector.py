@@ -546,3 +546,27 @@ def test_robust_fit_solves_as_least_squares_and_survives_rows_at_one_position(de
     # every row at one forward position: the normal equations are singular, the minimum-norm answer
     flat = robust_polyfit(np.full(5, 6.5), np.full(5, 0.2), degree)
     assert np.all(np.isfinite(flat)) and np.polyval(flat, 6.5) == pytest.approx(0.2)
+
+
+def test_settings_sharing_a_clouds_first_pass_give_what_each_gives_alone():
+    # A sweep runs its settings on one cloud with one grids dict: the grid and the grounds made
+    # from it are shared by the settings they do not depend on, and each setting's line must be
+    # what it is alone, to the bit. min_points_per_cell changes the grounds (a ground of its own).
+    scene = RidgeScene(offset=0.3, width=1.6)
+    points = scene.lattice(0.05, 0.05).astype(np.float32)
+    points[:, 2] += 0.02 * points[:, 0]  # a cross slope, so the grounds are not all zero
+    sparse = (points[:, 0] > 1.0) & (np.arange(len(points)) % 97 != 0)  # cells of 1-2 points there:
+    points = points[~sparse]  # unusable at min_points_per_cell 3, ground at 1
+    sweep = [DetectorSettings(height_threshold_percentile=p, min_ridge_height=h, min_points_per_cell=m,
+                              ground_model=g)
+             for p in (0.3, 0.6) for h in (0.05, 0.15) for m in (1, 3) for g in ('row_line', 'grid_slope')]
+    grids: dict = {}
+    for settings in sweep:
+        shared = detect(points, IDENTITY, settings, grids=grids).centerline
+        alone = detect(points, IDENTITY, settings).centerline
+        assert len(alone) >= 4
+        for name in ('rows', 'lateral', 'forward', 'lateral_raw', 'sigma', 'crest'):
+            np.testing.assert_array_equal(getattr(shared, name), getattr(alone, name), err_msg=name)
+    (first_pass,) = grids.values()  # one grid for all of them
+    assert sorted(first_pass.grounds) == [('line', 1), ('line', 3), ('slope', 1), ('slope', 3)]
+    assert not any(ground.flags.writeable for ground in first_pass.grounds.values())  # no setting changes them

@@ -95,3 +95,20 @@ def test_a_path_whose_poses_differ_in_frame_is_left_to_the_deserializer():
     path = messages.path(types, np.zeros((3, 3)), messages.header_at(types, 1.0, 'base_link'))
     path.poses[2].header = messages.header_at(types, 1.0, 'odom')
     assert path_positions(bytes(bagwrite.TYPESTORE.serialize_cdr(path, 'nav_msgs/msg/Path'))) is None
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'abc', 'base_link', 'abcdefg', 'a_frame_of_twenty_one'])
+@pytest.mark.parametrize('count', [0, 1, 2, 3, 7])
+def test_serialized_path_is_the_typestores_path_to_the_byte(frame_id, count):
+    """The node's bytes-built Path against the message builder's, serialized by rosbags (which
+    zeroes the padding, as the builder does; rclpy leaves whatever was in memory there)."""
+    from windrow_centerline.io import bagwrite, messages  # noqa: PLC0415
+    from windrow_centerline.io.cdr import path_positions, serialized_path  # noqa: PLC0415
+
+    points = np.random.default_rng(count).normal(size=(count, 3))
+    stamped = messages.header(bagwrite.TYPES, messages.time(bagwrite.TYPES, 1_754_042_401, 987_654_321), frame_id)
+    expected = bytes(bagwrite.TYPESTORE.serialize_cdr(messages.path(bagwrite.TYPES, points, stamped, 'x'),
+                                                      'nav_msgs/msg/Path'))
+    raw = serialized_path(1_754_042_401, 987_654_321, frame_id, points, messages.path_orientations(points, 'x'))
+    assert raw == expected
+    assert np.array_equal(path_positions(raw)[1], points.reshape(-1, 3))

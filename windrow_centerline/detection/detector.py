@@ -19,9 +19,9 @@ the first pass's line.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 import time
-from typing import MutableMapping
+from typing import Callable, MutableMapping
 
 import numpy as np
 
@@ -38,7 +38,13 @@ from windrow_centerline.detection.grid import (
     nearest_marked,
     region_points,
 )
-from windrow_centerline.detection.ground import ground_lines, height_reference, row_tilts
+from windrow_centerline.detection.ground import (
+    grid_slope_ground,
+    ground_lines,
+    height_reference,
+    row_tilts,
+    uses_grid_slope,
+)
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.params import DetectorSettings
 
@@ -58,6 +64,28 @@ class Detection:
     # the settings lend none, see lends_ground)
     row_tilt: np.ndarray | None = None
     filtered: FilterCounts | None = None  # what the sensor's cloud filter removed (None: no filter)
+
+
+@dataclass
+class FirstPass:
+    """A cloud's first-pass points and grid (grid_key), and the grounds made from them, which
+    depend on nothing else but min_points_per_cell: what settings run on one cloud share."""
+
+    region: RegionPoints
+    grid: HeightGrid
+    filtered: FilterCounts | None
+    grounds: dict[tuple[str, int], np.ndarray] = field(default_factory=dict)
+
+    def ground(self, kind: str, settings: DetectorSettings, make: Callable[[HeightGrid, DetectorSettings], np.ndarray]
+               ) -> np.ndarray:
+        """``make(grid, settings)`` (ground_lines or grid_slope_ground), made once per kind and
+        min_points_per_cell."""
+        key = (kind, settings.min_points_per_cell)
+        if key not in self.grounds:
+            ground = make(self.grid, settings)
+            ground.flags.writeable = False  # shared: no setting may change it for the next
+            self.grounds[key] = ground
+        return self.grounds[key]
 
 
 class _StageClock:
@@ -173,7 +201,8 @@ def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.n
 
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
                   prior: np.ndarray | None = None, region: RegionPoints | None = None,
-                  ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None) -> Centerline:
+                  ground_line: np.ndarray | None = None, lent_tilt: np.ndarray | None = None,
+                  slope_ground: np.ndarray | None = None) -> Centerline:
     """Per forward row: height-weighted lateral centroid of the cells above the row threshold
     (row_centroid cells), or of their points (points; needs ``region``, the grid's points).
 
@@ -183,7 +212,8 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     Ridges whose crest is less than min_ridge_height above the row's ground line are dropped.
     ``ground_line``: ground_lines(grid, settings), if already at hand (only made where the
     settings use it, see uses_ground_line; without it there is no crest). ``lent_tilt``: for
-    ground_model lidar_rows, another (LiDAR) cloud's Detection.row_tilt.
+    ground_model lidar_rows, another (LiDAR) cloud's Detection.row_tilt. ``slope_ground``:
+    grid_slope_ground(grid, settings), if already at hand.
     """
     usable = grid.counts >= settings.min_points_per_cell
     n_rows, n_cells = usable.shape
@@ -193,7 +223,7 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     if ground_line is None and uses_ground_line(settings):
         ground_line = ground_lines(grid, settings)
     above_ground = None if ground_line is None else grid.heights - ground_line
-    reference = height_reference(grid, ground_line, settings, lent_tilt)
+    reference = height_reference(grid, ground_line, settings, lent_tilt, slope_ground)
     threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
 
     labels, above, weights, cut_off = _ridge_labels(above, weights, above_ground, usable, settings)
@@ -342,7 +372,7 @@ def detect(
     with_ridge: bool = True,
     prior: np.ndarray | None = None,
     lent_tilt: np.ndarray | None = None,
-    grids: MutableMapping[tuple, tuple[RegionPoints, HeightGrid, FilterCounts | None]] | None = None,
+    grids: MutableMapping[tuple, FirstPass] | None = None,
     alpha: np.ndarray | None = None,
 ) -> Detection:
     """The whole detector on one cloud's (..., 3) sensor-frame points.
@@ -351,14 +381,14 @@ def detect(
     'transform', 'filter' (with a cloud_filter), 'grid', 'centroid', 'ridge'. ``prior``: the
     followed line's lateral position per grid row (see row_centroids). ``lent_tilt``: a LiDAR
     cloud's row_tilt, for ground_model lidar_rows (see GroundLender). ``grids``: the first
-    pass's points and grid of this cloud by grid_key, shared by several settings run on it
-    (filled as they are made). ``alpha``: the cloud's colour alpha per point (io.cloud.alpha_view),
+    pass of this cloud by grid_key (its points, grid and grounds), shared by several settings
+    run on it (filled as they are made). ``alpha``: the cloud's colour alpha per point (io.cloud.alpha_view),
     for the settings' cloud_filter.
     """
     clock = _StageClock(timings)
     key = grid_key(settings)
     if grids is not None and key in grids:
-        region, grid, filtered = grids[key]
+        first_pass = grids[key]
     else:
         cloud_filter = settings.cloud_filter
         region = region_points(points, transform, settings, with_index=cloud_filter is not None and alpha is not None)
@@ -368,24 +398,32 @@ def detect(
             region, filtered = filter_region(region, cloud_filter, transform,
                                              (settings.lateral_axis_index, settings.forward_axis_index), alpha)
             clock.lap('filter')
-        grid = build_grid(region, settings)
+        first_pass = FirstPass(region, build_grid(region, settings), filtered)
         if grids is not None:
-            grids[key] = region, grid, filtered
+            grids[key] = first_pass
     clock.lap('grid')
+    region, grid, filtered = first_pass.region, first_pass.grid, first_pass.filtered
     points_in_grid = grid.points_in_grid
 
-    def line_of(grid: HeightGrid, region: RegionPoints) -> tuple[np.ndarray, Centerline]:
-        ground_line = ground_lines(grid, settings) if uses_ground_line(settings) else None
-        return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt), settings)
+    def line_of(grid: HeightGrid, region: RegionPoints, shared: FirstPass | None) -> tuple[np.ndarray, Centerline]:
+        """The grounds, row centroids and line of one pass (``shared``: the first pass, whose
+        grounds other settings may have made already)."""
+        def ground(kind: str, make: Callable[[HeightGrid, DetectorSettings], np.ndarray]) -> np.ndarray:
+            return make(grid, settings) if shared is None else shared.ground(kind, settings, make)
 
-    ground_line, centerline = line_of(grid, region)
+        ground_line = ground('line', ground_lines) if uses_ground_line(settings) else None
+        slope_ground = ground('slope', grid_slope_ground) if uses_grid_slope(settings) else None
+        return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt, slope_ground),
+                                     settings)
+
+    ground_line, centerline = line_of(grid, region, first_pass)
     # a grid wider than line_window: again, over the points near that line (each row's ground
     # from beside the windrow, see points_near_line)
     if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
         first = centerline
         region = points_near_line(region, first, settings.line_window / 2)
         grid = build_grid(region, settings)
-        ground_line, centerline = line_of(grid, region)
+        ground_line, centerline = line_of(grid, region, None)
         centerline = with_neighbours(centerline, first)
     # only a LiDAR cloud's tilts are lent, and only to a stereo ground_model lidar_rows
     tilt = row_tilts(grid, ground_line, settings) if ground_line is not None and lends_ground(settings) else None

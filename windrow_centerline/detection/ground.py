@@ -120,21 +120,31 @@ def row_tilts(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSetti
     return np.where(lined, slope - mean, np.nan)
 
 
+def uses_grid_slope(settings: DetectorSettings) -> bool:
+    """Whether the height reference is the grid's one cross slope (see grid_slope_ground)."""
+    return settings.ground_model in ('grid_slope', 'lidar_rows')
+
+
+def grid_slope_ground(grid: HeightGrid, settings: DetectorSettings) -> np.ndarray:
+    """The ground as a height per row and one cross slope for the grid (see row_ground), (rows, cells)."""
+    return row_ground(grid.heights, grid.counts >= settings.min_points_per_cell, cell_centres(settings),
+                      cell_weight=cell_weights(grid, settings))
+
+
 def height_reference(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSettings,
-                     lent_tilt: np.ndarray | None = None) -> np.ndarray:
+                     lent_tilt: np.ndarray | None = None, slope_ground: np.ndarray | None = None) -> np.ndarray:
     """What a cell's height is taken above, as ``settings.ground_model`` says, (rows, cells):
     none: 0 (heights as they are, the paper); row_line: ``ground_line`` (ground_lines);
-    grid_slope: one cross slope for the grid; lidar_rows: that slope with each row tilted by
-    ``lent_tilt`` (a LiDAR cloud's row_tilts; grid_slope without it)."""
+    grid_slope: one cross slope for the grid (``slope_ground``: grid_slope_ground, if already at
+    hand); lidar_rows: that slope with each row tilted by ``lent_tilt`` (a LiDAR cloud's
+    row_tilts; grid_slope without it)."""
     if settings.ground_model == 'row_line':
         return ground_line
-    if settings.ground_model not in ('grid_slope', 'lidar_rows'):
+    if not uses_grid_slope(settings):
         return np.zeros_like(grid.heights)
-    usable = grid.counts >= settings.min_points_per_cell
-    cell_lateral = cell_centres(settings)
-    reference = row_ground(grid.heights, usable, cell_lateral, cell_weight=cell_weights(grid, settings))
+    reference = grid_slope_ground(grid, settings) if slope_ground is None else slope_ground
     if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
         # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per row
         # does not matter: the threshold is per row)
-        reference = reference + np.where(np.isnan(lent_tilt), 0.0, lent_tilt)[:, None] * cell_lateral[None, :]
+        reference = reference + np.where(np.isnan(lent_tilt), 0.0, lent_tilt)[:, None] * cell_centres(settings)[None, :]
     return reference

@@ -148,3 +148,40 @@ def path_positions(raw: bytes | memoryview) -> tuple[float, np.ndarray] | None:
     at = point_offset(second) - second
     points[1:] = table[:, at:at + 24].copy().view(doubles)
     return stamp, points
+
+
+# A little-endian plain CDR message's encapsulation header (what rclpy publishes serialized).
+_LITTLE_ENDIAN_CDR = b'\x00\x01\x00\x00'
+_POSE_BYTES = 56  # geometry_msgs/Pose: 7 float64
+
+
+def _aligned(position: int, size: int) -> int:
+    """``position`` (in the payload, after the encapsulation header) moved up to a multiple of ``size``."""
+    return position + (-position) % size
+
+
+def serialized_path(sec: int, nanosec: int, frame_id: str, positions: np.ndarray, quaternions: np.ndarray) -> bytes:
+    """A CDR-serialized nav_msgs/Path: (K, 3) positions, (K, 4) orientations (x, y, z, w), every
+    pose stamped with the Path's own header, as the node's builder (io.messages.path) makes it.
+
+    Built as one byte table (the poses after the first are laid out alike: see path_positions),
+    not through K message objects, which rclpy would walk field by field to serialize."""
+    name = frame_id.encode('utf-8') + b'\x00'
+    stamped = struct.pack('<iII', sec, nanosec, len(name)) + name  # std_msgs/Header, 4-aligned
+    count = int(positions.shape[0])
+    first = _aligned(len(stamped), 4) + 4  # the first pose, after the poses' count
+    size = first if count == 0 else _aligned(first + len(stamped), 8) + _POSE_BYTES
+    stride = _aligned(len(stamped), 8) + _POSE_BYTES  # each later pose starts 8-aligned
+    payload = np.zeros(size + max(count - 1, 0) * stride, dtype=np.uint8)
+    payload[:len(stamped)] = np.frombuffer(stamped, np.uint8)
+    payload[first - 4:first] = np.frombuffer(struct.pack('<I', count), np.uint8)
+    if count:
+        poses = np.empty((count, 7), dtype='<f8')
+        poses[:, :3], poses[:, 3:] = positions, quaternions
+        pose_bytes = poses.view(np.uint8).reshape(count, _POSE_BYTES)
+        payload[first:first + len(stamped)] = np.frombuffer(stamped, np.uint8)
+        payload[size - _POSE_BYTES:size] = pose_bytes[0]
+        table = payload[size:].reshape(count - 1, stride)
+        table[:, :len(stamped)] = np.frombuffer(stamped, np.uint8)
+        table[:, stride - _POSE_BYTES:] = pose_bytes[1:]
+    return _LITTLE_ENDIAN_CDR + payload.tobytes()

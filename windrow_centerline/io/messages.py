@@ -71,10 +71,16 @@ def line_yaw(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
     return np.arctan2(np.gradient(points[:, 1]), np.gradient(points[:, 0]))
 
 
+def path_orientations(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
+    """(K, 4) quaternions (x, y, z, w) of a Path's poses (K, 3): each along the line."""
+    return yaw_quaternion(line_yaw(points, forward_axis))
+
+
 def path(types: MessageTypes, points: np.ndarray, stamped: Message, forward_axis: str = 'y') -> Message:
-    """nav_msgs/Path, one pose per point (K, 3), each oriented along the line; ``stamped``: the header."""
+    """nav_msgs/Path, one pose per point (K, 3), each oriented along the line; ``stamped``: the
+    header (io.cdr.serialized_path makes the same message as bytes)."""
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    quaternions = yaw_quaternion(line_yaw(points, forward_axis))
+    quaternions = path_orientations(points, forward_axis)
     pose_stamped = types('geometry_msgs/msg/PoseStamped')
     poses = [pose_stamped(header=stamped, pose=_pose(types, xyz, q))
              for xyz, q in zip(points.tolist(), quaternions.tolist())]

@@ -9,7 +9,6 @@ from typing import Mapping
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped
-from nav_msgs.msg import Path
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
@@ -18,6 +17,7 @@ from visualization_msgs.msg import Marker
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.guidance.follower import Guidance
 from windrow_centerline.io import messages as build
+from windrow_centerline.io.cdr import serialized_path
 from windrow_centerline.io.cloud import CloudLayout
 
 
@@ -36,9 +36,13 @@ def output_header(stamp: Time, frame_id: str) -> Header:
     return build.header(RCLPY, stamp, frame_id)
 
 
-def centerline_path(centerline: Centerline, header: Header) -> Path:
-    """nav_msgs/Path, one pose per centerline point, oriented along the line."""
-    return build.path(RCLPY, centerline.xyz(), header, centerline.forward_axis)
+def serialized_centerline_path(centerline: Centerline, header: Header) -> bytes:
+    """nav_msgs/Path, one pose per centerline point, oriented along the line, serialized for a
+    publisher to send as it is (io.messages.path's message): made as bytes, it costs about a
+    tenth of building a PoseStamped per point and having rclpy serialize them."""
+    points = centerline.xyz()
+    return serialized_path(header.stamp.sec, header.stamp.nanosec, header.frame_id, points,
+                           build.path_orientations(points, centerline.forward_axis))
 
 
 def centerline_pose_array(centerline: Centerline, header: Header) -> PoseArray:

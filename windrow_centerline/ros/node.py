@@ -292,7 +292,7 @@ class WindrowCenterlineNode(Node):
         points = RidgeScene().lattice(0.1, 0.1).astype('float32')
         detection = detect(points, RigidTransform.identity(), self.settings)
         header = messages.output_header(self.get_clock().now().to_msg(), self.target_frame)
-        messages.centerline_path(detection.centerline, header)
+        messages.serialized_centerline_path(detection.centerline, header)
         messages.centerline_pose_array(detection.centerline, header)
         messages.xyz_cloud(detection.ridge_points, header)
         messages.centerline_markers('warmup', 0, detection.centerline, header, 1.0)
@@ -459,7 +459,7 @@ class WindrowCenterlineNode(Node):
         header = messages.output_header(Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec), self.target_frame)
         detection = processed.detection
         centerline = detection.centerline
-        sensor.centerline_pub.publish(messages.centerline_path(centerline, header))
+        sensor.centerline_pub.publish(messages.serialized_centerline_path(centerline, header))
         # a Path has no covariance: how far each of its poses may be off, in the same order
         row_sigma = [] if centerline.sigma is None else centerline.sigma.tolist()
         sensor.row_sigma_pub.publish(Float64MultiArray(data=row_sigma))
@@ -508,7 +508,7 @@ class WindrowCenterlineNode(Node):
         """Fused and tracked lines, the look-ahead target and errors (not while lost), the state."""
         self.last_result = result
         axis = self.settings.forward_axis
-        self.fused_pub.publish(messages.centerline_path(result.fused.as_centerline(axis), header))
+        self.fused_pub.publish(messages.serialized_centerline_path(result.fused.as_centerline(axis), header))
         tracked = self.pipeline.follower.tracked_centerline()
         if result.guidance is not None:
             g = result.guidance
@@ -516,7 +516,7 @@ class WindrowCenterlineNode(Node):
             self.lateral_error_pub.publish(Float64(data=g.lateral))
             self.heading_error_pub.publish(Float64(data=g.heading))
             self.curvature_pub.publish(Float64(data=g.curvature))
-        self.tracked_pub.publish(messages.centerline_path(tracked, header))
+        self.tracked_pub.publish(messages.serialized_centerline_path(tracked, header))
         self.publish_state(result.state)
 
     def publish_agreement(self) -> None:
