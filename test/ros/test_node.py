@@ -195,8 +195,7 @@ def test_diagnostics_by_value(node):
         send(probe, 'zed', layout, data)
     want = expected('zed', layout, data)
     probe.diagnostics.clear()
-    assert probe.spin_until(lambda: probe.latest_diagnostics('zed') is not None, 5)
-    level, message, values = probe.latest_diagnostics('zed')
+    level, message, values = probe.diagnostics_when('zed', lambda v: v['points_in_grid'] == str(want.points_in_grid))
     assert level == 0 and message == '6 rows'
     assert values['rows_found'] == '6'
     assert values['rows_in_shadow'] == '0'
@@ -233,8 +232,7 @@ def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
     assert counts.alpha > 0 and counts.isolated > 0
     send(probe, 'zed', *raw)
     probe.diagnostics.clear()
-    assert probe.spin_until(lambda: probe.latest_diagnostics('zed') is not None, 5)
-    _, _, values = probe.latest_diagnostics('zed')
+    _, _, values = probe.diagnostics_when('zed', lambda v: v.get('filter_points_near_grid') == str(counts.near_grid))
     assert values['filter'] == 'on' and values['filter_points_near_grid'] == str(counts.near_grid)
     assert (values['filter_removed_alpha'], values['filter_removed_range'], values['filter_removed_isolated']) == (
         str(counts.alpha), str(counts.range), str(counts.isolated))
@@ -251,8 +249,7 @@ def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
     assert not result.successful and 'zed.filter_voxel' in result.reason
     send(probe, 'ouster', *scene_cloud('ouster', RidgeScene()))
     probe.diagnostics.clear()
-    assert probe.spin_until(lambda: probe.latest_diagnostics('ouster') is not None, 5)
-    assert probe.latest_diagnostics('ouster')[2]['filter'] == 'off'
+    assert probe.diagnostics_when('ouster', lambda v: v.get('filter') == 'off')[2]['filter'] == 'off'
 
 
 def test_refused_parameter_changes_say_why(node):

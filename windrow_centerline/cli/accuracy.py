@@ -145,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--frames', type=int, default=10, help='frames per scenario, seed and sensor')
     parser.add_argument('--seeds', type=int, nargs='+', default=[0, 1, 2, 3, 4],
                         help='one run per seed, errors pooled (default 0-4: a quick check on easier scenes than '
-                             "average; the README's held-out figures: 30-59, 10 minutes here)")
+                             "average; the README's held-out figures: 30-59, 30-40 minutes here)")
     parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
                         help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
                              'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')

@@ -119,9 +119,10 @@ def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSe
                 frame = renderer.render(sensor, float(t), rng)
                 points, mount, truth = xyz_view(frame.layout, frame.data), frame.mount, frame.truth
                 alpha = alpha_view(frame.layout, frame.data)
+            grids: dict = {}  # the candidates with the same grid share the frame's points, grid and grounds
             for index, settings in enumerate(settings_list):
                 line = lenders[index].detect(points, mount, settings, sensor, float(t), with_ridge=False,
-                                             alpha=alpha).centerline
+                                             alpha=alpha, grids=grids).centerline
                 errors[index][sensor].add(line.xyz(), truth.centre, line.crest)
     return errors
 

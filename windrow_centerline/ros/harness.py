@@ -194,5 +194,17 @@ class Probe(Node):
                     return status.level[0], status.message, {kv.key: kv.value for kv in status.values}
         return None
 
+    def diagnostics_when(self, sensor: str, ready: Callable[[dict[str, str]], bool], timeout: float = 5.0
+                         ) -> tuple[int, str, dict[str, str]] | None:
+        """The sensor's latest status once ``ready(values)`` holds for it, else as it stands after
+        ``timeout``: a status sent before the node took the last cloud can still arrive after that
+        cloud's answer, so a test waits for the state it expects and asserts on what came."""
+        def holds() -> bool:
+            latest = self.latest_diagnostics(sensor)
+            return latest is not None and ready(latest[2])
+
+        self.spin_until(holds, timeout)
+        return self.latest_diagnostics(sensor)
+
 
 __all__ = ['NodeProcess', 'Probe', 'stamp', 'stamp_seconds']
