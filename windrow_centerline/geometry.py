@@ -30,6 +30,25 @@ def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
+def rodrigues(vector: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a rotation vector (axis times angle)."""
+    angle = float(np.linalg.norm(vector))
+    if angle < 1e-15:
+        return np.eye(3)
+    k = vector / angle
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
+
+
+def rotation_vector(rotation: np.ndarray) -> np.ndarray:
+    """The rotation vector (axis times angle, angle below pi) of a rotation matrix."""
+    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0], rotation[1, 0] - rotation[0, 1]])
+    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
+    if angle < 1e-8:
+        return skew / 2.0
+    return skew * (angle / (2.0 * math.sin(angle)))
+
+
 @dataclass(frozen=True)
 class RigidTransform:
     """p_target = rotation @ p_source + translation."""

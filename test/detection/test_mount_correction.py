@@ -16,10 +16,8 @@ from windrow_centerline.detection.mount_correction import (
     combine,
     ground_plane,
     pair_correction,
-    rodrigues,
-    rotation_vector,
 )
-from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.geometry import RigidTransform, rodrigues, rotation_vector
 from windrow_centerline.params import DetectorSettings
 
 SETTINGS = DetectorSettings()  # Vario base_link: x lateral, y forward

@@ -11,14 +11,13 @@ import pytest
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.evaluation.switching import (
-    NO_GUIDANCE_STATES,
     drive_field,
     followed_windrows,
     guidance_while,
     settled_rmse,
 )
 from windrow_centerline.evaluation.guidance import LOOKAHEAD_RMSE_TARGET
-from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, Follower
+from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE, SIDES, SWITCHING, Follower
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build
 
@@ -37,6 +36,14 @@ def two_ridges(followed: float, other: float | None) -> Centerline:
     return Centerline(np.arange(n), FORWARD, lateral, np.full(n, 0.4), lateral, 'y', FORWARD, np.full(n, 100.0),
                       np.full(n, 0.4), np.ones(n, dtype=np.int64), np.full(n, np.nan if other is None else other),
                       neighbours=sides)
+
+
+def test_the_sides_are_the_follow_parameters_choices():
+    # the follower's names and the parameter table's choices are one list: a choice it does not
+    # know would pass the node's validation and then be refused as "not a side"
+    from windrow_centerline.guidance.follower import LEFT, NEAREST, RIGHT  # noqa: PLC0415
+
+    assert sorted(SIDES) == sorted((NEAREST, LEFT, RIGHT))
 
 
 def test_a_switch_shifts_the_track_and_is_confirmed_before_guidance_resumes():
@@ -92,7 +99,7 @@ def test_after_the_headland_the_windrow_follow_names_is_taken(after_the_turn, fo
     assert [w for w, _, _ in stretches] == [0, windrow], stretches  # the first, then the one asked for
     states = [r.state for r in records]
     assert LOST in states[states.index(DETECTED):]  # the first windrow's end was lost, then the next found
-    assert all(guidance_while(records, state) == 0 for state in NO_GUIDANCE_STATES)
+    assert all(guidance_while(records, state) == 0 for state in NO_GUIDANCE)
     assert settled_rmse(records, windrow) <= LOOKAHEAD_RMSE_TARGET
 
 

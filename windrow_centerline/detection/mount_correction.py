@@ -20,7 +20,7 @@ import numpy as np
 
 from windrow_centerline.detection.agreement import PAIR_MAX_DIFF, lateral_on_line
 from windrow_centerline.detection.centerline import Centerline
-from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.geometry import RigidTransform, rodrigues
 from windrow_centerline.params import DetectorSettings
 
 # The ground either side of the windrow within this [m] of the vehicle's axis is fitted (both
@@ -89,25 +89,6 @@ class MountCorrection:
     def corrected(self, mount: RigidTransform, axes: tuple[int, int]) -> RigidTransform:
         """``mount`` (target <- camera) with the correction applied."""
         return self.motion(mount.translation, axes) @ mount
-
-
-def rodrigues(rotation_vector: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a rotation vector (axis times angle)."""
-    angle = float(np.linalg.norm(rotation_vector))
-    if angle < 1e-15:
-        return np.eye(3)
-    k = rotation_vector / angle
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
-
-
-def rotation_vector(rotation: np.ndarray) -> np.ndarray:
-    """The rotation vector (axis times angle, angle below pi) of a rotation matrix."""
-    skew = np.array([rotation[2, 1] - rotation[1, 2], rotation[0, 2] - rotation[2, 0], rotation[1, 0] - rotation[0, 1]])
-    angle = math.acos(max(-1.0, min(1.0, (float(np.trace(rotation)) - 1.0) / 2.0)))
-    if angle < 1e-8:
-        return skew / 2.0
-    return skew * (angle / (2.0 * math.sin(angle)))
 
 
 def ground_plane(points: np.ndarray, settings: DetectorSettings, line: Centerline | None = None) -> GroundPlane | None:
@@ -312,7 +293,6 @@ class MountCheck:
         return GroundOffset(*(float(v) for v in values)), len(kept)
 
 
-
 def cloud_ground(points: np.ndarray, mount: RigidTransform, line: Centerline,
                  settings: DetectorSettings) -> GroundPlane | None:
     """The mount check's ground plane of one cloud (``points`` in its frame): of every k-th point,
@@ -323,4 +303,4 @@ def cloud_ground(points: np.ndarray, mount: RigidTransform, line: Centerline,
 
 __all__ = ['COMPONENTS', 'CombinedCorrection', 'GroundOffset', 'GroundPlane', 'MountCheck', 'MountCorrection',
            'PairEstimate', 'cloud_ground', 'combine', 'ground_offset',
-           'ground_plane', 'pair_correction', 'rodrigues', 'rotation_vector', 'sample_points']
+           'ground_plane', 'pair_correction', 'sample_points']

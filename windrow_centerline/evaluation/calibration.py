@@ -23,10 +23,9 @@ from windrow_centerline.detection.mount_correction import (
     combine,
     ground_plane,
     pair_correction,
-    rotation_vector,
 )
 from windrow_centerline.errors import CalibrationError
-from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.geometry import RigidTransform, rotation_vector
 from windrow_centerline.io.bagread import BagCloud, pair_by_time
 from windrow_centerline.params import DetectorSettings
 

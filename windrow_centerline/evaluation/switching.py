@@ -10,7 +10,6 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
-from windrow_centerline.guidance.follower import LOST, SWITCHING
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.params import DetectorSettings, GuidanceSettings
@@ -116,5 +115,3 @@ def guidance_while(records: Sequence[SwitchRecord], state: str) -> int:
     """How many frames in ``state`` gave guidance (none should while lost or switching)."""
     return sum(1 for r in records if r.state == state and math.isfinite(r.guidance))
 
-
-NO_GUIDANCE_STATES = (LOST, SWITCHING)

@@ -22,12 +22,13 @@ from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.guidance.fusion import FusedLine, fuse
 from windrow_centerline.guidance.tracking import LineTracker
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.params import SPECS, DetectorSettings, GuidanceSettings
 
 DETECTED, UNCERTAIN, LOST, SWITCHING = 'detected', 'uncertain', 'lost', 'switching'
 STATES = (DETECTED, UNCERTAIN, LOST, SWITCHING)
+NO_GUIDANCE = (LOST, SWITCHING)  # the states in which no look-ahead target is given
 NEAREST, LEFT, RIGHT = 'nearest', 'left', 'right'
-SIDES = (NEAREST, LEFT, RIGHT)
+SIDES = SPECS['follow'].choices  # the follow parameter's: these three
 # A windrow whose centre lies within this [m] of the vehicle's forward axis is ahead: it counts as
 # on either side (windrows are 1-2 m wide and lie 4-8 m apart).
 AHEAD = 1.0
@@ -390,7 +391,7 @@ class Follower:
         if state != LOST:
             self.wanted = None
         self._count(line, used, in_shadow)
-        guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state not in (LOST, SWITCHING) else None
+        guidance = lookahead(self.tracker, s.lookahead_distance, stamp) if state not in NO_GUIDANCE else None
         return FollowResult(fused, tuple(fresh), state, guidance)
 
     def _count(self, line: Centerline, used: np.ndarray, in_shadow: np.ndarray) -> None:

@@ -167,21 +167,21 @@ def serialized_path(sec: int, nanosec: int, frame_id: str, positions: np.ndarray
     Built as one byte table (the poses after the first are laid out alike: see path_positions),
     not through K message objects, which rclpy would walk field by field to serialize."""
     name = frame_id.encode('utf-8') + b'\x00'
-    stamped = struct.pack('<iII', sec, nanosec, len(name)) + name  # std_msgs/Header, 4-aligned
+    stamped = np.frombuffer(struct.pack('<iII', sec, nanosec, len(name)) + name, np.uint8)  # std_msgs/Header
     count = int(positions.shape[0])
     first = _aligned(len(stamped), 4) + 4  # the first pose, after the poses' count
     size = first if count == 0 else _aligned(first + len(stamped), 8) + _POSE_BYTES
     stride = _aligned(len(stamped), 8) + _POSE_BYTES  # each later pose starts 8-aligned
     payload = np.zeros(size + max(count - 1, 0) * stride, dtype=np.uint8)
-    payload[:len(stamped)] = np.frombuffer(stamped, np.uint8)
+    payload[:len(stamped)] = stamped
     payload[first - 4:first] = np.frombuffer(struct.pack('<I', count), np.uint8)
     if count:
         poses = np.empty((count, 7), dtype='<f8')
         poses[:, :3], poses[:, 3:] = positions, quaternions
         pose_bytes = poses.view(np.uint8).reshape(count, _POSE_BYTES)
-        payload[first:first + len(stamped)] = np.frombuffer(stamped, np.uint8)
+        payload[first:first + len(stamped)] = stamped
         payload[size - _POSE_BYTES:size] = pose_bytes[0]
         table = payload[size:].reshape(count - 1, stride)
-        table[:, :len(stamped)] = np.frombuffer(stamped, np.uint8)
+        table[:, :len(stamped)] = stamped
         table[:, stride - _POSE_BYTES:] = pose_bytes[1:]
     return _LITTLE_ENDIAN_CDR + payload.tobytes()

@@ -43,7 +43,7 @@ from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, SettingsError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, FollowResult
+from windrow_centerline.guidance.follower import DETECTED, NO_GUIDANCE, FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.messages import REFERENCE_MARKER_NAMESPACES
@@ -584,7 +584,7 @@ class WindrowCenterlineNode(Node):
             'motion': (f'odometry {self.odometry_topic}' if self.pipeline.follower.odometry_fresh(now)
                        else f'assumed {self.guidance_settings.vehicle_speed} m/s'),
         }
-        if result is not None and result.guidance is not None and state not in (LOST, SWITCHING):
+        if result is not None and result.guidance is not None and state not in NO_GUIDANCE:
             g = result.guidance
             values.update(lateral_error_m=f'{g.lateral:.4f}', heading_error_rad=f'{g.heading:.4f}',
                           curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
