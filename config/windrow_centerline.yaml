@@ -16,7 +16,7 @@
       filter_voxel: 0.3
       filter_min_points: 4
       filter_max_range: 12.0
-    # Sensors whose clouds are stereo depth (stereo_ground_model, noise growing with range squared); the others are LiDARs.
+    # Sensors whose clouds are stereo depth (stereo_ground_model, row noise growing with range); the others are LiDARs.
     stereo_sensors: [zed]
     # URDF with the rig extrinsics; empty: the robot_description parameter, else the /robot_description topic.
     urdf_file: ''

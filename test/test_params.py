@@ -47,7 +47,7 @@ def test_stereo_sensors_get_the_stereo_ground_model():
     assert s.for_sensor('ouster') == s and s.for_sensor('zed') is s.for_sensor('zed')  # not rebuilt per cloud
     assert s.for_sensor('zed') == DetectorSettings(ground_model='lidar_rows', stereo=True,
                                                    cloud_filter=s.filter_of('zed'))
-    assert not s.for_sensor('ouster').stereo and s.for_sensor('zed').stereo  # its rows' noise grows with range^2
+    assert not s.for_sensor('ouster').stereo and s.for_sensor('zed').stereo  # its rows' noise grows with range
     assert DetectorSettings(stereo=True).for_sensor('ouster') == s  # a LiDAR's settings again
     other = DetectorSettings(stereo_sensors=['front_stereo'], stereo_ground_model='none')
     assert other.for_sensor('zed').ground_model == 'row_line' and other.for_sensor('front_stereo').ground_model == 'none'

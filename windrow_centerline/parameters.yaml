@@ -13,7 +13,7 @@ input and frames:
   stereo_sensors:
     type: string_array
     default: [zed]
-    description: "Sensors whose clouds are stereo depth (stereo_ground_model, noise growing with range squared); the others are LiDARs."
+    description: "Sensors whose clouds are stereo depth (stereo_ground_model, row noise growing with range); the others are LiDARs."
     applies: [detector, guidance]
   urdf_file:
     type: string

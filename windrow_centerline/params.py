@@ -212,7 +212,7 @@ class _DetectorRules(_Settings):
 
     def for_sensor(self, sensor: str) -> DetectorSettings:
         """The settings the clouds of ``sensor`` are detected with: for a stereo sensor,
-        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range^2);
+        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range);
         ``cloud_filter`` is the sensor's filter (``filters``, else its default), None when off."""
         return _sensor_settings(self, sensor)
 

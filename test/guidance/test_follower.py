@@ -34,7 +34,7 @@ def line(lateral, points=100.0, crest=0.4, forward=FORWARD) -> Centerline:
 
 def test_row_sigmas_grow_with_stereo_range_few_points_and_a_low_ridge():
     np.testing.assert_allclose(row_sigmas(line(0.0), 0.03, stereo=False), 0.03)
-    np.testing.assert_allclose(row_sigmas(line(0.0), 0.03, stereo=True), 0.03 * np.maximum(1, (FORWARD / 5) ** 2))
+    np.testing.assert_allclose(row_sigmas(line(0.0), 0.03, stereo=True), 0.03 * np.sqrt(np.maximum(1, FORWARD / 5)))
     np.testing.assert_allclose(row_sigmas(line(0.0, points=7.5), 0.03, False), 0.06)  # 30 / 7.5 = 4: twice
     np.testing.assert_allclose(row_sigmas(line(0.0, crest=0.1), 0.03, False), 0.06)  # half the full crest
 

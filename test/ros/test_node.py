@@ -199,7 +199,7 @@ def test_diagnostics_by_value(node):
     assert level == 0 and message == '6 rows'
     assert values['rows_found'] == '6'
     assert values['rows_in_shadow'] == '0'
-    # each row's sigma, near to far: the stereo camera's grows with range squared past 5 m
+    # each row's sigma, near to far: the stereo camera's grows with the root of its range past 5 m
     sigma = want.centerline.sigma
     assert sigma[-1] > sigma[0] and values['row_sigma_m'] == ' '.join(f'{v:.4f}' for v in sigma)
     assert probe.spin_until(lambda: len(probe.row_sigmas['zed']) >= 5, 5)

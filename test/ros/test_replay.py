@@ -15,7 +15,7 @@ import pytest
 from windrow_centerline import topics
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.lending import LEND_MAX_AGE
-from windrow_centerline.evaluation.hil import unaccounted_drops
+from windrow_centerline.evaluation.hil import SensorTimes, summarize, table, unaccounted_drops
 from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.io.cloud import CloudLayout, alpha_view, xyz_view
@@ -115,6 +115,9 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
         latency = row['latency_ms']
         assert 0 < latency['p50'] <= latency['p99'] <= latency['max'] < 1000
         assert 0 < row['node_processing_ms']['mean'] <= row['node_processing_ms']['max']
+        # the clouds' transport, from the node's diagnostics (this rclpy gives the message info)
+        assert 0 <= row['transport_ms_mean'] < latency['max']
+        assert row['answer_ms_mean'] == pytest.approx(latency['mean'] - row['transport_ms_mean'])
     want = expected_lines(bag)
     with open_reader(bag) as reader:
         truth = read_paths(reader, topics.TRUTH)
@@ -169,6 +172,7 @@ def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
     assert report['sensors']['ouster']['frames_in'] == 19 and not unaccounted_drops(report['sensors'])
     rows = (tmp_path / 'r.csv').read_text().splitlines()
     assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
+    assert rows[0].endswith(',transport_ms_mean,answer_ms_mean') and 'transport' in result.stdout
     assert 'node process:' in result.stdout and 'node_cpu_percent' in report['sensors']['ouster']
 
 
@@ -177,6 +181,17 @@ def test_cpu_share_from_the_node_diagnostics():
     times = [(0.5, 10.0, 100.0), (1.5, 10.2, 101.0), (2.5, 10.5, 102.0), (3.5, 10.6, 103.0), (9.0, 20.0, 108.0)]
     assert cpu_share(times, 1.0, 4.0) == pytest.approx(100.0 * 0.4 / 2.0)
     assert np.isnan(cpu_share(times[:2], 1.0, 4.0)) and np.isnan(cpu_share([], 0.0, 1.0))
+
+
+def test_answer_time_is_the_latency_less_the_transport():
+    # a cloud sent at 0 and answered 12 ms later, 5 ms of it on the way: answered 7 ms after it arrived
+    times = SensorTimes(sent={1.0: 0.0, 2.0: 1.0}, answered={1.0: 0.010, 2.0: 1.014}, transport_ms_mean=5.0)
+    row = summarize({'ouster': times}, 2.0)['ouster']
+    assert row['latency_ms']['mean'] == pytest.approx(12.0) and row['answer_ms_mean'] == pytest.approx(7.0)
+    assert table({'ouster': row}).splitlines()[1].endswith('5.00    7.00')
+    # Humble's node cannot tell the transport: both unknown, never a made-up figure
+    row = summarize({'ouster': SensorTimes(sent={1.0: 0.0}, answered={1.0: 0.01})}, 1.0)['ouster']
+    assert np.isnan(row['transport_ms_mean']) and np.isnan(row['answer_ms_mean'])
 
 
 def test_replay_command_errors_and_ctrl_c(slices, tmp_path):

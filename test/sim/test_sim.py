@@ -341,6 +341,34 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     assert all(band['points'] > 0 and band['rmse'] < 0.015 for band in bands.values())
 
 
+def test_exact_depth_takes_only_the_stereo_depth_noise_away(monkeypatch, tmp_path, capsys):
+    # --observation exact_depth renders the ZED without its disparity error and changes nothing
+    # else: the Ouster's model and the ZED's others are those of the sensors observation.
+    from windrow_centerline.cli.accuracy import main  # noqa: PLC0415
+    from windrow_centerline.evaluation import accuracy  # noqa: PLC0415
+
+    given = {}
+
+    class Recording(accuracy.Renderer):
+        def __init__(self, scenario, models, tree=None):
+            given[len(given)] = dict(models)
+            super().__init__(scenario, models, tree)
+
+    monkeypatch.setattr(accuracy, 'Renderer', Recording)
+    scenario = build('straight', 2.0, seed=2)
+    (sensors,) = accuracy.scenario_errors(scenario, [accuracy.IMPROVED], [1.0], seed=2)
+    (exact,) = accuracy.scenario_errors(scenario, [accuracy.IMPROVED], [1.0], seed=2, observation='exact_depth')
+    assert given[0]['ouster'] == given[1]['ouster'] == OusterModel()
+    assert given[0]['zed'] == ZedModel() and given[0]['zed'].disparity_noise_px > 0
+    assert given[1]['zed'] == ZedModel(disparity_noise_px=0.0)
+    assert exact['zed']['rmse'] != sensors['zed']['rmse']
+    out = tmp_path / 'exact.json'
+    assert main(['--observation', 'exact_depth', '--scenarios', 'straight', '--seeds', '2', '--frames', '2',
+                 '--seconds', '2', '--candidates', 'default', '--cluster', 'none', '--json', str(out)]) == 0
+    assert 'seen by the sensors (the ZED without depth noise)' in capsys.readouterr().out
+    assert json.loads(out.read_text())['observation'] == 'exact_depth'
+
+
 def test_accuracy_command_pools_the_scenario_set(tmp_path, capsys):
     # The targets are set on the scenario set: besides each scenario, its frames as one sample.
     # Its RMSE is the scenarios' pooled by their points (not the mean of their RMSEs), its points

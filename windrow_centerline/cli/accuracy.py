@@ -6,7 +6,8 @@ points 4-8 m ahead are more than the 6 cm bound off, the errors of all seeds poo
 another windrow, drive and sensor noise), per scenario and for the scenarios as one set, against
 the targets (RMSE and p99 per sensor kind, the 6 cm bound; irregular_stress has none).
 ``--observation perfect`` gives the settings the true surface instead of the sensors' clouds:
-the method's own error. Settings of one's own (``--params``,
+the method's own error; ``exact_depth`` the ZED without its depth noise: what its view and
+sampling alone cost. Settings of one's own (``--params``,
 ``--set``; ``--sweep`` for several) are scored next to the built-in ones on the same frames.
 """
 
@@ -70,7 +71,9 @@ def _percent(share: float) -> str:
 
 def print_figures(args: argparse.Namespace, candidates: dict, summaries: dict, whole: list, width: int) -> None:
     """The figures per scenario (and band) and settings, the set's, and how lumpy each windrow read."""
-    seen = 'the true surface sampled densely (settings per sensor)' if args.observation == 'perfect' else 'the sensors'
+    seen = {'perfect': 'the true surface sampled densely (settings per sensor)',
+            'raw_stereo': "the sensors (the ZED's raw cloud)",
+            'exact_depth': 'the sensors (the ZED without depth noise)'}.get(args.observation, 'the sensors')
     print(f'seeds {" ".join(map(str, args.seeds))}, {args.frames} frames each over {args.seconds:g} s, seen by {seen}'
           f'{irregularity_text(args.meander, args.section)}')
     print(f'per sensor: RMSE, p95, p99, max cm (4-10 m ahead); centerline points {BOUND_RANGE} ahead over '
@@ -147,8 +150,10 @@ def main(argv: list[str] | None = None) -> int:
                         help='one run per seed, errors pooled (default 0-4: a quick check on easier scenes than '
                              "average; the README's held-out figures: 30-59, 30-40 minutes here)")
     parser.add_argument('--observation', choices=OBSERVATIONS, default='sensors',
-                        help="sensors: the simulated Ouster and ZED; perfect: each sensor's settings on the true "
-                             'surface sampled every 3 cm, no occlusion or noise (the method\'s own error)')
+                        help="sensors: the simulated Ouster and ZED; raw_stereo: the ZED's raw cloud; exact_depth: "
+                             "the ZED without depth noise (what its view and sampling alone cost); perfect: each "
+                             "sensor's settings on the true surface sampled every 3 cm, no occlusion or noise (the "
+                             "method's own error)")
     parser.add_argument('--params', type=Path,
                         help="node params file (YAML): its detector settings are scored as 'yours'")
     parser.add_argument('--set', action='append', default=[], metavar='NAME=VALUE',

@@ -2,8 +2,7 @@
 
 One model for the fit that makes the line (fit.py), the fusion of the sensors' lines and the
 tracker (guidance/), and what the node publishes per row (``~/<sensor>/row_sigma``): the points
-in the row's ridge cells, how high the ridge stands above the ground, and for stereo the range
-(depth noise grows with its square).
+in the row's ridge cells, how high the ridge stands above the ground, and for stereo the range.
 """
 
 from __future__ import annotations
@@ -16,6 +15,12 @@ from windrow_centerline.detection.centerline import Centerline
 FULL_ROW_POINTS = 30.0
 FULL_CREST = 0.2  # [m]
 STEREO_REFERENCE_RANGE = 5.0  # [m] where a stereo row has row_sigma
+# And past it grows as range to this power. A point's depth error grows with range squared, but a
+# row's centre averages its points and moves with what is left of the height error across the
+# windrow. Measured (held-out seeds): the ZED's rows 8-10 m ahead are 1.6x as far off as those 4-6 m
+# ahead (the Ouster's 1.3x), not range squared's 3.2x, which left a stereo-only tracker too little
+# of its far rows; 0.5 was chosen on a guidance drive (docs/guidance.md).
+STEREO_RANGE_POWER = 0.5
 
 
 def row_sigmas(line: Centerline, row_sigma: float, stereo: bool) -> np.ndarray:
@@ -28,5 +33,5 @@ def row_sigmas(line: Centerline, row_sigma: float, stereo: bool) -> np.ndarray:
     if line.crest is not None:
         sigma *= np.maximum(1.0, FULL_CREST / np.maximum(line.crest, 1e-3))
     if stereo:
-        sigma *= np.maximum(1.0, (line.forward / STEREO_REFERENCE_RANGE) ** 2)
+        sigma *= np.maximum(1.0, line.forward / STEREO_REFERENCE_RANGE) ** STEREO_RANGE_POWER
     return sigma

@@ -4,7 +4,7 @@ seeds' errors pooled per scenario and over the set."""
 
 from __future__ import annotations
 
-from dataclasses import fields
+from dataclasses import fields, replace
 
 from pathlib import Path
 from typing import Sequence
@@ -23,8 +23,9 @@ from windrow_centerline.sim.scenarios import Scenario, build
 from windrow_centerline.sim.sensors import OusterModel, SurfaceSampler, ZedModel
 
 # How a scenario is observed: its sensor models, the same with the ZED's raw cloud (before the
-# dataset's filter, lens artifacts and all), or the true surface itself (the method's own error).
-OBSERVATIONS = ('sensors', 'raw_stereo', 'perfect')
+# dataset's filter, lens artifacts and all), the same with the ZED's depth exact (no disparity
+# error: what its view and sampling alone cost), or the true surface itself (the method's own error).
+OBSERVATIONS = ('sensors', 'raw_stereo', 'exact_depth', 'perfect')
 SENSORS = ('ouster', 'zed')  # the LiDAR first: it lends its ground to the stereo camera
 
 PAPER = DetectorSettings.paper()
@@ -98,12 +99,15 @@ def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSe
     one {sensor: FrameErrors} per settings. Frames are rendered once and shared.
 
     ``observation``: ``sensors`` renders each sensor's cloud (``raw_stereo``: the ZED's raw,
-    ZedModel.raw); ``perfect`` gives both sensors' settings the true surface sampled densely
-    (SurfaceSampler): the method's own error."""
+    ZedModel.raw; ``exact_depth``: the ZED without disparity error); ``perfect`` gives both
+    sensors' settings the true surface sampled densely (SurfaceSampler): the method's own error."""
     if observation not in OBSERVATIONS:
         msg = f"observation '{observation}' is not one of {', '.join(OBSERVATIONS)}"
         raise ValueError(msg)
-    renderer = Renderer(scenario, {'ouster': OusterModel(), 'zed': ZedModel(raw=observation == 'raw_stereo')},
+    zed = ZedModel(raw=observation == 'raw_stereo')
+    if observation == 'exact_depth':
+        zed = replace(zed, disparity_noise_px=0.0)
+    renderer = Renderer(scenario, {'ouster': OusterModel(), 'zed': zed},
                         load_urdf(urdf_path or config_file(DEFAULT_URDF)))
     rng = np.random.default_rng(seed)
     errors = [{sensor: FrameErrors() for sensor in SENSORS} for _ in settings_list]

@@ -87,6 +87,14 @@ def qos_from_bag(connection: Connection, fallback: QoSProfile) -> QoSProfile:
     )
 
 
+def _figure(text: str) -> float:
+    """A diagnostics figure as a number; NaN where the node says it is not known (Humble)."""
+    try:
+        return float(text)
+    except ValueError:
+        return float('nan')
+
+
 def _stamp_of(message: RosMessage) -> float:
     return round(message.header.stamp.sec + message.header.stamp.nanosec * 1e-9, 6)
 
@@ -177,6 +185,7 @@ class Recorder:
                 with self.lock:
                     self.times[sensor].node_ms_mean = float(values.get('processing_ms_mean', 'nan'))
                     self.times[sensor].node_ms_max = float(values.get('processing_ms_max', 'nan'))
+                    self.times[sensor].transport_ms_mean = _figure(values.get('transport_ms_mean', 'nan'))
                     lost = values.get('messages_lost', '')
                     self.times[sensor].node_lost = int(lost) if lost.isdigit() else None
 
