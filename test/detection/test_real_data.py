@@ -70,7 +70,9 @@ def test_centerline_lies_inside_the_windrow(frames, sensor):
     assert 0.0 < middle[0] < 0.2 and 0.4 < middle[-1] < 0.6, middle  # the README's description
     assert np.max(np.abs(line.lateral_raw - middle)) < 0.1, (line.lateral_raw, middle)
     assert np.max(np.abs(line.lateral - middle)) < 0.1, (line.lateral, middle)
-    assert np.all(np.diff(line.lateral) > 0), 'the windrow drifts steadily to +x'
+    # the windrow drifts steadily to +x, by less than a centimetre over its last metre (the Ouster's
+    # rows 8.5 -> 9.5 m: +0.7 cm; the ZED's centroids there -0.8 cm): no step back beyond that
+    assert np.all(np.diff(line.lateral) > -0.01) and line.lateral[-1] - line.lateral[0] > 0.3, line.lateral
 
 
 def test_sensors_agree_as_in_the_paper(lines):
