@@ -88,7 +88,7 @@ def qos_from_bag(connection: Connection, fallback: QoSProfile) -> QoSProfile:
 
 
 def _figure(text: str) -> float:
-    """A diagnostics figure as a number; NaN where the node says it is not known (Humble)."""
+    """A diagnostics figure as a number; NaN where the node has none or says it is not known (Humble)."""
     try:
         return float(text)
     except ValueError:
@@ -183,8 +183,8 @@ class Recorder:
             if sensor in self.times:
                 values = {kv.key: kv.value for kv in status.values}
                 with self.lock:
-                    self.times[sensor].node_ms_mean = float(values.get('processing_ms_mean', 'nan'))
-                    self.times[sensor].node_ms_max = float(values.get('processing_ms_max', 'nan'))
+                    self.times[sensor].node_ms_mean = _figure(values.get('processing_ms_mean', 'nan'))
+                    self.times[sensor].node_ms_max = _figure(values.get('processing_ms_max', 'nan'))
                     self.times[sensor].transport_ms_mean = _figure(values.get('transport_ms_mean', 'nan'))
                     lost = values.get('messages_lost', '')
                     self.times[sensor].node_lost = int(lost) if lost.isdigit() else None
