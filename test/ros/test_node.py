@@ -574,3 +574,31 @@ def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
             assert probe.spin_until(warned, ANSWER_TIMEOUT)
         finally:
             probe.destroy_node()
+
+
+def test_a_failing_mount_check_costs_no_cloud(ros):
+    """The mount check runs after a cloud's outputs: its failure is logged, the cloud still counts."""
+    from rclpy.parameter import Parameter  # noqa: PLC0415
+    from rclpy.serialization import serialize_message  # noqa: PLC0415
+    from std_msgs.msg import Header  # noqa: PLC0415
+
+    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
+
+    node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=URDF)])
+    try:
+        calls = []
+
+        def failing(*args, **kwargs):
+            calls.append(args[0])
+            raise ValueError('no ground in this cloud')
+
+        node.mount_check.on_cloud = failing
+        layout, data = scene_cloud('ouster', RidgeScene(offset=0.2))
+        sensor = node.sensors['ouster']
+        node.on_cloud(sensor, serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor'))))
+        assert calls == ['ouster']
+        assert sensor.monitor.processed == 1 and not sensor.monitor.rejected
+        np.testing.assert_allclose(sensor.latest.xyz(), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+    finally:
+        node.destroy_node()

@@ -128,12 +128,16 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
         found = np.empty((2, n_labels))  # (centre, along)
         found[0], found[1] = start, np.nan
         reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
-        for _ in range(passes):
+        for done in range(passes):
             inside = np.abs(bin_x - found[0][bin_label]) <= reach[bin_label]
             # (the sums are finite: a product with the mask is np.where's answer at a fifth of its cost)
             per_label = np.bincount(sum_key, weights=(sums * inside).ravel(), minlength=4 * n_labels).reshape(4, n_labels)
             weighed = per_label[0::2] > 0  # (total, seen total) > 0
+            last = found
             found = np.where(weighed, per_label[1::2] / np.where(weighed, per_label[0::2], 1.0), found)
+            # a pass that repeats the last one's centres takes the same window again: the rest would too
+            if done and np.array_equal(found, last, equal_nan=True):
+                break
             reach = np.minimum(found[0] - low, high - found[0])
         centre, along = found
         return centre, along
@@ -188,12 +192,15 @@ def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np
     left_ground = (strip <= left_edge - 1) & (strip > left_edge - 1 - _EDGE_BAND) & (left_edge >= 0)
     right_ground = (strip >= right_edge + 1) & (strip < right_edge + 1 + _EDGE_BAND)
 
+    strip_sums = np.stack([count, lateral_sum, relief_sum])  # (3, labels, strips), all finite
+    has_points = count > 0
+
     def mean_point(ground: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per label: whether its ground has points in every strip, their mean lateral and height."""
-        n = np.where(ground, count, 0).sum(axis=1)
+        # (a product with the mask: np.where's sums for finite values, the three in one reduction)
+        n, lateral_total, relief_total = (strip_sums * ground).sum(axis=2)
         with np.errstate(invalid='ignore', divide='ignore'):
-            return ((ground & (count > 0)).sum(axis=1) == _EDGE_BAND,
-                    np.where(ground, lateral_sum, 0.0).sum(axis=1) / n, np.where(ground, relief_sum, 0.0).sum(axis=1) / n)
+            return (ground & has_points).sum(axis=1) == _EDGE_BAND, lateral_total / n, relief_total / n
 
     left_ok, left_x, left_z = mean_point(left_ground)
     right_ok, right_x, right_z = mean_point(right_ground)

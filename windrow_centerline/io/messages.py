@@ -68,7 +68,13 @@ def line_yaw(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
     single point faces forward."""
     if points.shape[0] < 2:
         return np.full(points.shape[0], np.pi / 2 if forward_axis == 'y' else 0.0)
-    return np.arctan2(np.gradient(points[:, 1]), np.gradient(points[:, 0]))
+    # np.gradient's numbers (central differences inside, one-sided at the ends) for both axes at
+    # once, without its wrapper: the node turns three Paths a cloud
+    plane = points[:, :2]
+    step = np.empty(plane.shape)
+    step[1:-1] = (plane[2:] - plane[:-2]) / 2.0
+    step[0], step[-1] = plane[1] - plane[0], plane[-1] - plane[-2]
+    return np.arctan2(step[:, 1], step[:, 0])
 
 
 def path_orientations(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:

@@ -438,9 +438,6 @@ class WindrowCenterlineNode(Node):
                 reference is not None and reference.ridge_points.get_subscription_count() > 0))
             processed = self.pipeline.process(sensor.name, points, transform, cloud.stamp, time.monotonic(),
                                               timings=stages, with_ridge=want_ridge, alpha=alpha)
-            # once a period a ground fit of this cloud, for the mount check (a few ms, not every cloud)
-            self.mount_check.on_cloud(sensor.name, cloud.stamp, points, transform, processed.detection.centerline,
-                                      settings)
             if settings.ground_model == 'lidar_rows':
                 sensor.monitor.ground = 'lidar_rows (lent by a LiDAR)' if self.pipeline.lender.lent_last else \
                     f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)'
@@ -475,8 +472,16 @@ class WindrowCenterlineNode(Node):
         sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
         self.publish_guidance(processed.follow, header)
+        published = time.perf_counter()
+        stages['publish'] = (published - core_done) * 1e3
+        # once a period a ground fit of this cloud for the mount check (a few ms): after the
+        # outputs, so the line never waits for it
+        try:
+            self.mount_check.on_cloud(sensor.name, cloud.stamp, points, transform, centerline, settings)
+        except Exception as err:  # noqa: BLE001 - a diagnostic's failure must not cost the next cloud
+            self.get_logger().error(f'{sensor.name}: mount check skipped: {type(err).__name__}: {err}',
+                                    throttle_duration_sec=_LOG_THROTTLE_S)
         finished = time.perf_counter()
-        stages['publish'] = (finished - core_done) * 1e3
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         sensor.monitor.on_processed((finished - started) * 1e3, detection.points_in_grid, len(centerline), stages,
                                     shadowed, row_sigma, detection.filtered)
