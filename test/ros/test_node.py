@@ -215,9 +215,12 @@ def test_diagnostics_by_value(node):
     assert share.endswith('% of one core') and float(process['cpu_s']) > 0 and float(process['clock_s']) > 0
     # the figures that need the message info: counted, or said to be missing (never just absent)
     if probe.humble:
-        assert values['messages_lost'] == values['transport_ms_mean'] == 'not available on this distribution'
+        assert values['messages_lost'] == values['transport_ms_mean'] == values['wait_ms_mean'] == \
+            'not available on this distribution'
     else:
         assert values['messages_lost'] == '0' and float(values['transport_ms_mean']) >= 0
+        # from arrival to the callback: the clouds were sent one at a time, each answered before the next
+        assert 0 <= float(values['wait_ms_mean']) < ANSWER_TIMEOUT * 1e3
 
 
 def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):

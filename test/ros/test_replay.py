@@ -117,6 +117,7 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
         assert 0 < row['node_processing_ms']['mean'] <= row['node_processing_ms']['max']
         # the clouds' transport, from the node's diagnostics (this rclpy gives the message info)
         assert 0 <= row['transport_ms_mean'] < latency['max']
+        assert 0 <= row['wait_ms_mean'] < latency['max']  # in the node, before its callback: part of the answer
         assert row['answer_ms_mean'] == pytest.approx(latency['mean'] - row['transport_ms_mean'])
     want = expected_lines(bag)
     with open_reader(bag) as reader:
@@ -172,7 +173,7 @@ def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
     assert report['sensors']['ouster']['frames_in'] == 19 and not unaccounted_drops(report['sensors'])
     rows = (tmp_path / 'r.csv').read_text().splitlines()
     assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
-    assert rows[0].endswith(',transport_ms_mean,answer_ms_mean') and 'transport' in result.stdout
+    assert rows[0].endswith(',transport_ms_mean,wait_ms_mean,answer_ms_mean') and 'wait' in result.stdout
     assert 'node process:' in result.stdout and 'node_cpu_percent' in report['sensors']['ouster']
 
 
@@ -185,10 +186,12 @@ def test_cpu_share_from_the_node_diagnostics():
 
 def test_answer_time_is_the_latency_less_the_transport():
     # a cloud sent at 0 and answered 12 ms later, 5 ms of it on the way: answered 7 ms after it arrived
-    times = SensorTimes(sent={1.0: 0.0, 2.0: 1.0}, answered={1.0: 0.010, 2.0: 1.014}, transport_ms_mean=5.0)
+    times = SensorTimes(sent={1.0: 0.0, 2.0: 1.0}, answered={1.0: 0.010, 2.0: 1.014}, transport_ms_mean=5.0,
+                        wait_ms_mean=1.5)
     row = summarize({'ouster': times}, 2.0)['ouster']
     assert row['latency_ms']['mean'] == pytest.approx(12.0) and row['answer_ms_mean'] == pytest.approx(7.0)
-    assert table({'ouster': row}).splitlines()[1].endswith('5.00    7.00')
+    assert row['wait_ms_mean'] == 1.5  # reported as the node says, part of the answer
+    assert table({'ouster': row}).splitlines()[1].endswith('5.00   1.50    7.00')
     # Humble's node cannot tell the transport: both unknown, never a made-up figure
     row = summarize({'ouster': SensorTimes(sent={1.0: 0.0}, answered={1.0: 0.01})}, 1.0)['ouster']
     assert np.isnan(row['transport_ms_mean']) and np.isnan(row['answer_ms_mean'])

@@ -23,6 +23,7 @@ class SensorTimes:
     node_ms_mean: float = float('nan')
     node_ms_max: float = float('nan')
     transport_ms_mean: float = float('nan')  # the cloud's DDS transport to the node (NaN: not known, Humble)
+    wait_ms_mean: float = float('nan')  # from its arrival at the node to its callback (NaN: not known, Humble)
     node_lost: int | None = None  # clouds the node counted lost on the way (its diagnostics), if it says
 
     def latencies_ms(self) -> np.ndarray:
@@ -31,7 +32,8 @@ class SensorTimes:
 
 def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dict]:
     """Per sensor: frames in/out/dropped, output rate, latency statistics, node processing, the
-    clouds' transport to the node and the answer time (the mean latency less that transport)."""
+    clouds' transport to the node, their wait there before the callback, and the answer time (the
+    mean latency less that transport)."""
     report = {}
     for name, times in sensors.items():
         latency = times.latencies_ms()
@@ -47,6 +49,7 @@ def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dic
             'latency_ms': stats,
             'node_processing_ms': {'mean': times.node_ms_mean, 'max': times.node_ms_max},
             'transport_ms_mean': times.transport_ms_mean,
+            'wait_ms_mean': times.wait_ms_mean,
             'answer_ms_mean': stats['mean'] - times.transport_ms_mean,
             'counted_lost_by_node': times.node_lost,
         }
@@ -63,13 +66,13 @@ def unaccounted_drops(report: dict[str, dict]) -> dict[str, int]:
 def table(report: dict[str, dict]) -> str:
     lines = [f"{'sensor':10s} {'in':>6s} {'out':>6s} {'dropped':>8s} {'rate Hz':>8s}   "
              f"{'latency ms: mean':>16s} {'p50':>7s} {'p99':>7s} {'max':>7s}   {'node ms: mean':>13s} {'max':>7s}   "
-             f"{'transport':>9s} {'answer':>7s}"]
+             f"{'transport':>9s} {'wait':>6s} {'answer':>7s}"]
     for name, row in report.items():
         lat, node = row['latency_ms'], row['node_processing_ms']
         lines.append(f"{name:10s} {row['frames_in']:6d} {row['frames_out']:6d} {row['dropped']:8d} "
                      f"{row['output_rate_hz']:8.2f}   {lat['mean']:16.2f} {lat['p50']:7.2f} {lat['p99']:7.2f} "
                      f"{lat['max']:7.2f}   {node['mean']:13.2f} {node['max']:7.2f}   "
-                     f"{row['transport_ms_mean']:9.2f} {row['answer_ms_mean']:7.2f}")
+                     f"{row['transport_ms_mean']:9.2f} {row['wait_ms_mean']:6.2f} {row['answer_ms_mean']:7.2f}")
     shares = [row['node_cpu_percent'] for row in report.values() if 'node_cpu_percent' in row]
     if shares:
         lines.append(f'node process: {shares[0]:.1f} % of one core (its own CPU time while the bag played)')
@@ -81,13 +84,13 @@ def csv_text(report: dict[str, dict]) -> str:
     writer = csv.writer(out)
     writer.writerow(['sensor', 'frames_in', 'frames_out', 'dropped', 'output_rate_hz', 'latency_mean_ms',
                      'latency_p50_ms', 'latency_p99_ms', 'latency_max_ms', 'node_ms_mean', 'node_ms_max',
-                     'transport_ms_mean', 'answer_ms_mean'])
+                     'transport_ms_mean', 'wait_ms_mean', 'answer_ms_mean'])
     for name, row in report.items():
         lat, node = row['latency_ms'], row['node_processing_ms']
         writer.writerow([name, row['frames_in'], row['frames_out'], row['dropped'], f"{row['output_rate_hz']:.3f}",
                          *(f'{lat[k]:.3f}' for k in ('mean', 'p50', 'p99', 'max')),
                          f"{node['mean']:.3f}", f"{node['max']:.3f}", f"{row['transport_ms_mean']:.3f}",
-                         f"{row['answer_ms_mean']:.3f}"])
+                         f"{row['wait_ms_mean']:.3f}", f"{row['answer_ms_mean']:.3f}"])
     return out.getvalue()
 
 

@@ -40,6 +40,7 @@ class SensorMonitor:
     stamps_backwards: int = 0
     largest_jump_back: float = 0.0
     transport_ms: deque = field(default_factory=deque)
+    wait_ms: deque = field(default_factory=deque)  # from arrival at the node to the callback's start
     message_info: bool = True  # whether rclpy hands the callback the publisher's sequence and times
 
     def _push(self, queue: deque, value: float) -> None:
@@ -74,6 +75,11 @@ class SensorMonitor:
 
     def on_transport(self, milliseconds: float) -> None:
         self._push(self.transport_ms, milliseconds)
+
+    def on_wait(self, milliseconds: float) -> None:
+        """How long a cloud waited between arriving at the node and its callback: rclpy taking it
+        into Python, and any cloud processed before it."""
+        self._push(self.wait_ms, milliseconds)
 
     def on_processed(self, elapsed_ms: float, points_in_grid: int, rows_found: int,
                      stages: dict[str, float] | None = None, rows_in_shadow: int = 0,
@@ -140,10 +146,11 @@ class SensorMonitor:
             'stamps_backwards': str(self.stamps_backwards),
             'largest_stamp_jump_back_s': f'{self.largest_jump_back:.3f}',
         })
-        if unknown:
-            values['transport_ms_mean'] = unknown
-        elif self.transport_ms:
-            values['transport_ms_mean'] = f'{sum(self.transport_ms) / len(self.transport_ms):.3f}'
+        for key, recent in (('transport_ms_mean', self.transport_ms), ('wait_ms_mean', self.wait_ms)):
+            if unknown:
+                values[key] = unknown
+            elif recent:
+                values[key] = f'{sum(recent) / len(recent):.3f}'
         for stage, recent in self.stage_ms.items():
             values[f'stage_ms_{stage}'] = f'{sum(recent) / len(recent):.3f}'
         for reason, count in sorted(self.rejected.items()):

@@ -417,12 +417,14 @@ class WindrowCenterlineNode(Node):
     def on_cloud(self, sensor: SensorState, raw: bytes, info: dict | None = None) -> None:
         """One serialized PointCloud2 of ``sensor`` (``info``: rclpy's message info)."""
         started = time.perf_counter()
+        called_ns = time.time_ns()  # the clock of the message info's timestamps
         self.apply_pending()
         sensor.monitor.on_input(time.monotonic())
         if info:
             sensor.monitor.on_sequence(info.get('publication_sequence_number'))
             if info.get('source_timestamp') and info.get('received_timestamp'):
                 sensor.monitor.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
+                sensor.monitor.on_wait((called_ns - info['received_timestamp']) * 1e-6)
         settings = self.settings.for_sensor(sensor.name)  # one frozen snapshot for the whole cloud
         stages: dict[str, float] = {}
         try:

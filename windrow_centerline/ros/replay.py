@@ -186,6 +186,7 @@ class Recorder:
                     self.times[sensor].node_ms_mean = _figure(values.get('processing_ms_mean', 'nan'))
                     self.times[sensor].node_ms_max = _figure(values.get('processing_ms_max', 'nan'))
                     self.times[sensor].transport_ms_mean = _figure(values.get('transport_ms_mean', 'nan'))
+                    self.times[sensor].wait_ms_mean = _figure(values.get('wait_ms_mean', 'nan'))
                     lost = values.get('messages_lost', '')
                     self.times[sensor].node_lost = int(lost) if lost.isdigit() else None
 
