@@ -87,3 +87,14 @@ def test_the_rig_as_tf_static_has_every_joint():
         np.testing.assert_allclose(np.linalg.norm([q.x, q.y, q.z, q.w]), 1.0)
         assert transform.transform.translation.x == joint.origin.translation[0]
     bagwrite.TYPESTORE.serialize_cdr(message, 'tf2_msgs/msg/TFMessage')  # a message the bags take
+
+
+@pytest.mark.parametrize('n', [2, 3, 5, 14])
+def test_path_headings_are_np_gradients_numbers(n):
+    """A pose faces along the line as np.gradient of its points gives it, to the bit."""
+    rng = np.random.default_rng(n)
+    for _ in range(50):
+        points = rng.normal(size=(n, 3)) * rng.uniform(0.01, 100.0)
+        want = np.arctan2(np.gradient(points[:, 1]), np.gradient(points[:, 0]))
+        assert np.array_equal(messages.line_yaw(points), want)
+    assert messages.line_yaw(np.zeros((1, 3))).tolist() == [np.pi / 2]  # a single point faces forward
