@@ -474,13 +474,12 @@ class WindrowCenterlineNode(Node):
         sensor.latest_stamp = cloud.stamp
         self.publish_agreement()
         self.publish_guidance(processed.follow, header)
-        published = time.perf_counter()
-        stages['publish'] = (published - core_done) * 1e3
+        stages['publish'] = (time.perf_counter() - core_done) * 1e3
         # once a period a ground fit of this cloud for the mount check (a few ms): after the
         # outputs, so the line never waits for it
         try:
             self.mount_check.on_cloud(sensor.name, cloud.stamp, points, transform, centerline, settings)
-        except Exception as err:  # noqa: BLE001 - a diagnostic's failure must not cost the next cloud
+        except Exception as err:  # noqa: BLE001 - a diagnostic's failure must not cost a cloud already answered
             self.get_logger().error(f'{sensor.name}: mount check skipped: {type(err).__name__}: {err}',
                                     throttle_duration_sec=_LOG_THROTTLE_S)
         finished = time.perf_counter()
