@@ -11,6 +11,7 @@ import pytest
 from reference_port import reference_centerline
 
 from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection import fit as fit_module, ground as ground_module
 from windrow_centerline.detection.detector import detect, shadowed_rows, with_neighbours
 from windrow_centerline.detection.fit import MAX_RELATIVE_NOISE, fit_line, moving_average, robust_polyfit
 from windrow_centerline.detection.grid import build_grid, region_points
@@ -552,6 +553,47 @@ def test_robust_fit_solves_as_least_squares_and_survives_rows_at_one_position(de
     # every row at one forward position: the normal equations are singular, the minimum-norm answer
     flat = robust_polyfit(np.full(5, 6.5), np.full(5, 0.2), degree)
     assert np.all(np.isfinite(flat)) and np.polyval(flat, 6.5) == pytest.approx(0.2)
+
+
+def _counting(monkeypatch, module, name: str) -> list:
+    """Calls of ``module.name`` from now on, one entry each."""
+    calls, real = [], getattr(module, name)
+    monkeypatch.setattr(module, name, lambda *args, **kwargs: calls.append(1) or real(*args, **kwargs))
+    return calls
+
+
+@pytest.mark.parametrize('bad_row', [False, True])
+def test_robust_fit_stops_once_its_weights_repeat(monkeypatch, bad_row):
+    # Weights that repeat give the same coefficients again, so the fit stops there: its answer
+    # is that of every iteration run (np.array_equal never true runs them all).
+    rng = np.random.default_rng(5)
+    x = np.linspace(4.5, 9.5, 8)
+    y = 0.1 + 0.02 * x + rng.normal(0, 0.005, x.size)
+    y[3] += 0.3 if bad_row else 0.0
+    fits = _counting(monkeypatch, fit_module, '_weighted_polyfit')
+    stopped = robust_polyfit(x, y, 2, iterations=6)
+    n_stopped = len(fits)
+    monkeypatch.setattr(np, 'array_equal', lambda *args, **kwargs: False)
+    every = robust_polyfit(x, y, 2, iterations=6)
+    np.testing.assert_array_equal(stopped, every)
+    assert len(fits) - n_stopped == 7
+    # clean rows keep the first fit's weights (all 1): one fit; a bad row's weight moves with every fit
+    assert n_stopped == (7 if bad_row else 1)
+
+
+def test_ground_refits_stop_once_their_cells_repeat(monkeypatch):
+    # The same lowest cells give the same lines again, so the refits stop there: the ground is
+    # that of every refit run.
+    scene = RidgeScene(offset=0.2, cross_slope=0.04)
+    grid = build_grid(region_points(scene.lattice(0.05, 0.05).astype(np.float32), IDENTITY, POINTS), POINTS)
+    usable, cells = grid.counts >= POINTS.min_points_per_cell, POINTS.lateral_centres
+    lines = _counting(monkeypatch, ground_module, '_row_lines')
+    stopped = ground_module.row_ground(grid.heights, usable, cells, refits=4)
+    n_stopped = len(lines)
+    monkeypatch.setattr(np, 'array_equal', lambda *args, **kwargs: False)
+    every = ground_module.row_ground(grid.heights, usable, cells, refits=4)
+    np.testing.assert_array_equal(stopped, every)
+    assert len(lines) - n_stopped == 5 and n_stopped < 5
 
 
 def test_settings_sharing_a_clouds_first_pass_give_what_each_gives_alone():

@@ -50,7 +50,11 @@ def test_a_pcd_file_timed_beside_the_reference(real_dir, tmp_path, program):
             assert stage not in figures
             continue
         assert 0 < figures[stage]['median_ms'] <= figures[stage]['p90_ms'], (stage, figures[stage])
-    assert figures['ratio_to_reference']['core'] > 0 and figures['ratio_to_reference']['paper'] > 0
+    ratio = figures['ratio_to_reference']
+    assert ratio['core'] > 0 and ratio['paper'] > 0
+    # less the centroid stage (its time is in every run): below the whole core, and printed
+    assert 0 < ratio['core_without_centroid'] < ratio['core'] and 0 < ratio['paper_without_centroid'] < ratio['paper']
+    assert 'The core less its centroid stage' in result.stdout
     # the paper settings and the reference are one method: the same line on the real frame
     assert figures['reference_agrees_m'] < 1e-6
 

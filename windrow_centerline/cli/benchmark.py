@@ -12,7 +12,8 @@ check, once a second, not in the core. A stereo frame is timed as the default se
 lent the ground of the LiDAR frame of the same scene (stereo_ground_model lidar_rows).
 'paper' is the core with the paper's settings; 'C++' the reference core (reference_core.cpp),
 timed inside its own process. Each is timed in rounds taken in turn, so a machine that slows
-down in between slows all of them alike.
+down in between slows all of them alike. A second table gives each core less its centroid stage
+over the C++ core: the part no faster centroid stage could take away.
 """
 
 from __future__ import annotations
@@ -48,6 +49,8 @@ if TYPE_CHECKING:  # rclpy and the node are imported once the DDS environment is
 
 STAGES = ('decode', 'transform', 'filter', 'grid', 'centroid', 'ridge', 'messages')
 COLUMNS = (*STAGES, 'core', 'callback', 'mount_check', 'paper', 'C++')
+# over the C++ core, paired per round: the cores, and each less its centroid stage
+RATIOS = ('core', 'paper', 'core_without_centroid', 'paper_without_centroid')
 
 
 @dataclass(frozen=True)
@@ -233,6 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in chosen))))
     lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
     per_round = max(1, args.repeats // args.rounds)
+    floors = []  # per frame: the core less its centroid stage over the C++ core
     print(f'{per_round * args.rounds} repeats in {args.rounds} rounds; milliseconds, median / p90; '
           f'C++: the reference core -O2 ({why_not or "built here"})\n')
     print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in COLUMNS) + f"{'core/C++':>10s}{'paper/C++':>10s}")
@@ -255,6 +259,9 @@ def main(argv: list[str] | None = None) -> int:
             if program is not None:
                 reference = reference_core.run(program, points, transform, paper, per_round)
                 samples.setdefault('C++', []).extend(reference.times_ms)
+        # each run's core less its centroid stage: what no faster centroid stage could take away
+        samples['core_without_centroid'] = list(np.subtract(samples['core'], samples['centroid']))
+        samples['paper_without_centroid'] = list(np.subtract(samples['paper core'], samples['paper centroid']))
         samples['paper'] = samples.pop('paper core')
         samples = {k: v for k, v in samples.items() if not k.startswith('paper ')}
         node = time_callback(samples, frame, raw, node_overrides(values, frame.sensor),
@@ -267,11 +274,15 @@ def main(argv: list[str] | None = None) -> int:
         line = ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' if s in figures else f"{'-':>14s}" for s in COLUMNS)
         if reference is not None:
             # the ratios per round, so a change of the machine's pace between rounds cancels out
-            ratio = {key: _paired_ratio(samples[key], samples['C++'], args.rounds) for key in ('core', 'paper')}
+            ratio = {key: _paired_ratio(samples[key], samples['C++'], args.rounds) for key in RATIOS}
             results[name]['ratio_to_reference'] = ratio
             results[name]['reference_agrees_m'] = _agreement(paper_pipeline, frame, raw, transform, reference)
             line += f"{ratio['core']:9.2f}x{ratio['paper']:9.2f}x"
+            floors.append(f"{name:32s}{ratio['core_without_centroid']:12.2f}x{ratio['paper_without_centroid']:12.2f}x")
         print(f'{name:32s}' + line)
+    if floors:
+        print('\nThe core less its centroid stage, over the C++ core (what a faster centroid stage leaves)\n'
+              f"{'frame':32s}{'defaults':>13s}{'paper':>13s}", *floors, sep='\n')
     rclpy.try_shutdown()
     if program is None:
         print(f'\nC++ reference: {why_not}')

@@ -70,11 +70,16 @@ def robust_polyfit(x: np.ndarray, y: np.ndarray, degree: int, iterations: int = 
     relative = np.ones_like(y) if noise is None else noise
     prior = 1.0 / relative**2
     coefficients = _weighted_polyfit(x, y, degree, prior)
+    weights = np.ones_like(y)  # the first fit's
     for _ in range(iterations):
         residual = (y - _polyval(coefficients, x)) / relative
         scale = 1.4826 * _median(np.abs(residual - _median(residual)))
         limit = 1.345 * max(scale, 0.01)  # 1 cm floor: no reweighting below sensor noise
-        weights = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
+        reweighted = np.where(np.abs(residual) <= limit, 1.0, limit / np.maximum(np.abs(residual), 1e-12))
+        # the same weights give the same coefficients again: so would every iteration after
+        if np.array_equal(reweighted, weights):
+            break
+        weights = reweighted
         coefficients = _weighted_polyfit(x, y, degree, prior * weights)
     return coefficients
 

@@ -76,7 +76,11 @@ def row_ground(heights: np.ndarray, usable: np.ndarray, cell_lateral: np.ndarray
     ground = fit(chosen)
     for _ in range(refits):
         residual = heights - ground
-        chosen = usable & (residual <= _row_median(np.where(usable, residual, np.nan))[:, None])
+        lowest = usable & (residual <= _row_median(np.where(usable, residual, np.nan))[:, None])
+        # the same cells give the same lines again: so would every refit after
+        if np.array_equal(lowest, chosen):
+            break
+        chosen = lowest
         ground = fit(chosen)
     return ground
 
