@@ -236,7 +236,6 @@ def main(argv: list[str] | None = None) -> int:
     sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in chosen))))
     lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
     per_round = max(1, args.repeats // args.rounds)
-    floors = []  # per frame: the core less its centroid stage over the C++ core
     print(f'{per_round * args.rounds} repeats in {args.rounds} rounds; milliseconds, median / p90; '
           f'C++: the reference core -O2 ({why_not or "built here"})\n')
     print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in COLUMNS) + f"{'core/C++':>10s}{'paper/C++':>10s}")
@@ -278,11 +277,14 @@ def main(argv: list[str] | None = None) -> int:
             results[name]['ratio_to_reference'] = ratio
             results[name]['reference_agrees_m'] = _agreement(paper_pipeline, frame, raw, transform, reference)
             line += f"{ratio['core']:9.2f}x{ratio['paper']:9.2f}x"
-            floors.append(f"{name:32s}{ratio['core_without_centroid']:12.2f}x{ratio['paper_without_centroid']:12.2f}x")
         print(f'{name:32s}' + line)
-    if floors:
+    ratios = {name: figures['ratio_to_reference'] for name, figures in results.items()
+              if 'ratio_to_reference' in figures}
+    if ratios:
         print('\nThe core less its centroid stage, over the C++ core (what a faster centroid stage leaves)\n'
-              f"{'frame':32s}{'defaults':>13s}{'paper':>13s}", *floors, sep='\n')
+              f"{'frame':32s}{'defaults':>13s}{'paper':>13s}")
+        for name, ratio in ratios.items():
+            print(f"{name:32s}{ratio['core_without_centroid']:12.2f}x{ratio['paper_without_centroid']:12.2f}x")
     rclpy.try_shutdown()
     if program is None:
         print(f'\nC++ reference: {why_not}')
