@@ -25,15 +25,15 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'windrow_centerline_node = windrow_centerline.cli.node:main',
+            'windrow_centerline_node = windrow_centerline.cli.run_node:main',
             'windrow_centerline_demo = windrow_centerline.cli.demo:main',
-            'windrow_centerline_params = windrow_centerline.cli.params:main',
+            'windrow_centerline_params = windrow_centerline.cli.params_files:main',
             'windrow_centerline_benchmark = windrow_centerline.cli.benchmark:main',
             'windrow_centerline_replay = windrow_centerline.cli.replay:main',
             'windrow_centerline_make_slice = windrow_centerline.cli.make_slice:main',
             'windrow_centerline_pack_real = windrow_centerline.cli.pack_real:main',
             'windrow_centerline_accuracy = windrow_centerline.cli.accuracy:main',
-            'windrow_centerline_guidance = windrow_centerline.cli.guidance:main',
+            'windrow_centerline_guidance = windrow_centerline.cli.guidance_report:main',
             'windrow_centerline_eval = windrow_centerline.cli.evaluate:main',
             'windrow_centerline_soak = windrow_centerline.cli.soak:main',
             'windrow_centerline_calibrate = windrow_centerline.cli.calibrate:main',

@@ -1,4 +1,5 @@
-"""The package's layers: each imports only the layers below it, and the core needs no ROS."""
+"""The package's layers: each imports only the layers it stands on, the node none of the offline
+tools, and the core needs no ROS."""
 
 from __future__ import annotations
 
@@ -10,8 +11,21 @@ import sys
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / 'windrow_centerline'
-# bottom up; a module may import its own layer and those before it
-LAYERS = ('foundation', 'io', 'detection', 'guidance', 'sim', 'evaluation', 'ros', 'cli')
+# Each layer and the layers it may import besides its own (docs/architecture.md). The node (ros)
+# stands on the core alone: nothing of the simulator, the evaluation or the tools runs on the tractor.
+CORE_LAYERS = ('foundation', 'io', 'detection', 'guidance')
+MAY_IMPORT = {
+    'foundation': (),
+    'io': ('foundation',),
+    'detection': ('foundation', 'io'),
+    'guidance': ('foundation', 'io', 'detection'),
+    'sim': ('foundation', 'io'),
+    'evaluation': (*CORE_LAYERS, 'sim'),
+    'ros': CORE_LAYERS,
+    'ros_tools': (*CORE_LAYERS, 'sim', 'evaluation', 'ros'),
+    'cli': (*CORE_LAYERS, 'sim', 'evaluation', 'ros', 'ros_tools'),
+}
+LAYERS = tuple(MAY_IMPORT)
 SUBPACKAGES = set(LAYERS[1:])
 
 
@@ -38,28 +52,44 @@ def module_name(path: Path) -> str:
     return '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
 
 
-def test_every_import_goes_to_the_same_layer_or_one_below():
-    upward = []
-    for path in sorted(PACKAGE.rglob('*.py')):
-        mine = LAYERS.index(layer_of(module_name(path)))
-        for imported in imports_of(path):
-            if LAYERS.index(layer_of(imported)) > mine:
-                upward.append(f'{module_name(path)} imports {imported}')
-    assert not upward, '\n'.join(upward)
+def allowed(importer: str, imported: str) -> bool:
+    mine, theirs = layer_of(importer), layer_of(imported)
+    return theirs == mine or theirs in MAY_IMPORT[mine]
 
 
-def test_the_layer_check_sees_an_upward_import(tmp_path):
-    # the check above must be able to fail: a detection module importing the ROS glue is caught
+def test_every_import_goes_to_a_layer_it_may_import():
+    wrong = [f'{module_name(path)} imports {imported}' for path in sorted(PACKAGE.rglob('*.py'))
+             for imported in sorted(imports_of(path)) if not allowed(module_name(path), imported)]
+    assert not wrong, '\n'.join(wrong)
+
+
+def test_every_module_name_is_unique_in_the_package():
+    # one name, one thing: a module is found by its name alone (a package's folder counts as one)
+    names: dict[str, list[str]] = {}
+    for path in sorted(PACKAGE.rglob('*')):
+        if path.name == '__init__.py' or '__pycache__' in path.parts or not (path.suffix == '.py' or path.is_dir()):
+            continue
+        names.setdefault(path.stem, []).append(str(path.relative_to(PACKAGE)))
+    assert {name: where for name, where in names.items() if len(where) > 1} == {}
+
+
+def test_the_layer_check_sees_a_wrong_import(tmp_path):
+    # the check above must be able to fail: a detection module importing the ROS glue is caught,
+    # and so is the node importing the simulator (as its warm-up once did)
     fake = tmp_path / 'bad.py'
     fake.write_text('def f():\n    from windrow_centerline.ros.node import WindrowCenterlineNode\n')
     assert imports_of(fake) == {'windrow_centerline.ros.node'}
-    assert LAYERS.index(layer_of('windrow_centerline.ros.node')) > LAYERS.index('detection')
+    assert not allowed('windrow_centerline.detection.grid', 'windrow_centerline.ros.node')
+    assert not allowed('windrow_centerline.ros.node', 'windrow_centerline.sim.synthetic')
+    assert not allowed('windrow_centerline.ros.node', 'windrow_centerline.evaluation.hil')
+    assert allowed('windrow_centerline.ros_tools.bag_replay', 'windrow_centerline.evaluation.hil')
 
 
 CORE = ('windrow_centerline.detection.detector', 'windrow_centerline.detection.lending',
         'windrow_centerline.detection.agreement', 'windrow_centerline.guidance.pipeline',
         'windrow_centerline.io.cloud', 'windrow_centerline.io.cdr', 'windrow_centerline.io.pcd',
-        'windrow_centerline.io.urdf', 'windrow_centerline.evaluation.metrics', 'windrow_centerline.params')
+        'windrow_centerline.io.urdf', 'windrow_centerline.evaluation.metrics', 'windrow_centerline.params',
+        'windrow_centerline.settings')
 
 
 @pytest.mark.parametrize('heavy', ['rclpy', 'rosbags', 'matplotlib'])

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from windrow_centerline import params, topics
+from windrow_centerline.settings import GuidanceSettings
 from windrow_centerline.errors import SettingsError
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 
 def test_defaults_are_the_reference_nodes():
@@ -108,7 +109,7 @@ def test_the_table_file_gives_the_settings_their_fields():
     from dataclasses import fields  # noqa: PLC0415
 
     detector = {f.name for f in fields(DetectorSettings)}
-    guidance = {f.name for f in fields(params.GuidanceSettings)}
+    guidance = {f.name for f in fields(GuidanceSettings)}
     # not parameters: the per sensor filters, and what for_sensor sets
     assert detector == {s.name for s in params.PARAMETERS if s.detector} | {'filters', 'stereo', 'cloud_filter'}
     assert not DetectorSettings.from_values({'stereo': True}).stereo  # not a parameter: values do not set it

@@ -19,3 +19,7 @@ class SettingsError(WindrowError):
 
 class CalibrationError(WindrowError):
     """Clouds from which no mount correction can be estimated, or a rig it cannot be written to."""
+
+
+class StartupError(WindrowError):
+    """Configuration that keeps the node from starting; the message says what to fix."""

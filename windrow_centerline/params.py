@@ -1,19 +1,19 @@
-"""The one table of the node's parameters, and the frozen settings the detector runs with.
+"""The one table of the node's parameters (``parameters.yaml`` beside this file), each value's
+check, and what is generated from the table.
 
-PARAMETERS is read from ``parameters.yaml`` beside this file (the declarative table); the node
-declares its parameters from it, and ``config/windrow_centerline*.yaml`` and the table in
-``docs/parameters.md`` are generated from it (``make params``); a test checks they still match.
+The node declares its parameters from PARAMETERS. Generated from the table by ``make params``,
+and checked by a test to match it: ``config/windrow_centerline*.yaml``, the table in
+``docs/parameters.md`` and the settings classes' fields (``settings_fields.py``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, make_dataclass, replace
-import functools
+from dataclasses import dataclass, replace
 import math
 from pathlib import Path
+import textwrap
 from typing import Any, Iterable, Mapping
 
-import numpy as np
 import yaml
 
 from windrow_centerline import topics
@@ -124,7 +124,7 @@ class CloudFilter:
         for spec in SENSOR_PARAMETERS:
             name = f'{sensor}.{spec.name}'
             got[spec.name] = values.get(name, sensor_default(spec, stereo))
-            _check_value(replace(spec, name=name), got[spec.name])
+            check_value(replace(spec, name=name), got[spec.name])
         return cls(**{key: got[name] for name, key in FILTER_PARAMETERS.items()})
 
 
@@ -133,188 +133,7 @@ FILTER_PARAMETERS = {'filter': 'enabled', 'filter_voxel': 'voxel', 'filter_min_p
                      'filter_max_range': 'max_range'}
 
 
-class _Settings:
-    """A frozen group of parameters from the table: each value checked against its spec."""
-
-    def _check_each(self) -> None:
-        for item in fields(self):  # type: ignore[arg-type]
-            if item.name not in SPECS:
-                continue  # not a parameter (DetectorSettings.stereo)
-            spec, value = SPECS[item.name], getattr(self, item.name)
-            if spec.type == 'string_array' and isinstance(value, list):  # a ROS string array; frozen: a tuple
-                value = tuple(value)
-                object.__setattr__(self, item.name, value)
-            _check_value(spec, value)  # a lone string is refused here
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]):  # noqa: ANN206 - the subclass
-        """Settings from parameter values; names not in this group are ignored."""
-        names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
-        return cls(**{k: v for k, v in values.items() if k in names})
-
-
-class _AlongAxis:
-    """A grid figure along the lateral or the forward direction: the x_* or the y_* parameter,
-    whichever target-frame axis that direction is (forward_axis)."""
-
-    def __init__(self, direction: str, figure: str) -> None:
-        self.lateral, self.figure = direction == 'lateral', figure
-
-    def __set_name__(self, owner: type, name: str) -> None:
-        self.name = name
-
-    def __get__(self, settings: DetectorSettings | None, owner: type | None = None) -> Any:
-        if settings is None:
-            return self
-        on_x = self.lateral == (settings.forward_axis == 'y')
-        value = getattr(settings, ('x_' if on_x else 'y_') + self.figure)
-        settings.__dict__[self.name] = value  # kept: the detector asks dozens of times per cloud
-        return value
-
-
-class _DetectorRules(_Settings):
-    """What DetectorSettings checks and derives beyond its fields (which come from the table)."""
-
-    def __post_init__(self) -> None:
-        self._check_each()
-        if self.x_min >= self.x_max:
-            msg = f'x_min ({self.x_min}) must be less than x_max ({self.x_max})'
-            raise SettingsError(msg)
-        if self.y_min >= self.y_max:
-            msg = f'y_min ({self.y_min}) must be less than y_max ({self.y_max})'
-            raise SettingsError(msg)
-        if self.lateral_cells * self.forward_cells > MAX_GRID_CELLS:
-            msg = (
-                f'grid of {self.lateral_cells} x {self.forward_cells} cells is over '
-                f'{MAX_GRID_CELLS}: raise x_grid_resolution / y_grid_resolution'
-            )
-            raise SettingsError(msg)
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> DetectorSettings:
-        """Settings from parameter values, with the filters of the sensors that ``values`` gives
-        any ``<sensor>.filter*`` of (the others: their defaults); other names are ignored."""
-        names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
-        chosen = {k: v for k, v in values.items() if k in names}
-        stereo = values.get('stereo_sensors', SPECS['stereo_sensors'].default)
-        given = sorted({name.rpartition('.')[0] for name in values if sensor_spec(name) is not None})
-        filters = tuple((sensor, CloudFilter.for_sensor(sensor, sensor in stereo, values)) for sensor in given)
-        return cls(**chosen, filters=filters)
-
-    @classmethod
-    def paper(cls, **changes: Any) -> DetectorSettings:
-        """The paper's and reference node's method exactly (no cloud filter on the default
-        sensors), with ``changes``."""
-        sensors = dict.fromkeys((*SPECS['sensors'].default, *SPECS['stereo_sensors'].default))
-        values = {f'{sensor}.{name}': value for sensor in sensors for name, value in PAPER_SENSOR_VALUES.items()}
-        filters = tuple((sensor, CloudFilter.for_sensor(sensor, True, values)) for sensor in sensors)
-        return cls(**{**PAPER_VALUES, 'filters': filters, **changes})
-
-    def for_sensor(self, sensor: str) -> DetectorSettings:
-        """The settings the clouds of ``sensor`` are detected with: for a stereo sensor,
-        ground_model is stereo_ground_model and ``stereo`` is set (its rows' noise grows with range);
-        ``cloud_filter`` is the sensor's filter (``filters``, else its default), None when off."""
-        return _sensor_settings(self, sensor)
-
-    def filter_of(self, sensor: str) -> CloudFilter:
-        """The filter ``sensor``'s clouds get (on or off): from ``filters``, else the default."""
-        given = dict(self.filters).get(sensor)
-        return given if given is not None else CloudFilter.for_sensor(sensor, sensor in self.stereo_sensors)
-
-    # The grid in (lateral, forward) terms, whichever target axis is forward.
-    lateral_min = _AlongAxis('lateral', 'min')
-    lateral_max = _AlongAxis('lateral', 'max')
-    lateral_resolution = _AlongAxis('lateral', 'grid_resolution')
-    forward_min = _AlongAxis('forward', 'min')
-    forward_max = _AlongAxis('forward', 'max')
-    forward_resolution = _AlongAxis('forward', 'grid_resolution')
-
-    @functools.cached_property
-    def lateral_axis_index(self) -> int:
-        """The lateral axis of the target frame: 0 (x) or 1 (y); the forward one is the other."""
-        return 0 if self.forward_axis == 'y' else 1
-
-    @functools.cached_property
-    def forward_axis_index(self) -> int:
-        return 1 - self.lateral_axis_index
-
-    # The reference node sizes the grid as floor(span / resolution) + 1 cells; the last
-    # cell only catches points exactly on the upper bound. Kept for identical numbers.
-    @functools.cached_property
-    def lateral_cells(self) -> int:
-        return int((self.lateral_max - self.lateral_min) / self.lateral_resolution) + 1
-
-    @functools.cached_property
-    def forward_cells(self) -> int:
-        return int((self.forward_max - self.forward_min) / self.forward_resolution) + 1
-
-    # Computed once per settings object (the detector asks per cloud), read-only since shared.
-    @functools.cached_property
-    def row_centres(self) -> np.ndarray:
-        """Forward position [m] of each grid row's centre."""
-        return _read_only(self.forward_min + (np.arange(self.forward_cells) + 0.5) * self.forward_resolution)
-
-    @functools.cached_property
-    def lateral_centres(self) -> np.ndarray:
-        """Lateral position [m] of each grid column's centre."""
-        return _read_only(self.lateral_min + (np.arange(self.lateral_cells) + 0.5) * self.lateral_resolution)
-
-    @functools.cached_property
-    def ridge_radius(self) -> float:
-        return min(self.x_grid_resolution, self.y_grid_resolution) * 0.7
-
-
-_PYTHON_TYPES = {'double': float, 'integer': int, 'bool': bool, 'string': str, 'string_array': tuple}
-
-
-def _settings_class(name: str, rules: type, member: str, doc: str, extra: tuple = ()) -> type:
-    """A frozen dataclass of the table's parameters that ``member`` ('detector' or 'guidance')
-    marks, defaults from the table, then the ``extra`` fields (not parameters); ``rules`` gives the
-    checks beyond each value's."""
-    members = [(spec.name, _PYTHON_TYPES[spec.type],
-                field(default=tuple(spec.default) if spec.type == 'string_array' else spec.default))
-               for spec in PARAMETERS if getattr(spec, member)] + list(extra)
-    made = make_dataclass(name, members, bases=(rules,), frozen=True, namespace={'__doc__': doc})
-    made.__module__ = __name__  # so pickle finds it (the worker processes of the offline tools)
-    return made
-
-
-# Not parameters: the sensors' filters given by <sensor>.filter* ((sensor, CloudFilter) pairs); and
-# what for_sensor sets: whether the sensor is stereo (stereo_sensors), its filter (None: off).
-_SENSOR_FIELDS = (('filters', tuple, field(default=())), ('stereo', bool, field(default=False)),
-                  ('cloud_filter', Any, field(default=None)))
-DetectorSettings = _settings_class('DetectorSettings', _DetectorRules, 'detector',
-                                   'Everything the detector needs, validated as a whole; build a new one to change it.',
-                                   _SENSOR_FIELDS)
-
-
-def _read_only(values: np.ndarray) -> np.ndarray:
-    values.setflags(write=False)
-    return values
-
-
-@functools.lru_cache(maxsize=1024)
-def _sensor_settings(settings: DetectorSettings, sensor: str) -> DetectorSettings:
-    # cached: the node asks per cloud, and building settings validates every field
-    stereo = sensor in settings.stereo_sensors
-    ground_model = settings.stereo_ground_model if stereo else settings.ground_model
-    cloud_filter = settings.filter_of(sensor)
-    cloud_filter = cloud_filter if cloud_filter.enabled else None
-    if (stereo, ground_model, cloud_filter) == (settings.stereo, settings.ground_model, settings.cloud_filter):
-        return settings
-    return replace(settings, ground_model=ground_model, stereo=stereo, cloud_filter=cloud_filter)
-
-
-class _GuidanceRules(_Settings):
-    def __post_init__(self) -> None:
-        self._check_each()
-
-
-GuidanceSettings = _settings_class('GuidanceSettings', _GuidanceRules, 'guidance',
-                                   'Fusion, tracking, look-ahead and windrow-state parameters, validated as a whole.')
-
-
-def _check_value(spec: ParamSpec, value: Any) -> None:
+def check_value(spec: ParamSpec, value: Any) -> None:
     """Type, range and choice check of one value, with a message naming the parameter."""
     kinds = {'double': (int, float), 'integer': (int,), 'bool': (bool,), 'string': (str,)}
     if spec.type == 'string_array' and not (isinstance(value, (list, tuple)) and all(isinstance(v, str) for v in value)):
@@ -341,10 +160,10 @@ def _check_value(spec: ParamSpec, value: Any) -> None:
 
 
 def check_parameter(name: str, value: Any) -> None:
-    """Validate one node parameter value on its own (cross-checks are DetectorSettings')."""
+    """Validate one node parameter value on its own (cross-checks are the settings classes')."""
     spec = SPECS.get(name) or sensor_spec(name)
     if spec is not None:
-        _check_value(spec, value)
+        check_value(spec, value)
     elif name.endswith('.input_topic') and (not isinstance(value, str) or not value):
         msg = f'{name} must be a non-empty topic name, got {value!r}'
         raise SettingsError(msg)
@@ -435,3 +254,31 @@ def markdown_table() -> str:
                             + ', others: `/<sensor>/points` |  | no | PointCloud2 input topic of each sensor. |')
         out.append('\n'.join(rows))
     return '\n\n'.join(out) + '\n'
+
+
+# The settings classes' fields, one per parameter that ``applies`` to them (settings_fields.py).
+SETTINGS_FIELDS = (('DetectorFields', 'detector', 'The detector'), ('GuidanceFields', 'guidance', 'The guidance'))
+_PYTHON_TYPES = {'double': 'float', 'integer': 'int', 'bool': 'bool', 'string': 'str', 'string_array': 'tuple[str, ...]'}
+
+
+def _python_default(spec: ParamSpec) -> str:
+    return repr(tuple(spec.default) if spec.type == 'string_array' else spec.default)
+
+
+def settings_fields_source() -> str:
+    """settings_fields.py: a frozen dataclass per settings class, a typed field per parameter
+    with the table's default and description (what generate_parameter_library writes for C++)."""
+    out = ['# Generated from parameters.yaml by `make params` (windrow_centerline_params --format settings).',
+           '# Do not edit: change the table, then regenerate; a test fails while this file is stale.',
+           '"""The typed fields of the settings classes (settings.py adds their checks), one per parameter."""',
+           '', 'from __future__ import annotations', '', 'from dataclasses import dataclass']
+    for name, member, what in SETTINGS_FIELDS:
+        out += ['', '', '@dataclass(frozen=True)', f'class {name}:',
+                f'    """{what} parameters of the table (parameters.yaml), with their defaults."""', '']
+        for spec in (s for s in PARAMETERS if getattr(s, member)):
+            text = spec.description.replace('\\', '\\\\').replace('"', '\\"')
+            if spec.choices:
+                text += f" One of: {', '.join(spec.choices)}."
+            out += [f'    {spec.name}: {_PYTHON_TYPES[spec.type]} = {_python_default(spec)}',
+                    *textwrap.wrap(f'"""{text}"""', 116, initial_indent='    ', subsequent_indent='    ')]
+    return '\n'.join(out) + '\n'

@@ -9,11 +9,12 @@ import pytest
 from windrow_centerline.detection.cloud_filter import filter_region, isolated
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.grid import region_points
-from windrow_centerline.evaluation.accuracy import scenario_frame_errors
+from windrow_centerline.evaluation.settings_accuracy import scenario_frame_errors
 from windrow_centerline.evaluation.metrics import FrameErrors
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import FLOAT32, UINT32, CloudLayout, Field, alpha_view, encode_points, xyz_view
-from windrow_centerline.params import CloudFilter, DetectorSettings
+from windrow_centerline.params import CloudFilter
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import zed_cloud
 
@@ -82,9 +83,9 @@ def test_a_cloud_that_came_filtered_is_left_as_it_is():
     # (15 cm voxels, 2 points, in the sensor's frame as that filter ran) that is a no-op on the line
     from windrow_centerline.io.urdf import load_urdf  # noqa: PLC0415
     from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
-    from windrow_centerline.sim.frames import sensor_frame, zed_model_for  # noqa: PLC0415
+    from windrow_centerline.sim.frames import sensor_cloud, zed_model_for  # noqa: PLC0415
 
-    layout, data = sensor_frame(build('straight', 2.0, seed=3), 'zed', 1.0, model=zed_model_for(60_000))
+    layout, data = sensor_cloud(build('straight', 2.0, seed=3), 'zed', 1.0, model=zed_model_for(60_000))
     mount = load_urdf(config_file(DEFAULT_URDF)).transform('base_link', 'zed_left_camera_frame')
     default = DetectorSettings().for_sensor('zed')
     dataset = DetectorSettings.from_values({'zed.filter_voxel': 0.15, 'zed.filter_min_points': 2}).for_sensor('zed')

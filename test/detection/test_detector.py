@@ -20,7 +20,7 @@ from windrow_centerline.detection.lending import LEND_MAX_AGE, GroundLender
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import xyz_view
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud, to_vehicle_axes
 
 IDENTITY = RigidTransform.identity()

@@ -18,7 +18,7 @@ from windrow_centerline.detection.mount_correction import (
     pair_correction,
 )
 from windrow_centerline.geometry import RigidTransform, rodrigues, rotation_vector
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 SETTINGS = DetectorSettings()  # Vario base_link: x lateral, y forward
 AXES = (0, 1)

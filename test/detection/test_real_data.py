@@ -10,7 +10,7 @@ from windrow_centerline.detection.grid import region_points
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 FRAMES = {'ouster': ('ouster_frame_000.pcd', 'os_sensor', 34_603),
           'zed': ('zed2i_frame_000.pcd', 'zed_left_camera_frame', 65_390)}

@@ -26,7 +26,7 @@ from windrow_centerline.io.bagread import BagCloud
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf, parse_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import build

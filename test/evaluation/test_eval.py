@@ -33,7 +33,7 @@ from windrow_centerline.evaluation.metrics import (
     seed_squares,
     target_verdict,
 )
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 ROWS = (4.5, 5.5, 6.5, 7.5, 8.5, 9.5)
 

@@ -16,7 +16,8 @@ import pytest
 from windrow_centerline.evaluation.bags import agreement_summary, bag_lines, section_summary, truth_summary
 from windrow_centerline.evaluation.sweep import Chunk, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.io.bagread import bag_extent
-from windrow_centerline.params import PAPER_VALUES, DetectorSettings
+from windrow_centerline.params import PAPER_VALUES
+from windrow_centerline.settings import DetectorSettings
 
 COMBOS = [{}, dict(PAPER_VALUES), {'height_threshold_percentile': 0.6, 'min_ridge_height': 0.2}]
 

@@ -11,13 +11,13 @@ import pytest
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import detect
-from windrow_centerline.evaluation.guidance import follow, guidance_summary, scenario_frames
+from windrow_centerline.evaluation.guidance_truth import follow, guidance_summary, scenario_frames
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import DETECTED, LOST, UNCERTAIN, Follower, WindrowState, lookahead
+from windrow_centerline.guidance.follower import DETECTED, LOST, UNCERTAIN, Follower, GridRows, WindrowState, lookahead
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.guidance.fusion import fuse
 from windrow_centerline.guidance.tracking import LineTracker
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import RidgeScene
 
@@ -137,7 +137,7 @@ def test_stubble_field_gives_no_line_where_the_paper_makes_one_up():
 
 def test_follower_with_one_sensor_going_quiet():
     settings = GuidanceSettings(stale_after=0.3)
-    follower = Follower(['ouster', 'zed'], DetectorSettings(), settings)
+    follower = Follower(['ouster', 'zed'], GridRows.of(DetectorSettings()), settings)
     for k in range(5):
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
         result = follower.on_line('zed', line(0.2), 0.1 * k + 0.05, 0.1 * k + 0.05)
@@ -153,7 +153,7 @@ def test_follower_with_one_sensor_going_quiet():
 
 
 def test_rows_in_shadow_do_not_reach_the_track():
-    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings())
+    follower = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings())
     for k in range(5):
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
     hidden = line(0.1)
@@ -193,7 +193,7 @@ def test_headland_turn_is_lost_and_detected_guidance_stays_on_the_windrow(odomet
 
 
 def test_odometry_is_used_while_fresh_then_the_assumed_speed():
-    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings(vehicle_speed=2.8))
+    follower = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings(vehicle_speed=2.8))
     assert follower.motion(0.0) == (2.8, 0.0)
     follower.on_odometry(1.5, 0.2, received=10.0)
     assert follower.motion(10.5) == (1.5, 0.2)
@@ -221,7 +221,7 @@ def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
 
 
 def test_the_prior_is_not_carried_across_a_jump_of_the_stamps():
-    follower = Follower(['ouster'], DetectorSettings(), GuidanceSettings(lost_timeout=1.0))
+    follower = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings(lost_timeout=1.0))
     for k in range(5):
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
     np.testing.assert_allclose(follower.prior(0.5, 0.5), 0.1, atol=0.01)
@@ -239,7 +239,7 @@ def test_the_prior_is_not_carried_across_a_jump_of_the_stamps():
 def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
     # The ZED stamped a steady 5 s behind the Ouster (its clock not synchronised): its lines are
     # stale (left out of the fusion), but the track is not restarted on each of its frames.
-    follower = Follower(['ouster', 'zed'], DetectorSettings(), GuidanceSettings(stale_after=0.3))
+    follower = Follower(['ouster', 'zed'], GridRows.of(DetectorSettings()), GuidanceSettings(stale_after=0.3))
     for k in range(10):
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
         result = follower.on_line('zed', line(0.1), 0.1 * k - 5.0, 0.1 * k + 0.05)

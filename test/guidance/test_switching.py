@@ -16,9 +16,9 @@ from windrow_centerline.evaluation.switching import (
     guidance_while,
     settled_rmse,
 )
-from windrow_centerline.evaluation.guidance import LOOKAHEAD_RMSE_TARGET
-from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE, SIDES, SWITCHING, Follower
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET
+from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE, SIDES, SWITCHING, Follower, GridRows
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build
 
 SEED = 0  # windrows at 0, -4.9 and -11.4 m; after the turn the second lies 2.3 m left, the third 4.2 m right
@@ -48,7 +48,7 @@ def test_the_sides_are_the_follow_parameters_choices():
 
 def test_a_switch_shifts_the_track_and_is_confirmed_before_guidance_resumes():
     # Vario base_link: x is right, so the neighbour at x = -5 is on the left
-    follower = Follower(['ouster'], DetectorSettings(x_min=-9.0, x_max=9.0), GuidanceSettings(confirm_frames=3))
+    follower = Follower(['ouster'], GridRows.of(DetectorSettings(x_min=-9.0, x_max=9.0)), GuidanceSettings(confirm_frames=3))
     for k in range(4):
         result = follower.on_line('ouster', two_ridges(0.0, -5.0), 0.1 * k, 0.1 * k)
     assert result.state == DETECTED
@@ -71,7 +71,7 @@ def test_a_switch_shifts_the_track_and_is_confirmed_before_guidance_resumes():
 def test_while_lost_follow_takes_the_windrow_on_its_side():
     # lost, the detector finds the ridge nearest the axis: 2 m right, a neighbour 3 m left; with
     # follow left that one is not taken, the next clouds look for the one beside it
-    follower = Follower(['ouster'], DetectorSettings(x_min=-9.0, x_max=9.0), GuidanceSettings(follow='left'))
+    follower = Follower(['ouster'], GridRows.of(DetectorSettings(x_min=-9.0, x_max=9.0)), GuidanceSettings(follow='left'))
     result = follower.on_line('ouster', two_ridges(2.0, -3.0), 0.0, 0.0)
     assert result.state == LOST and 'looking for the one beside it' in follower.stats.selection
     np.testing.assert_allclose(follower.prior(0.1, 0.1), -3.0)
@@ -79,7 +79,7 @@ def test_while_lost_follow_takes_the_windrow_on_its_side():
         result = follower.on_line('ouster', two_ridges(-3.0, 2.0), 0.1 * k, 0.1 * k)
     assert result.state == DETECTED and result.guidance.lateral == pytest.approx(-3.0, abs=0.05)
     # a windrow ahead (within a metre of the axis) is taken whichever side is asked for
-    ahead = Follower(['ouster'], DetectorSettings(), GuidanceSettings(follow='right', confirm_frames=1))
+    ahead = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings(follow='right', confirm_frames=1))
     assert ahead.on_line('ouster', two_ridges(-0.6, -5.0), 0.0, 0.0).state == DETECTED
 
 

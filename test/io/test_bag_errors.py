@@ -95,7 +95,7 @@ def small_bag(path: Path, *, compression: CompressionMode | None = None, extra_t
 @pytest.mark.parametrize('mode', [CompressionMode.FILE, CompressionMode.MESSAGE])
 def test_compressed_bags_are_read(tmp_path, mode):
     from windrow_centerline.evaluation.bags import bag_lines  # noqa: PLC0415
-    from windrow_centerline.params import DetectorSettings  # noqa: PLC0415
+    from windrow_centerline.settings import DetectorSettings  # noqa: PLC0415
 
     bag = small_bag(tmp_path / f'compressed_{mode.name}', compression=mode)
     lines = bag_lines(bag, DetectorSettings())
@@ -104,7 +104,7 @@ def test_compressed_bags_are_read(tmp_path, mode):
 
 def test_unknown_message_types_are_passed_over(tmp_path):
     from windrow_centerline.evaluation.bags import bag_lines  # noqa: PLC0415
-    from windrow_centerline.params import DetectorSettings  # noqa: PLC0415
+    from windrow_centerline.settings import DetectorSettings  # noqa: PLC0415
 
     bag = small_bag(tmp_path / 'with_thing', extra_type=True)
     assert len(bag_lines(bag, DetectorSettings())) == 3

@@ -120,7 +120,7 @@ def test_rclpy_message_data_is_read_in_place():
     # the core's own environment (the oldest numpy, no ROS) has no rclpy: there this one is not for it
     Header = pytest.importorskip('std_msgs.msg', reason='ROS message packages absent (the core-only run)').Header
 
-    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
 
     xyz = xyz_values((2, 16))
     layout, data = packed(OUSTER_FIELDS, OUSTER_POINT_STEP, xyz)

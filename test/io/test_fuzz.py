@@ -39,7 +39,7 @@ def valid_cdr() -> bytes:
     from std_msgs.msg import Header  # noqa: PLC0415
 
     from windrow_centerline.io.cloud import XYZ_FIELDS  # noqa: PLC0415
-    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
 
     layout = CloudLayout.packed(XYZ_FIELDS, 12, 2, 3)
     return serialize_message(cloud_message(layout, bytes(72), Header(frame_id='os_sensor')))

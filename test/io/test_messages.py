@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from windrow_centerline.io import bagwrite, messages
+from windrow_centerline.io import bagwrite, message_builders as messages
 from windrow_centerline.io.cloud import OUSTER_FIELDS, OUSTER_POINT_STEP, CloudLayout
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
@@ -19,7 +19,7 @@ def both(build, msgtype: str) -> tuple[bytes, bytes]:
     written again by the typestore, as CDR leaves the padding between fields unspecified."""
     from rclpy.serialization import serialize_message  # noqa: PLC0415
 
-    from windrow_centerline.ros.messages import RCLPY  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import RCLPY  # noqa: PLC0415
 
     store = bagwrite.TYPESTORE
     from_rclpy = store.serialize_cdr(store.deserialize_cdr(bytes(serialize_message(build(RCLPY))), msgtype), msgtype)

@@ -15,7 +15,7 @@ from windrow_centerline import topics
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
-from windrow_centerline.sim.frames import sensor_frame
+from windrow_centerline.sim.frames import sensor_cloud
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud
 
@@ -34,7 +34,7 @@ def rig(tmp_path_factory):
 
 @pytest.fixture(scope='module')
 def node(ros, rig, tmp_path_factory):
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     args = ['-p', f'urdf_file:={rig}', '-p', 'diagnostics_period:=0.2', '-p', f'odometry_topic:={ODOMETRY}']
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path_factory.mktemp('faults')) as process:
@@ -108,7 +108,7 @@ def settled(probe, name='ouster'):
 
 def test_burst_faster_than_processing_drops_the_oldest_and_says_how_many(node):
     probe, _ = node
-    layout, data = sensor_frame(build('straight', 1.0, seed=3), 'ouster')  # full 6.3 MB frames
+    layout, data = sensor_cloud(build('straight', 1.0, seed=3), 'ouster')  # full 6.3 MB frames
     before = settled(probe)
     burst = [float(next(STAMPS)) for _ in range(40)]
     for seconds in burst:

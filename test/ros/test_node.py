@@ -17,11 +17,11 @@ from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection
 from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, alpha_view, decode_xyz, xyz_view
 from windrow_centerline.io.urdf import load_urdf, with_joint_origin
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.compat import SIMULATE_HUMBLE
 from windrow_centerline.ros.dds import loopback_environment
-from windrow_centerline.sim.frames import sensor_frame, zed_model_for
+from windrow_centerline.sim.frames import sensor_cloud, zed_model_for
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
@@ -55,7 +55,7 @@ API_SETS = {'this rclpy': {}, 'as on Humble': {SIMULATE_HUMBLE: '1'}}
 
 @pytest.fixture(scope='module', params=list(API_SETS))
 def node(ros, tmp_path_factory, request):
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     args = ['-p', f'urdf_file:={URDF}', '-p', 'diagnostics_period:=0.2']
     env = {**loopback_environment(), **API_SETS[request.param]}
@@ -171,7 +171,7 @@ def test_bad_messages_are_counted_and_the_next_good_one_is_processed(node):
     from rclpy.serialization import serialize_message  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
 
     whole = serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor')))
     probe.publish_message('ouster', whole[:len(whole) // 2])
@@ -229,7 +229,7 @@ def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
     # zed.filter set false live, the line the core gives unfiltered; a LiDAR's filter is off.
     probe, _ = node
     scenario = build('straight', 2.0, seed=5)
-    raw = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(60_000, raw=True))
+    raw = sensor_cloud(scenario, 'zed', 1.0, model=zed_model_for(60_000, raw=True))
     filtered = expected('zed', *raw)
     counts = filtered.filtered
     assert counts.alpha > 0 and counts.isolated > 0
@@ -293,8 +293,8 @@ def test_stereo_cloud_is_lent_the_lidar_ground(node):
     probe, _ = node
     settings = DetectorSettings(edge_ground_tilt=False)
     scenario = build('straight', 2.0, seed=4)
-    ouster = sensor_frame(scenario, 'ouster', 1.0)
-    zed = sensor_frame(scenario, 'zed', 1.0, model=zed_model_for(100_000))
+    ouster = sensor_cloud(scenario, 'ouster', 1.0)
+    zed = sensor_cloud(scenario, 'zed', 1.0, model=zed_model_for(100_000))
     lidar = expected('ouster', *ouster, settings)
     lent = expected('zed', *zed, settings, lent_by=lidar).centerline.xyz()
     alone = expected('zed', *zed, settings).centerline.xyz()
@@ -312,8 +312,8 @@ def test_full_size_clouds_cross_processes(node):
     # 6.3 MB Ouster frames and 4 MB ZED frames, best effort, through the Fast DDS profile.
     probe, _ = node
     scenario = build('offset', 2.0, seed=2)
-    clouds = {'ouster': sensor_frame(scenario, 'ouster'),
-              'zed': sensor_frame(scenario, 'zed', model=zed_model_for(260_000))}
+    clouds = {'ouster': sensor_cloud(scenario, 'ouster'),
+              'zed': sensor_cloud(scenario, 'zed', model=zed_model_for(260_000))}
     assert len(clouds['ouster'][1]) == 128 * 1024 * 48 and len(clouds['zed'][1]) > 4_000_000
     for sensor, (layout, data) in clouds.items():
         for _ in range(3):
@@ -324,7 +324,7 @@ def test_full_size_clouds_cross_processes(node):
 # ----- startup errors: exit non-zero before spinning, one line naming the problem -----------
 
 def start(*ros_args: str, timeout: float = 30.0) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.node', '--ros-args', *ros_args],
+    return subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.run_node', '--ros-args', *ros_args],
                           env=loopback_environment(), capture_output=True, text=True, timeout=timeout)
 
 
@@ -357,7 +357,7 @@ def test_params_file_with_an_invalid_value(tmp_path):
 
 def test_robot_description_and_a_custom_sensor(ros, tmp_path):
     # A REP-103 vehicle (x forward, y left), one sensor named 'front' on its own URDF text.
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     urdf = ('<robot name="van"><link name="base_link"/><link name="front_lidar"/>'
             '<joint name="j" type="fixed"><parent link="base_link"/><child link="front_lidar"/>'
@@ -396,7 +396,7 @@ def test_a_switch_of_windrow_asked_for_on_select(ros, tmp_path):
     # Two windrows 3.5 m apart on a grid that sees both: right (nothing there) is refused on
     # ~/select and as the follow parameter, which keeps its value; left shifts the track onto the
     # neighbour, confirmed over the next clouds before guidance resumes, the Path on it.
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     # stale_after: the clouds come at the test's pace, which a busy machine slows; the windrow must
     # not be lost to silence between them
@@ -404,7 +404,7 @@ def test_a_switch_of_windrow_asked_for_on_select(ros, tmp_path):
     args = [*own_args, '-p', f'urdf_file:={URDF}', '-p', 'diagnostics_period:=0.1', '-p', 'x_min:=-6.0',
             '-p', 'x_max:=6.0', '-p', 'stale_after:=10.0']
     scenario = build('two-windrows', 3.0, seed=8)
-    frames = [sensor_frame(scenario, 'ouster', t, model=OusterModel(columns=512)) for t in np.arange(0.0, 2.0, 0.1)]
+    frames = [sensor_cloud(scenario, 'ouster', t, model=OusterModel(columns=512)) for t in np.arange(0.0, 2.0, 0.1)]
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
         probe = Probe({'ouster': own_topics['ouster']}, node_name='select_node', probe_name='select_probe')
         try:
@@ -447,7 +447,7 @@ def test_a_stereo_camera_knocked_out_of_place_is_a_warning(ros, tmp_path):
     # The node's rig says the ZED is pitched 1.5 degrees and 10 cm lower than it is (the clouds are
     # rendered from where it is): the mount check compares its ground with the Ouster's of the same
     # moment and warns, with the core's figures; the same clouds through the true rig: no warning.
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     text = config_file(DEFAULT_URDF).read_text()
     axes = (DEFAULTS.lateral_axis_index, DEFAULTS.forward_axis_index)
@@ -456,8 +456,8 @@ def test_a_stereo_camera_knocked_out_of_place_is_a_warning(ros, tmp_path):
     origin = TREE.transform('base_link', joint.parent).inverse() @ knocked
     (tmp_path / 'knocked.urdf').write_text(with_joint_origin(text, joint.name, origin))
     scenario = build('straight', 2.0, seed=2)
-    ouster = sensor_frame(scenario, 'ouster', 1.0, model=OusterModel(columns=512))
-    zed = sensor_frame(scenario, 'zed', 1.02)
+    ouster = sensor_cloud(scenario, 'ouster', 1.0, model=OusterModel(columns=512))
+    zed = sensor_cloud(scenario, 'zed', 1.02)
     for urdf, warned in ((tmp_path / 'knocked.urdf', True), (URDF, False)):
         check = MountCheck(['zed'])  # what the node should find
         rig = load_urdf(urdf)
@@ -519,7 +519,7 @@ def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
     from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
     from std_msgs.msg import String  # noqa: PLC0415
 
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     rig = config_file(DEFAULT_URDF).read_text()
     moved = rig.replace('<origin xyz="0.10 0.26 2.98"', '<origin xyz="0.20 0.26 2.98"')
@@ -559,7 +559,7 @@ def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
 
 
 def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
-    from windrow_centerline.ros.harness import NodeProcess, Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess, Probe  # noqa: PLC0415
 
     args = ['-r', '__node:=packaged_node', '-p', 'robot_description_timeout:=0.5', '-p', 'diagnostics_period:=0.2']
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
@@ -585,7 +585,7 @@ def test_a_failing_mount_check_costs_no_cloud(ros):
     from rclpy.serialization import serialize_message  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
 
     node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=URDF)])
@@ -598,10 +598,11 @@ def test_a_failing_mount_check_costs_no_cloud(ros):
 
         node.mount_check.on_cloud = failing
         layout, data = scene_cloud('ouster', RidgeScene(offset=0.2))
-        sensor = node.sensors['ouster']
-        node.on_cloud(sensor, serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor'))))
+        node.on_cloud('ouster', serialize_message(cloud_message(layout, data, Header(frame_id='os_sensor'))))
         assert calls == ['ouster']
-        assert sensor.monitor.processed == 1 and not sensor.monitor.rejected
-        np.testing.assert_allclose(sensor.latest.xyz(), expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
+        monitor = node.monitors['ouster']
+        assert monitor.processed == 1 and not monitor.rejected
+        np.testing.assert_allclose(node.outputs.sensors['ouster'].latest.xyz(),
+                                   expected('ouster', layout, data).centerline.xyz(), atol=1e-9)
     finally:
         node.destroy_node()

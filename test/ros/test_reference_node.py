@@ -17,13 +17,13 @@ from windrow_centerline import topics
 from windrow_centerline.evaluation.bags import PAIR_MAX_DIFF, analyzer_score
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, header_stamp, open_reader, pair_by_time, raw_messages
 from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout, decode_xyz
-from windrow_centerline.io.messages import REFERENCE_MARKER_NAMESPACES
+from windrow_centerline.io.message_builders import REFERENCE_MARKER_NAMESPACES
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
-from windrow_centerline.ros.harness import stamp, stamp_seconds
+from windrow_centerline.ros_tools.node_harness import stamp, stamp_seconds
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'detection'))
 from reference_port import reference_centerline  # noqa: E402
@@ -85,7 +85,7 @@ def analyzer_probe(ros):
 
         def wait_for_nodes(self, processes, timeout: float = 30.0) -> bool:
             """Until both nodes answer an empty cloud (then no cloud of the test is lost to discovery)."""
-            from windrow_centerline.ros.harness import PRIME_STAMP  # noqa: PLC0415
+            from windrow_centerline.ros_tools.node_harness import PRIME_STAMP  # noqa: PLC0415
 
             deadline = time.monotonic() + timeout
             for sensor in INPUTS:
@@ -107,7 +107,7 @@ def stamp_of(message) -> float:
 def cloud(layout: CloudLayout, data: bytes, frame_id: str, seconds: float):
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.ros.messages import cloud_message  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
 
     return cloud_message(layout, data, Header(stamp=stamp(seconds), frame_id=frame_id))
 
@@ -120,7 +120,7 @@ def poses_xyz(message) -> np.ndarray:
 def reference_nodes(ros, real_dir, tmp_path, request):
     """Two nodes, /ouster and /zed, as the reference's launch script starts them (``request.param``:
     the rig, 'msa' or 'packaged', and a params file or None); the analyzer probe."""
-    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     rig, params_file = request.param
     urdf = str(real_dir / 'vario700_sensorrig_msa.urdf') if rig == 'msa' else str(config_file(DEFAULT_URDF))
@@ -218,7 +218,7 @@ def test_the_reference_analyzer_hears_both_lines_and_scores_as_the_offline_tool(
 
 
 def test_a_params_file_written_for_the_reference_reaches_the_renamed_node(tmp_path):
-    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     params_file = tmp_path / 'reference.yaml'
     params_file.write_text(f"/ouster/{topics.REFERENCE_NODE_NAME}:\n  ros__parameters:\n"

@@ -20,10 +20,10 @@ from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.io.cloud import CloudLayout, alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
-from windrow_centerline.ros.replay import cpu_share
+from windrow_centerline.ros_tools.bag_replay import cpu_share
 
 URDF = config_file(DEFAULT_URDF)
 TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
@@ -31,7 +31,7 @@ TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
 
 @pytest.fixture(scope='module')
 def node(ros, real_dir, tmp_path_factory):
-    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     # the simulated slices use the packaged rig URDF; the real one the msa calibration, which
     # agrees with it for the two sensor frames (test_urdf checks that)
@@ -81,7 +81,7 @@ def assert_one_of(line: np.ndarray, candidates: list[np.ndarray]) -> None:
 
 
 def hil(bag: Path, rate: float = 1.0):
-    from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
 
     report, recorder = run_hil(bag, ReplayOptions(rate=rate, warmup=0.5, progress=False), sensor_topics([]))
     recorder.close()

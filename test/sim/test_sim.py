@@ -15,7 +15,7 @@ from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import as_byte_buffer, decode_xyz, field_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.field import Field, HeightRaster, Windrow, Wobble
 from windrow_centerline.sim.motion import Drive, Oscillation
@@ -253,7 +253,7 @@ def test_detector_on_a_simulated_frame_is_within_the_cell_bound():
 def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
     # The paper's per-row threshold on raw z leans uphill on a 6 % cross slope (15 cm measured on
     # the scenario set); the row ground line and the robust quadratic take that out.
-    from windrow_centerline.evaluation.accuracy import (  # noqa: PLC0415
+    from windrow_centerline.evaluation.settings_accuracy import (  # noqa: PLC0415
         IMPROVED,
         PAPER,
         scenario_errors,  # noqa: PLC0415
@@ -293,7 +293,7 @@ def test_the_papers_lean_on_sloped_ground_is_the_methods_own():
     # Seen perfectly (the true surface, no sensor), the paper's raw-z threshold still leans uphill on
     # the 6 % cross slope: 10.3 cm RMSE over seeds 0-4, with the sensors 11.3; the defaults' own
     # error is the 1.5 cm ground roughness under the windrow and its 1 m rows (1.0 cm).
-    from windrow_centerline.evaluation.accuracy import (  # noqa: PLC0415
+    from windrow_centerline.evaluation.settings_accuracy import (  # noqa: PLC0415
         IMPROVED,
         PAPER,
         scenario_errors,  # noqa: PLC0415
@@ -345,7 +345,7 @@ def test_exact_depth_takes_only_the_stereo_depth_noise_away(monkeypatch, tmp_pat
     # --observation exact_depth renders the ZED without its disparity error and changes nothing
     # else: the Ouster's model and the ZED's others are those of the sensors observation.
     from windrow_centerline.cli.accuracy import main  # noqa: PLC0415
-    from windrow_centerline.evaluation import accuracy  # noqa: PLC0415
+    from windrow_centerline.evaluation import settings_accuracy as accuracy  # noqa: PLC0415
 
     given = {}
 
@@ -400,7 +400,7 @@ def test_accuracy_command_pools_the_scenario_set(tmp_path, capsys):
 def test_accuracy_pools_the_errors_of_all_seeds():
     # Two seeds of one scenario, every candidate with the same errors: the pooled RMSE is over all
     # four frames' rows, not the mean of the two seeds' RMSEs; the max is the largest of them.
-    from windrow_centerline.evaluation.accuracy import CANDIDATES, pooled  # noqa: PLC0415
+    from windrow_centerline.evaluation.settings_accuracy import CANDIDATES, pooled  # noqa: PLC0415
 
     # Per distance band, the points lying in it (how far ahead each is) and the frames with one.
     from windrow_centerline.evaluation.metrics import FrameErrors  # noqa: PLC0415
@@ -479,7 +479,7 @@ def test_accuracy_command_scores_your_own_settings(tmp_path, capsys):
 def test_accuracy_and_guidance_on_a_dask_cluster_give_the_same_figures(tmp_path):
     pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
     from windrow_centerline.cli.accuracy import main as accuracy  # noqa: PLC0415
-    from windrow_centerline.cli.guidance import main as guidance  # noqa: PLC0415
+    from windrow_centerline.cli.guidance_report import main as guidance  # noqa: PLC0415
 
     for tool, args in ((accuracy, ['--scenarios', 'slope', 'curve', '--seeds', '2', '--frames', '2', '--seconds', '2',
                                    '--candidates', 'default']),
@@ -495,7 +495,7 @@ def test_accuracy_and_guidance_on_a_dask_cluster_give_the_same_figures(tmp_path)
 def test_guidance_command_drives_a_stereo_only_rig(tmp_path, capsys):
     # sensors: [zed], as a rig without a LiDAR runs the node: its own ground (lidar_rows has no
     # LiDAR to lend one, so grid_slope), the target reported on the regular scenarios only
-    from windrow_centerline.cli.guidance import main  # noqa: PLC0415
+    from windrow_centerline.cli.guidance_report import main  # noqa: PLC0415
 
     out = tmp_path / 'zed.json'
     assert main(['--scenarios', 'straight', '--seconds', '2', '--empty-metres', '0', '--sensors', 'zed',

@@ -28,7 +28,7 @@ from windrow_centerline.cli.arguments import (
 )
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.accuracy import (
+from windrow_centerline.evaluation.settings_accuracy import (
     CANDIDATES,
     DEFAULT_SET,
     OBSERVATIONS,
@@ -49,7 +49,7 @@ from windrow_centerline.evaluation.metrics import (
     target_verdict,
 )
 from windrow_centerline.io.files import write_atomically
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.scenarios import NAMES, check_irregularity
 
 BOUND_CM = f'{MAX_ERROR_TARGET * 100:g}'

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from windrow_centerline import params, topics
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.errors import SettingsError
 
 
@@ -95,7 +96,7 @@ def sweep_combinations(base: dict[str, Any], sweeps: Iterable[str]) -> tuple[lis
         grid.append([(name, parse_value(name, text)) for text in texts.split(',')])
     combos = [dict(base, **dict(choice)) for choice in itertools.product(*grid)] if grid else [dict(base)]
     for values in combos:
-        params.DetectorSettings.from_values(values)
+        DetectorSettings.from_values(values)
     return [choices[0][0] for choices in grid], combos
 
 

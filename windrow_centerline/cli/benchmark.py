@@ -35,10 +35,11 @@ from windrow_centerline.errors import WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import DEFAULT_SENSOR_FRAMES, DetectorSettings, GuidanceSettings
+from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import apply_loopback_environment
-from windrow_centerline.sim.frames import sensor_frame, zed_model_for
+from windrow_centerline.sim.frames import sensor_cloud, zed_model_for
 from windrow_centerline.sim.scenarios import build
 
 if TYPE_CHECKING:  # rclpy and the node are imported once the DDS environment is set
@@ -77,11 +78,11 @@ def frames(real_dir: FilePath | None) -> list[Frame]:
                              DEFAULT_SENSOR_FRAMES[sensor]))
     urdf = str(config_file(DEFAULT_URDF))
     scenario = build('straight', 2.0, seed=1)
-    layout, data = sensor_frame(scenario, 'ouster')
+    layout, data = sensor_cloud(scenario, 'ouster')
     out.append(Frame('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf, DEFAULT_SENSOR_FRAMES['ouster']))
-    layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000))
+    layout, data = sensor_cloud(scenario, 'zed', model=zed_model_for(230_000))
     out.append(Frame(f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
-    layout, data = sensor_frame(scenario, 'zed', model=zed_model_for(230_000, raw=True))
+    layout, data = sensor_cloud(scenario, 'zed', model=zed_model_for(230_000, raw=True))
     out.append(Frame(f'sim raw ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
     return out
 
@@ -114,7 +115,7 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
     from windrow_centerline.detection.mount_correction import cloud_ground  # noqa: PLC0415
     from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
     from windrow_centerline.io.cloud import alpha_view, xyz_view  # noqa: PLC0415
-    from windrow_centerline.ros import messages  # noqa: PLC0415
+    from windrow_centerline.ros import rclpy_messages as messages  # noqa: PLC0415
 
     filtered = pipeline.detector_settings.for_sensor(sensor).cloud_filter is not None
     for _ in range(repeats):
@@ -148,17 +149,17 @@ def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, ove
     ``lidar_first`` (sensor, cloud) gave it a LiDAR ground to lend. Returns the node, destroyed."""
     from rclpy.parameter import Parameter  # noqa: PLC0415
 
-    from windrow_centerline.ros.harness import Probe  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import Probe  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
 
     node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=frame.urdf), *overrides])
     listener = Probe({frame.sensor: '/unused'}, probe_name='benchmark_listener')
     if lidar_first is not None:
-        node.on_cloud(node.sensors[lidar_first[0]], lidar_first[1])  # the LiDAR ground to lend, same stamp
+        node.on_cloud(lidar_first[0], lidar_first[1])  # the LiDAR ground to lend, same stamp
     samples['callback'] = []
     for _ in range(repeats):
         started = time.perf_counter()
-        node.on_cloud(node.sensors[frame.sensor], raw)
+        node.on_cloud(frame.sensor, raw)
         samples['callback'].append((time.perf_counter() - started) * 1e3)
     listener.destroy_node()
     node.destroy_node()
@@ -226,8 +227,8 @@ def main(argv: list[str] | None = None) -> int:
 
     from windrow_centerline.guidance.pipeline import CloudPipeline  # noqa: PLC0415
     from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
-    from windrow_centerline.ros import messages  # noqa: PLC0415
-    from windrow_centerline.ros.harness import stamp  # noqa: PLC0415
+    from windrow_centerline.ros import rclpy_messages as messages  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import stamp  # noqa: PLC0415
 
     rclpy.init()
     rclpy.logging.set_logger_level('windrow_centerline', rclpy.logging.LoggingSeverity.WARN)

@@ -20,6 +20,7 @@ from pathlib import Path
 import sys
 
 from windrow_centerline import params
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.cli.arguments import values_from
 from windrow_centerline.detection.mount_correction import COMPONENTS
 from windrow_centerline.errors import CalibrationError, WindrowError
@@ -88,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.out is not None and args.urdf is not None and args.out.resolve() == args.urdf.resolve():
             raise CalibrationError(f'--out {args.out} is the URDF it reads: give another path (nothing is written over its input)')
         values = values_from(args.params, args.set)
-        settings = params.DetectorSettings.from_values(values)
+        settings = DetectorSettings.from_values(values)
         target_frame = values.get('target_frame', params.SPECS['target_frame'].default)
         clouds = BagClouds(args.bag, args.urdf, target_frame)
         result = calibrate(lambda: clouds, settings, args.reference, args.sensor)

@@ -26,7 +26,7 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
 
 if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
-    from windrow_centerline.ros.replay import Recorder
+    from windrow_centerline.ros_tools.bag_replay import Recorder
 
 SAMPLE = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
 # Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
@@ -76,7 +76,7 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
 
 def guidance_figures(recorder: Recorder, truths: dict) -> dict:
     """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
-    from windrow_centerline.evaluation.guidance import lookahead_errors  # noqa: PLC0415
+    from windrow_centerline.evaluation.guidance_truth import lookahead_errors  # noqa: PLC0415
     from windrow_centerline.params import SPECS  # noqa: PLC0415
 
     lookahead = SPECS['lookahead_distance'].default
@@ -98,8 +98,8 @@ def replay_through_node(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorde
     tune_process()
     import rclpy  # noqa: PLC0415 (after the DDS environment is set)
 
-    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
-    from windrow_centerline.ros.replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
 
     rclpy.init()
     try:

@@ -17,7 +17,7 @@ import tempfile
 import numpy as np
 
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 SOURCE = Path(__file__).with_name('reference_core.cpp')
 # What the reference takes of a params file: the grid and its own parameters (the rest is ours).

@@ -1,5 +1,5 @@
 """windrow_centerline_replay: publish a bag's clouds with their recorded timing; with --hil, time
-the running node's answers (see windrow_centerline.ros.replay)."""
+the running node's answers (see windrow_centerline.ros_tools.bag_replay)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.ros.dds import apply_loopback_environment
-from windrow_centerline.ros.replay import ReplayOptions, replay, run_hil, sensor_topics
+from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replay, run_hil, sensor_topics
 
 
 def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:

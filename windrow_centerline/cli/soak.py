@@ -23,7 +23,7 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
 
 if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
-    from windrow_centerline.ros.replay import Recorder
+    from windrow_centerline.ros_tools.bag_replay import Recorder
 
 
 def resident_kib(pid: int) -> int:
@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     tune_process()
     import rclpy  # noqa: PLC0415
 
-    from windrow_centerline.ros.harness import NodeProcess  # noqa: PLC0415
-    from windrow_centerline.ros.replay import Recorder, ReplayOptions, replay, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
+    from windrow_centerline.ros_tools.bag_replay import Recorder, ReplayOptions, replay, sensor_topics  # noqa: PLC0415
 
     urdf = args.urdf or config_file(DEFAULT_URDF)
     rclpy.init()

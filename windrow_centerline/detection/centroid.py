@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from windrow_centerline.detection.grid import HeightGrid, RegionPoints, clamped, grown_labels, nearest_marked
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # Lateral strips per cell in the points centroid (see point_centroids).
 _STRIPS_PER_CELL = 2

@@ -46,7 +46,7 @@ from windrow_centerline.detection.ground import (
     uses_grid_slope,
 )
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # A row's cells this near its centre [m] are the windrow's crest, this far or further its ground
 # (windrows are 1-2 m wide): see shadowed_rows.

@@ -9,7 +9,7 @@ import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.noise import row_sigmas
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 
 def _weighted_polyfit(x: np.ndarray, y: np.ndarray, degree: int, weights: np.ndarray) -> np.ndarray:

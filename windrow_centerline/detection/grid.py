@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # float32 rounding of the cheap pre-filter is far below this [m]; exact tests follow in float64.
 _PREFILTER_SLACK = 1e-3

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from windrow_centerline.detection.grid import HeightGrid, cell_centres
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # A row's ground line needs ground cells this far apart [m] for a slope of its own (see _row_lines).
 _MIN_GROUND_SPAN = 1.5

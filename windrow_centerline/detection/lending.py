@@ -12,7 +12,7 @@ import numpy as np
 
 from windrow_centerline.detection.detector import Detection, detect
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # A LiDAR cloud lends to stereo clouds stamped at most this far from it [s]: one and a half
 # frames of a 10 Hz LiDAR; at 10 km/h the vehicle moves 0.4 m meanwhile, under half a row.

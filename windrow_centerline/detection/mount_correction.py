@@ -21,7 +21,7 @@ import numpy as np
 from windrow_centerline.detection.agreement import PAIR_MAX_DIFF, lateral_on_line
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.geometry import RigidTransform, rodrigues
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # The ground either side of the windrow within this [m] of the vehicle's axis is fitted (both
 # sensors see it there), points within WINDROW_HALF_WIDTH of the reference line left out.

@@ -24,9 +24,9 @@ from windrow_centerline.evaluation.metrics import (
     error_summary,
     lateral_errors,
 )
-from windrow_centerline.io import bagwrite, messages
+from windrow_centerline.io import bagwrite, message_builders as messages
 from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, open_reader, pair_by_time, raw_messages
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 SCORES = ('paper', 'analyzer')
 

@@ -27,7 +27,7 @@ from windrow_centerline.detection.mount_correction import (
 from windrow_centerline.errors import CalibrationError
 from windrow_centerline.geometry import RigidTransform, rotation_vector
 from windrow_centerline.io.bagread import BagCloud, pair_by_time
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # Estimate, apply, estimate again: the second pass takes what the first left (the detector's grid
 # moves with the mount); a third changed nothing more than 0.01 deg / 1 mm on the real pair.

@@ -28,7 +28,7 @@ from windrow_centerline.evaluation.bags import (
     summaries,
 )
 from windrow_centerline.io.bagread import BagCloud, BagClouds, bag_extent
-from windrow_centerline.params import DetectorSettings
+from windrow_centerline.settings import DetectorSettings
 
 # Read before a chunk's start [s]: the LiDAR cloud a stereo cloud near it is lent (LEND_MAX_AGE by
 # stamp), with room for a sensor's stamps trailing its recording time.

@@ -12,7 +12,7 @@ import numpy as np
 
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cloud import alpha_view, xyz_view
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.motion import SteeredDrive
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import Scenario

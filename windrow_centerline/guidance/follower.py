@@ -22,7 +22,8 @@ from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.guidance.fusion import FusedLine, fuse
 from windrow_centerline.guidance.tracking import LineTracker
-from windrow_centerline.params import SPECS, DetectorSettings, GuidanceSettings
+from windrow_centerline.params import SPECS
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 DETECTED, UNCERTAIN, LOST, SWITCHING = 'detected', 'uncertain', 'lost', 'switching'
 STATES = (DETECTED, UNCERTAIN, LOST, SWITCHING)
@@ -37,6 +38,18 @@ ODOMETRY_MAX_AGE = 1.0
 # Frames stamped further than lost_timeout, and at least this [s], from the last one (either way)
 # start anew: see Follower.jumped.
 MIN_STAMP_JUMP = 0.5
+
+
+@dataclass(frozen=True)
+class GridRows:
+    """What the follower needs of the detector's grid: where its rows lie along the forward axis."""
+
+    forward_axis: str  # 'x' or 'y' of the target frame
+    centres: np.ndarray  # [m] forward position of each row's centre, near to far
+
+    @classmethod
+    def of(cls, settings: DetectorSettings) -> GridRows:
+        return cls(settings.forward_axis, settings.row_centres)
 
 
 @dataclass(frozen=True)
@@ -150,14 +163,14 @@ class FollowerStats:
 class Follower:
     """The per-frame guidance pipeline for a set of sensors; feed it centerlines in arrival order."""
 
-    def __init__(self, sensors: Sequence[str], detector_settings: DetectorSettings, settings: GuidanceSettings) -> None:
+    def __init__(self, sensors: Sequence[str], rows: GridRows, settings: GuidanceSettings) -> None:
         self.sensors = list(sensors)
         self.latest: dict[str, SensorLine] = {}
         self.odometry: tuple[float, float, float] | None = None  # (speed, yaw rate, received)
         self.odometer = 0.0
         self.stamp: float | None = None  # the newest stamp of any sensor
         self.stats = FollowerStats()
-        self.detector_settings = detector_settings
+        self.rows = rows
         self.settings = settings
         self.tracker = self._new_tracker()
         self.windrow = WindrowState(settings)
@@ -166,13 +179,13 @@ class Follower:
 
     def _new_tracker(self) -> LineTracker:
         s = self.settings
-        sign = 1.0 if self.detector_settings.forward_axis == 'y' else -1.0
+        sign = 1.0 if self.rows.forward_axis == 'y' else -1.0
         return LineTracker(s.track_offset_noise, s.track_heading_noise, s.track_curvature_noise, sign)
 
-    def configure(self, detector_settings: DetectorSettings, settings: GuidanceSettings) -> None:
+    def configure(self, rows: GridRows, settings: GuidanceSettings) -> None:
         """New settings; a changed grid or frame restarts the track."""
-        restart = detector_settings.forward_axis != self.detector_settings.forward_axis
-        self.detector_settings, self.settings = detector_settings, settings
+        restart = rows.forward_axis != self.rows.forward_axis
+        self.rows, self.settings = rows, settings
         self.windrow.settings = settings
         state, covariance, stamp = self.tracker.state, self.tracker.covariance, self.tracker.stamp
         self.tracker = self._new_tracker()
@@ -217,11 +230,11 @@ class Follower:
             return None
         if not self.tracker.started:
             # lost, ``follow`` may have asked for the windrow beside the one found (see _on_wanted_side)
-            return None if self.wanted is None else np.full(self.detector_settings.row_centres.shape, self.wanted)
+            return None if self.wanted is None else np.full(self.rows.centres.shape, self.wanted)
         if self.windrow.state == LOST and self.wanted is None:
             return None
         state, _ = self.tracker.predicted(stamp, *self.motion(received))
-        return self.tracker.lateral_at(self.detector_settings.row_centres, state)
+        return self.tracker.lateral_at(self.rows.centres, state)
 
     def _left_of(self, lateral: np.ndarray) -> np.ndarray:
         """How far left of the vehicle's forward axis ``lateral`` lies."""
@@ -414,9 +427,9 @@ class Follower:
 
     def tracked_centerline(self) -> Centerline:
         """The tracked line at the grid's row centres (height 0: it is a line on the ground); empty while lost."""
-        d = self.detector_settings
+        axis = self.rows.forward_axis
         if self.windrow.state == LOST or not self.tracker.started:
-            return Centerline.empty(d.forward_axis)
-        forward = self.detector_settings.row_centres
+            return Centerline.empty(axis)
+        forward = self.rows.centres
         lateral = self.tracker.lateral_at(forward)
-        return Centerline(np.arange(forward.size), forward, lateral, np.zeros_like(forward), lateral, d.forward_axis)
+        return Centerline(np.arange(forward.size), forward, lateral, np.zeros_like(forward), lateral, axis)

@@ -13,8 +13,8 @@ import numpy as np
 from windrow_centerline.detection.detector import Detection
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import Follower, FollowResult
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.guidance.follower import Follower, FollowResult, GridRows
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 
 @dataclass(frozen=True)
@@ -28,16 +28,14 @@ class CloudPipeline:
 
     def __init__(self, sensors: Sequence[str], detector_settings: DetectorSettings,
                  guidance_settings: GuidanceSettings) -> None:
-        self.follower = Follower(sensors, detector_settings, guidance_settings)
+        self.detector_settings = detector_settings  # the one owner: every cloud is detected with these
+        self.follower = Follower(sensors, GridRows.of(detector_settings), guidance_settings)
         self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
-
-    @property
-    def detector_settings(self) -> DetectorSettings:
-        return self.follower.detector_settings
 
     def configure(self, detector_settings: DetectorSettings, guidance_settings: GuidanceSettings) -> None:
         """New settings from the next cloud on (see Follower.configure)."""
-        self.follower.configure(detector_settings, guidance_settings)
+        self.detector_settings = detector_settings
+        self.follower.configure(GridRows.of(detector_settings), guidance_settings)
 
     def process(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
                 timings: MutableMapping[str, float] | None = None, with_ridge: bool = True,
@@ -48,7 +46,7 @@ class CloudPipeline:
         milliseconds of each detector stage and of 'guidance'."""
         # the followed line tells the detector which ridge is ours when there are several
         prior = self.follower.prior(stamp, received, sensor)
-        detection = self.lender.detect(points, mount, self.follower.detector_settings, sensor, stamp,
+        detection = self.lender.detect(points, mount, self.detector_settings, sensor, stamp,
                                        timings=timings, with_ridge=with_ridge, prior=prior, alpha=alpha)
         started = time.perf_counter()
         follow = self.follower.on_line(sensor, detection.centerline, stamp, received)

@@ -20,7 +20,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.io import messages
+from windrow_centerline.io import message_builders as messages
 from windrow_centerline.io.cloud import CloudLayout
 from windrow_centerline.io.urdf import UrdfTree
 
@@ -28,7 +28,7 @@ from windrow_centerline.io.urdf import UrdfTree
 TYPESTORE = get_typestore(Stores.ROS2_HUMBLE)
 # A message of TYPESTORE: its classes are made at run time from the definitions.
 Message = Any
-# The typestore's classes for the one set of builders (io/messages.py); uint8[] fields are arrays.
+# The typestore's classes for the one set of builders (io/message_builders.py); uint8[] fields are arrays.
 TYPES = messages.MessageTypes(TYPESTORE.types.__getitem__, lambda data: np.frombuffer(data, dtype=np.uint8))
 FORMATS = {'db3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
 BAG_VERSION = 8  # the oldest rosbag2 metadata version rosbags writes (Humble itself writes 5)

@@ -1,2 +1,2 @@
-"""ROS 2 glue around the core (rclpy): the node, its message builders and diagnostics monitor,
-bag replay through DDS, the loopback DDS settings, a harness for tests and tools."""
+"""ROS 2 glue around the core (rclpy), what the node runs on: the node's wiring and its parts
+(parameters, rig, outputs, diagnostics), the rclpy messages, the loopback DDS settings."""

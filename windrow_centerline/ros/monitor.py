@@ -73,6 +73,17 @@ class SensorMonitor:
                 self.largest_jump_back = max(self.largest_jump_back, self.last_stamp - stamp)
         self.last_stamp = stamp
 
+    def on_arrival(self, now: float, info: dict | None, called_ns: int) -> None:
+        """A cloud's callback started at ``now`` (``called_ns``: the wall clock of rclpy's message
+        ``info``, None on Humble): its sequence number, transport and wait."""
+        self.on_input(now)
+        if not info:
+            return
+        self.on_sequence(info.get('publication_sequence_number'))
+        if info.get('source_timestamp') and info.get('received_timestamp'):
+            self.on_transport((info['received_timestamp'] - info['source_timestamp']) * 1e-6)
+            self.on_wait((called_ns - info['received_timestamp']) * 1e-6)
+
     def on_transport(self, milliseconds: float) -> None:
         self._push(self.transport_ms, milliseconds)
 

@@ -20,7 +20,7 @@ def zed_model_for(points: int, raw: bool = False) -> ZedModel:
     return ZedModel(columns=int(base.columns * scale), rows=int(base.rows * scale), raw=raw)
 
 
-def sensor_frame(scenario: Scenario, sensor: str, time: float = 0.0, seed: int = 0,
+def sensor_cloud(scenario: Scenario, sensor: str, time: float = 0.0, seed: int = 0,
                  model: OusterModel | ZedModel | None = None, tree: UrdfTree | None = None) -> tuple[CloudLayout, bytes]:
     """One cloud of ``sensor`` ('ouster' or 'zed') at ``time`` into the drive."""
     x, y = scenario.drive.vehicle_to_world(time, scenario.surface).translation[:2]

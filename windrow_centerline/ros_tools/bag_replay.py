@@ -61,7 +61,7 @@ WARMUP_STAMP_SHIFT = -3600.0
 
 def message_class(msgtype: str) -> type | None:
     """The rclpy class of 'pkg/msg/Name', or None where this environment lacks the package."""
-    from windrow_centerline.ros.messages import rclpy_class  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import rclpy_class  # noqa: PLC0415
 
     try:
         return rclpy_class(msgtype)

@@ -1,4 +1,4 @@
-"""The node's messages: rclpy's message classes given to the one set of builders (io/messages.py),
+"""The node's messages: rclpy's message classes given to the one set of builders (io/message_builders.py),
 and the conversions from core results (no node state here)."""
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from visualization_msgs.msg import Marker
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.guidance.follower import Guidance
-from windrow_centerline.io import messages as build
+from windrow_centerline.io import message_builders as build
 from windrow_centerline.io.cdr import serialized_path
 from windrow_centerline.io.cloud import CloudLayout
 

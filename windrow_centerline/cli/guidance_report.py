@@ -17,7 +17,7 @@ import sys
 
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.guidance import (
+from windrow_centerline.evaluation.guidance_truth import (
     DEFAULT_SET,
     LOOKAHEAD_RMSE_TARGET,
     UNTARGETED,

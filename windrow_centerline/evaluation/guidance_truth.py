@@ -18,7 +18,7 @@ from windrow_centerline.guidance.follower import LOST
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.bagread import BagClouds
 from windrow_centerline.io.cloud import alpha_view, xyz_view
-from windrow_centerline.params import DetectorSettings, GuidanceSettings
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import Scenario, build
 from windrow_centerline.sim.sensors import OusterModel, ZedModel

@@ -1,5 +1,5 @@
 """The ROS messages this package writes, built one way for any message classes: rclpy's generated
-ones (the node publishes them, see ros/messages.py) or a rosbags typestore's (the bags it writes,
+ones (the node publishes them, see ros/rclpy_messages.py) or a rosbags typestore's (the bags it writes,
 see bagwrite.py). Every field is given, as the typestore's classes require.
 """
 

@@ -31,15 +31,15 @@ from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import topics
 from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout
-from windrow_centerline.ros.messages import cloud_message
+from windrow_centerline.ros.rclpy_messages import cloud_message
 
 
 class NodeProcess:
-    """The node in its own process (``python -m windrow_centerline.cli.node``), output to a log."""
+    """The node in its own process (``python -m windrow_centerline.cli.run_node``), output to a log."""
 
     def __init__(self, ros_args: Sequence[str] = (), env: Mapping[str, str] | None = None,
                  log_dir: str | os.PathLike[str] | None = None) -> None:
-        self.command = [sys.executable, '-m', 'windrow_centerline.cli.node', '--ros-args', *ros_args]
+        self.command = [sys.executable, '-m', 'windrow_centerline.cli.run_node', '--ros-args', *ros_args]
         self.env = dict(env if env is not None else os.environ)
         folder = FilePath(log_dir) if log_dir is not None else FilePath(tempfile.mkdtemp(prefix='windrow_node_'))
         self.log_path = folder / 'node.log'

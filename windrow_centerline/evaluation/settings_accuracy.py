@@ -16,7 +16,8 @@ from windrow_centerline.evaluation.metrics import FrameErrors, rmse_difference, 
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.params import FILTER_PARAMETERS, SPECS, DetectorSettings
+from windrow_centerline.params import FILTER_PARAMETERS, SPECS
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.render import Renderer
 from windrow_centerline.sim.scenarios import Scenario, build

@@ -1,0 +1,175 @@
+"""The node's publishers, and one call that publishes a cloud's result (``Outputs.publish_cloud``).
+
+Per sensor: its centerline Path, the rows' sigma, its ridge points (when someone listens). Of the
+guidance: the fused and tracked Paths, the look-ahead pose and errors (not while lost), the state
+(latched). The paper's agreement score between the first two sensors. In the reference node's
+mode (input_topic set) also its PoseArray, ridge points and markers, on its topic parameters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray, PoseStamped
+from nav_msgs.msg import Path
+from rclpy.node import Node
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float64, Float64MultiArray, Header, String
+from visualization_msgs.msg import MarkerArray
+
+from windrow_centerline import topics
+from windrow_centerline.detection.agreement import paper_score
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.guidance.follower import FollowResult
+from windrow_centerline.guidance.pipeline import CloudResult
+from windrow_centerline.io.message_builders import REFERENCE_MARKER_NAMESPACES
+from windrow_centerline.ros import rclpy_messages as messages
+from windrow_centerline.ros.node_parameters import NodeSettings
+
+# Parameters of the reference node that mean nothing here either (it declares them and never reads them).
+REFERENCE_UNUSED = ('grid_resolution',)
+
+
+@dataclass
+class SensorOutputs:
+    """One sensor's publishers, and its latest line (for the agreement score)."""
+
+    name: str
+    colour: int
+    centerline: Any
+    ridge: Any
+    row_sigma: Any
+    latest: Centerline | None = None
+    latest_stamp: float = 0.0
+
+
+@dataclass
+class ReferenceOutputs:
+    """The reference node's three outputs (its topic parameters, QoS and frames), in its one-sensor mode."""
+
+    poses: Any
+    ridge_points: Any
+    markers: Any
+
+
+class Outputs:
+    """Every publisher of the node; what is costly to build is built only when someone listens."""
+
+    def __init__(self, node: Node, sensor_names: list[str], settings: NodeSettings, target_frame: str,
+                 reference_topics: dict[str, str] | None) -> None:
+        self.node, self.sensor_names, self.target_frame = node, sensor_names, target_frame
+        self.settings = settings
+        self.sensors = {sensor: SensorOutputs(
+            sensor, index,
+            node.create_publisher(Path, topics.centerline(sensor), 10),
+            node.create_publisher(PointCloud2, topics.ridge_points(sensor), 5),
+            node.create_publisher(Float64MultiArray, topics.row_sigma(sensor), 10),
+        ) for index, sensor in enumerate(sensor_names)}
+        self.reference = self._reference_outputs(reference_topics) if reference_topics is not None else None
+        self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10)
+        self.fused = node.create_publisher(Path, topics.FUSED, 10)
+        self.tracked = node.create_publisher(Path, topics.TRACKED, 10)
+        self.guidance = node.create_publisher(PoseStamped, topics.GUIDANCE, 10)
+        self.lateral_error = node.create_publisher(Float64, topics.LATERAL_ERROR, 10)
+        self.heading_error = node.create_publisher(Float64, topics.HEADING_ERROR, 10)
+        self.curvature = node.create_publisher(Float64, topics.CURVATURE, 10)
+        # latched: a controller that starts later still learns the state at once
+        latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=QoSReliabilityPolicy.RELIABLE)
+        self.state = node.create_publisher(String, topics.STATE, latched)
+        self.published_state = ''
+        self.agreement = node.create_publisher(Float64, topics.AGREEMENT, 10)
+        self.diagnostics = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+
+    def _reference_outputs(self, names: dict[str, str]) -> ReferenceOutputs:
+        """The reference's publishers, on its topic parameters with its QoS, and what the log says of them."""
+        outputs = ReferenceOutputs(
+            self.node.create_publisher(PoseArray, names['output_centerline_topic'], 10),
+            self.node.create_publisher(PointCloud2, names['output_ridge_points_topic'], qos_profile_sensor_data),
+            self.node.create_publisher(MarkerArray, names['output_markers_topic'], 10))
+        made = [getattr(p, 'topic_name', '') for p in (outputs.poses, outputs.ridge_points, outputs.markers)]
+        self.node.get_logger().info(
+            f"reference node interface, one sensor ({self.sensor_names[0]}) on {names['input_topic']}: PoseArray on "
+            f'{made[0]}, ridge points on {made[1]}, markers on {made[2]}')
+        self.node.get_logger().info('accepted as the reference accepts them, and meaning nothing here either: '
+                                    + ', '.join(f'{name}={names[name]}' for name in REFERENCE_UNUSED)
+                                    + ' (the grid is x_grid_resolution by y_grid_resolution)')
+        return outputs
+
+    def wants_ridge(self, sensor: str) -> bool:
+        """Ridge points cost a few ms a cloud: only made when someone listens."""
+        reference = self.reference
+        return self.settings.publish_ridge and (self.sensors[sensor].ridge.get_subscription_count() > 0 or (
+            reference is not None and reference.ridge_points.get_subscription_count() > 0))
+
+    def publish_cloud(self, sensor: str, stamp: Time, stamp_seconds: float, result: CloudResult,
+                      tracked: Centerline, with_ridge: bool) -> list[float]:
+        """Everything one cloud of ``sensor`` stamped ``stamp`` gives, the followed line ``tracked``
+        after it; returns its rows' sigma (as published)."""
+        header = messages.output_header(stamp, self.target_frame)
+        outputs = self.sensors[sensor]
+        centerline = result.detection.centerline
+        outputs.centerline.publish(messages.serialized_centerline_path(centerline, header))
+        # a Path has no covariance: how far each of its poses may be off, in the same order
+        row_sigma = [] if centerline.sigma is None else centerline.sigma.tolist()
+        outputs.row_sigma.publish(Float64MultiArray(data=row_sigma))
+        ridge = messages.xyz_cloud(result.detection.ridge_points, header) if with_ridge else None
+        if ridge is not None:
+            outputs.ridge.publish(ridge)
+        if self.markers.get_subscription_count() > 0:
+            self.markers.publish(MarkerArray(markers=messages.centerline_markers(
+                sensor, outputs.colour, centerline, header, self.settings.marker_lifetime)))
+        if self.reference is not None:
+            self._publish_reference(self.reference, centerline, ridge, header)
+        outputs.latest, outputs.latest_stamp = centerline, stamp_seconds
+        self._publish_agreement()
+        self._publish_guidance(result.follow, tracked, header)
+        return row_sigma
+
+    def _publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
+                           header: Header) -> None:
+        """The reference node's outputs of one cloud: its PoseArray always, ridge points when there
+        are any, markers (its ns names, cyan) when someone listens."""
+        reference.poses.publish(messages.centerline_pose_array(centerline, header))
+        if ridge is not None and ridge.width > 0:
+            reference.ridge_points.publish(ridge)
+        if reference.markers.get_subscription_count() > 0:
+            reference.markers.publish(MarkerArray(markers=messages.centerline_markers(
+                self.sensor_names[0], 0, centerline, header, self.settings.marker_lifetime,
+                REFERENCE_MARKER_NAMESPACES)))
+
+    def _publish_guidance(self, result: FollowResult, tracked: Centerline, header: Header) -> None:
+        """Fused and tracked lines, the look-ahead target and errors (not while lost), the state."""
+        axis = self.settings.detector.forward_axis
+        self.fused.publish(messages.serialized_centerline_path(result.fused.as_centerline(axis), header))
+        if result.guidance is not None:
+            g = result.guidance
+            self.guidance.publish(messages.guidance_pose(g, header, axis))
+            self.lateral_error.publish(Float64(data=g.lateral))
+            self.heading_error.publish(Float64(data=g.heading))
+            self.curvature.publish(Float64(data=g.curvature))
+        self.tracked.publish(messages.serialized_centerline_path(tracked, header))
+        self.publish_state(result.state)
+
+    def _publish_agreement(self) -> None:
+        """The paper's score between the first two sensors, when their latest lines are close in time."""
+        if len(self.sensor_names) < 2:
+            return
+        first, second = (self.sensors[name] for name in self.sensor_names[:2])
+        if first.latest is None or second.latest is None:
+            return
+        if abs(first.latest_stamp - second.latest_stamp) > self.settings.agreement_max_stamp_diff:
+            return
+        score = paper_score(first.latest, second.latest)
+        if score is not None:
+            self.agreement.publish(Float64(data=score))
+
+    def publish_state(self, state: str) -> None:
+        """The windrow state, when it changed (latched: late subscribers get the last)."""
+        if state != self.published_state:
+            self.state.publish(String(data=state))
+            self.published_state = state
