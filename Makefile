@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-main test-kilted test-oldest benchmark hil soak guidance params clean
+.PHONY: demo test check test-main test-kilted test-oldest benchmark hil soak guidance params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -17,9 +17,15 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(VENV)/bin/windrow_centerline_demo
 
-# The whole suite: everything on the pinned Jazzy wheels, the node once more on Kilted's, the core
-# once more with the oldest numpy and matplotlib (each environment made on first use).
-test: test-main test-kilted test-oldest
+# The whole suite: the lint and type checks, everything on the pinned Jazzy wheels, the node once
+# more on Kilted's, the core once more with the oldest numpy and matplotlib (each environment made
+# on first use).
+test: check test-main test-kilted test-oldest
+
+# ruff (ruff.toml) and mypy (mypy.ini): zero findings at the level their files set.
+check: $(STAMP)
+	$(VENV)/bin/ruff check windrow_centerline test launch scripts
+	$(VENV)/bin/mypy
 
 test-main: $(STAMP)
 	$(PY) -m pytest
@@ -42,6 +48,8 @@ test-kilted: $(KILTED)/.installed
 test-oldest: $(OLDEST)/.installed
 	$(OLDEST)/bin/python -m pytest -m "not slow" test/detection test/guidance test/sim test/evaluation \
 	    test/io/test_cloud.py test/io/test_urdf.py test/io/test_bags.py test/io/test_bag_errors.py \
+	    test/cli/test_accuracy.py test/cli/test_arguments.py test/cli/test_calibrate.py test/cli/test_evaluate.py \
+	    test/cli/test_guidance_report.py test/cli/test_make_slice.py \
 	    test/test_params.py test/test_layering.py test/test_docs.py
 
 benchmark: $(STAMP)
@@ -59,8 +67,10 @@ soak: $(STAMP)
 guidance: $(STAMP)
 	$(VENV)/bin/windrow_centerline_guidance --json out/guidance.json
 
-# Regenerate the params files and the table in docs/parameters.md from the parameter table (a test checks all three).
+# Regenerate from the parameter table: the params files, the table in docs/parameters.md and the
+# settings classes' fields (a test checks all four).
 params: $(STAMP)
+	$(VENV)/bin/windrow_centerline_params --format settings > windrow_centerline/settings_fields.py
 	$(VENV)/bin/windrow_centerline_params --format yaml > config/windrow_centerline.yaml
 	$(VENV)/bin/windrow_centerline_params --format yaml --paper > config/windrow_centerline_paper.yaml
 	$(VENV)/bin/windrow_centerline_params --update-table docs/parameters.md

@@ -7,12 +7,13 @@ The Fast DDS profile for large clouds is set for the processes this file starts;
 any other process on the clouds' path need it too (README).
 """
 
-from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
 from launch.conditions import IfCondition
 from launch.substitutions import Command, LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
+
+from launch import LaunchDescription
 
 PACKAGE = 'windrow_centerline'
 

@@ -40,6 +40,16 @@ def ros():
     rclpy.try_shutdown()
 
 
+@pytest.fixture(scope='module')
+def dask_runner():
+    """A local Dask cluster of two workers (the offline tools' --cluster local:2)."""
+    pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
+    from windrow_centerline.cli.cluster import Runner  # noqa: PLC0415
+
+    with Runner('local:2') as runner:
+        yield runner
+
+
 # Short slices, made once per test session (a few seconds each to simulate).
 SLICE_SECONDS = 1.2
 
@@ -62,7 +72,7 @@ def slices(tmp_path_factory, real_dir):
 
 
 # Every test of these modules starts the node in a process of its own or replays a bag to one.
-SLOW_MODULES = {'test_node', 'test_faults', 'test_guidance_node', 'test_replay', 'test_reference_node'}
+SLOW_MODULES = {'test_node', 'test_faults', 'test_guidance_node', 'test_bag_replay', 'test_reference_node'}
 SLOW_FIXTURES = {'slices'}  # simulated and real bag slices, written once per session
 
 

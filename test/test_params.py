@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import replace
 import re
 
@@ -9,9 +10,8 @@ import numpy as np
 import pytest
 
 from windrow_centerline import params, topics
-from windrow_centerline.settings import GuidanceSettings
 from windrow_centerline.errors import SettingsError
-from windrow_centerline.settings import DetectorSettings
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 
 def test_defaults_are_the_reference_nodes():
@@ -89,6 +89,33 @@ def test_params_file_loads_back_to_the_defaults(repo):
     filters = {'filter_voxel': 0.3, 'filter_min_points': 4, 'filter_max_range': 12.0}
     assert values['ouster'] == {'input_topic': '/ouster/points', 'filter': False, **filters}  # off for a LiDAR
     assert values['zed']['filter'] is True
+
+
+def test_settings_fields_are_generated_from_the_table(repo):
+    committed = (repo / 'windrow_centerline' / 'settings_fields.py').read_text()
+    assert committed == params.settings_fields_source(), 'run `make params` after changing parameters.yaml'
+
+
+def test_a_stale_settings_file_is_seen(monkeypatch):
+    # the check above must be able to fail: a default changed in the table changes the source
+    before = params.settings_fields_source()
+    spec = params.SPECS['min_ridge_height']
+    changed = tuple(dataclasses.replace(s, default=0.2) if s is spec else s for s in params.PARAMETERS)
+    monkeypatch.setattr(params, 'PARAMETERS', changed)
+    after = params.settings_fields_source()
+    assert after != before and 'min_ridge_height: float = 0.2' in after
+
+
+def test_every_settings_field_is_typed_and_documented(repo):
+    import ast  # noqa: PLC0415
+
+    tree = ast.parse((repo / 'windrow_centerline' / 'settings_fields.py').read_text())
+    for cls in (node for node in tree.body if isinstance(node, ast.ClassDef)):
+        body = cls.body[1:]  # after the class docstring
+        annotated = [i for i, node in enumerate(body) if isinstance(node, ast.AnnAssign)]
+        assert annotated, cls.name
+        for i in annotated:  # each field: a type, a default, then its docstring
+            assert body[i].value is not None and isinstance(body[i + 1], ast.Expr), (cls.name, body[i].target.id)
 
 
 def test_docs_parameter_table_is_current(repo):

@@ -226,9 +226,9 @@ def first_of_group(group: str) -> ParamSpec:
 def _allowed(spec: ParamSpec) -> str:
     if spec.choices:
         return ' / '.join(f'`{c}`' for c in spec.choices)
-    if spec.minimum is not None and spec.type == 'integer':
+    if spec.minimum is not None and spec.maximum is not None and spec.type == 'integer':
         return f'{int(spec.minimum)} .. {int(spec.maximum)}'
-    if spec.minimum is not None:
+    if spec.minimum is not None and spec.maximum is not None:
         return f'{spec.minimum:g} .. {spec.maximum:g}'
     return ''
 

@@ -12,7 +12,13 @@ import numpy as np
 
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.params import (
-    MAX_GRID_CELLS, PAPER_SENSOR_VALUES, PAPER_VALUES, SPECS, CloudFilter, check_value, sensor_spec,
+    MAX_GRID_CELLS,
+    PAPER_SENSOR_VALUES,
+    PAPER_VALUES,
+    SPECS,
+    CloudFilter,
+    check_value,
+    sensor_spec,
 )
 from windrow_centerline.settings_fields import DetectorFields, GuidanceFields
 
@@ -31,7 +37,7 @@ class _Settings:
             check_value(spec, value)  # a lone string is refused here
 
     @classmethod
-    def from_values(cls, values: Mapping[str, Any]):  # noqa: ANN206 - the subclass
+    def from_values(cls, values: Mapping[str, Any]):
         """Settings from parameter values; names not in this group are ignored."""
         names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
         return cls(**{k: v for k, v in values.items() if k in names})
@@ -87,7 +93,7 @@ class DetectorSettings(DetectorFields, _Settings):
     def from_values(cls, values: Mapping[str, Any]) -> DetectorSettings:
         """Settings from parameter values, with the filters of the sensors that ``values`` gives
         any ``<sensor>.filter*`` of (the others: their defaults); other names are ignored."""
-        names = {item.name for item in fields(cls)} & set(SPECS)  # type: ignore[arg-type]
+        names = {item.name for item in fields(cls)} & set(SPECS)
         chosen = {k: v for k, v in values.items() if k in names}
         stereo = values.get('stereo_sensors', SPECS['stereo_sensors'].default)
         given = sorted({name.rpartition('.')[0] for name in values if sensor_spec(name) is not None})
@@ -167,8 +173,8 @@ def _sensor_settings(settings: DetectorSettings, sensor: str) -> DetectorSetting
     # cached: the node asks per cloud, and building settings validates every field
     stereo = sensor in settings.stereo_sensors
     ground_model = settings.stereo_ground_model if stereo else settings.ground_model
-    cloud_filter = settings.filter_of(sensor)
-    cloud_filter = cloud_filter if cloud_filter.enabled else None
+    given = settings.filter_of(sensor)
+    cloud_filter = given if given.enabled else None
     if (stereo, ground_model, cloud_filter) == (settings.stereo, settings.ground_model, settings.cloud_filter):
         return settings
     return replace(settings, ground_model=ground_model, stereo=stereo, cloud_filter=cloud_filter)

@@ -9,8 +9,8 @@ import pytest
 from windrow_centerline.detection.cloud_filter import filter_region, isolated
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.grid import region_points
-from windrow_centerline.evaluation.settings_accuracy import scenario_frame_errors
 from windrow_centerline.evaluation.metrics import FrameErrors
+from windrow_centerline.evaluation.settings_accuracy import scenario_frame_errors
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import FLOAT32, UINT32, CloudLayout, Field, alpha_view, encode_points, xyz_view
 from windrow_centerline.params import CloudFilter
@@ -121,6 +121,7 @@ def raw_and_filtered():
     return {key: errors.summary(len(errors.errors)) for key, errors in out.items()}
 
 
+@pytest.mark.slow  # two scenarios and seeds rendered, raw and filtered
 def test_on_raw_clouds_the_filter_gives_the_filtered_clouds_accuracy(raw_and_filtered):
     # raw clouds filtered by the node: within 10 % of the clouds the dataset's filter gave; the
     # artifacts left in (the filter off) are the windrow's error many times over

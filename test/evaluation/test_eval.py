@@ -2,18 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 from dataclasses import replace
-import json
 from pathlib import Path
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from windrow_centerline.cli.arguments import params_file_values, parse_value, sweep_combinations, values_from
-from windrow_centerline.errors import SettingsError
 from windrow_centerline.evaluation.bags import (
     FrameLine,
     agreement_summary,
@@ -212,86 +206,14 @@ def test_section_tells_an_irregular_windrow_from_a_regular_one(slices, tmp_path)
         assert irregular[sensor]['crest_height'] == pytest.approx(regular[sensor]['crest_height'], rel=0.15)
 
 
-def eval_command(*args):
-    return subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.evaluate', *map(str, args)],
-                          capture_output=True, text=True, timeout=300)
 
 
-@pytest.mark.slow  # a long simulated drive rendered frame by frame
-def test_sweep_picks_the_ground_model_on_sloped_ground(tmp_path):
-    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
-    from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
-
-    bag = tmp_path / 'slope'
-    write_scenario_slice(bag, build('slope', 0.8, 2), 2, 'db3', options=SliceOptions(ouster_columns=512))
-    best = tmp_path / 'best.yaml'
-    result = eval_command(bag, '--sweep', 'ground_model=none,row_line', '--set', 'centerline_fit=quadratic',
-                          '--best-params', best, '--json', tmp_path / 'sweep.json', '--csv', tmp_path / 'sweep.csv')
-    assert result.returncode == 0, result.stderr
-    chosen = params_file_values(best)
-    assert chosen['ground_model'] == 'row_line' and chosen['centerline_fit'] == 'quadratic'
-    rows = (tmp_path / 'sweep.csv').read_text().splitlines()
-    assert len(rows) == 3 and rows[0].startswith('bag,settings,pairs')
-    # the tail columns: on 6 % slope the paper's raw heights lean the line over 6 cm, the row line does not
-    by_model = {json.loads(r['settings'])['ground_model']: r for r in csv.DictReader(rows)}
-    assert int(by_model['none']['ouster_points_over_6cm']) > 0 and int(by_model['row_line']['ouster_points_over_6cm']) == 0
-    assert float(by_model['row_line']['ouster_max_m']) < 0.06 < float(by_model['none']['ouster_max_m'])
-    assert int(by_model['row_line']['ouster_points']) > 0
-    # every cloud of the slice has truth: a row is a point scored; none of a clean slope's rows in shadow
-    assert by_model['row_line']['ouster_rows'] == by_model['row_line']['ouster_points']
-    assert by_model['row_line']['ouster_rows_in_shadow'] == '0' and by_model['row_line']['zed_rows'] == \
-        by_model['row_line']['zed_points']
-    # the windrow's crest as drawn, less up to the stubble's 4 cm the ground line rides on; its variation a share
-    drawn = build('slope', 0.8, 2).followed.height
-    for sensor in ('ouster', 'zed'):
-        assert drawn - 0.07 < float(by_model['row_line'][f'{sensor}_crest_m']) < drawn + 0.01
-        assert 0.0 < float(by_model['row_line'][f'{sensor}_crest_variation']) < 0.25
 
 
-def test_eval_command_errors(tmp_path, slices):
-    result = eval_command(slices['real']['path'], '--set', 'x_res=0.2')
-    assert result.returncode == 2 and "'x_res' is not a detector parameter" in result.stderr
-    result = eval_command(slices['real']['path'], '--set', 'x_min=3', '--set', 'x_max=2')
-    assert result.returncode == 2 and 'x_min (3.0) must be less than x_max (2.0)' in result.stderr
-    result = eval_command(tmp_path / 'nothing')
-    assert result.returncode == 2 and 'does not exist' in result.stderr
 
 
-def test_parse_value_types():
-    assert parse_value('use_median', 'true') is True
-    assert parse_value('min_points_per_cell', '7') == 7
-    with pytest.raises(SettingsError, match='takes a double'):
-        parse_value('x_min', 'left')
-    # a string array's items are joined by + (a sweep's values are split at commas)
-    assert parse_value('stereo_sensors', 'zed+zed_rear') == ['zed', 'zed_rear']
-    assert parse_value('stereo_sensors', '') == []
-    assert DetectorSettings.from_values({'stereo_sensors': parse_value('stereo_sensors', 'a+b')}).stereo_sensors \
-        == ('a', 'b')
 
 
-def test_settings_from_the_command_line(tmp_path):
-    # --params, then each --set on top; a sweep's combinations on top of that, each checked whole
-    paper = Path(__file__).resolve().parents[2] / 'config' / 'windrow_centerline_paper.yaml'
-    values = values_from(paper, ['min_points_per_cell=3'])
-    assert values['centerline_fit'] == 'moving_average' and values['min_points_per_cell'] == 3
-    swept, combos = sweep_combinations(values, ['x_grid_resolution=0.2,0.4', 'use_median=true,false'])
-    assert swept == ['x_grid_resolution', 'use_median'] and len(combos) == 4
-    assert all(c['centerline_fit'] == 'moving_average' and c['min_points_per_cell'] == 3 for c in combos)
-    assert {(c['x_grid_resolution'], c['use_median']) for c in combos} == {(0.2, True), (0.2, False),
-                                                                           (0.4, True), (0.4, False)}
-    assert sweep_combinations({}, []) == ([], [{}])
-    with pytest.raises(SettingsError, match="--set takes NAME=VALUE, got 'x_min'"):
-        values_from(None, ['x_min'])
-    with pytest.raises(SettingsError, match='--sweep takes NAME=V1,V2'):
-        sweep_combinations({}, ['=1,2'])
-    with pytest.raises(SettingsError, match=r'x_min \(3.0\) must be less than x_max \(2.0\)'):
-        sweep_combinations({'x_max': 2.0}, ['x_min=1,3'])
-    with pytest.raises(SettingsError, match='cannot read params file'):
-        values_from(tmp_path / 'missing.yaml', [])
-    listed = tmp_path / 'list.yaml'
-    listed.write_text('- x_min: 1.0\n')
-    with pytest.raises(SettingsError, match='is not a params file: its top level is a list'):
-        values_from(listed, [])
 
 
 def test_rows_in_shadow_are_counted_per_sensor():
@@ -308,28 +230,6 @@ def test_rows_in_shadow_are_counted_per_sensor():
     assert int(np.count_nonzero(lines[0].in_band(8.0, 10.0).shadowed)) == 1
 
 
-def test_results_bag_has_clouds_lines_markers_and_scores(slices, tmp_path):
-    from windrow_centerline.io.bagread import open_reader  # noqa: PLC0415
-
-    result = eval_command(slices['real']['path'], '--out', tmp_path / 'results.mcap')
-    assert result.returncode == 0, result.stderr
-    with open_reader(tmp_path / 'results') as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-        markers = next(c for c in reader.connections if c.topic == '/windrow_centerline/markers')
-        _, _, raw = next(iter(reader.messages(connections=[markers])))
-        line, spheres = reader.deserialize(raw, markers.msgtype).markers
-        assert (line.ns, len(line.points), spheres.ns, len(spheres.points)) == ('ouster/centerline', 6, 'ouster/points', 6)
-        path = next(c for c in reader.connections if c.topic == '/windrow_centerline/ouster/centerline')
-        _, _, raw = next(iter(reader.messages(connections=[path])))
-        poses = reader.deserialize(raw, path.msgtype).poses
-        # oriented along the line as the node's Path is: the windrow runs forward (+y), turned 90 degrees
-        assert all(abs(p.pose.orientation.z - p.pose.orientation.w) < 0.1 for p in poses)
-    assert counts['/ouster/points'] == 19 and counts['/windrow_centerline/zed/centerline'] == 24
-    assert counts['/windrow_centerline/markers'] == 19 + 24
-    assert counts['/windrow_centerline/agreement'] == 19
-    assert counts['/tf_static'] == 1 and counts['/robot_description'] == 1
-    again = eval_command(slices['real']['path'], '--out', tmp_path / 'results.mcap')
-    assert again.returncode == 2 and 'exists already' in again.stderr
 
 
 def test_target_verdict_by_hand():
@@ -384,53 +284,10 @@ def test_seed_spread_by_hand():
     assert same['difference'] == 0.0 and same['spread'] == [0.0, 0.0]
 
 
-def _quaternion_matrix(q) -> np.ndarray:
-    x, y, z, w = q.x, q.y, q.z, q.w
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def _decoded(folder: Path) -> dict[str, list]:
-    """Every message of the bag's mcap file, decoded by the mcap reader Foxglove's tools use."""
-    from mcap.reader import make_reader  # noqa: PLC0415
-    from mcap_ros2.decoder import DecoderFactory  # noqa: PLC0415
-
-    out: dict[str, list] = {}
-    with open(folder / f'{folder.name}.mcap', 'rb') as stream:
-        for _, channel, _, decoded in make_reader(stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            out.setdefault(channel.topic, []).append(decoded)
-    return out
 
 
-def test_results_bag_and_slice_open_in_the_viewers_readers(slices, tmp_path):
-    # the mcap readers (as Foxglove reads a file) decode every message of the simulated slice and
-    # of its results bag; /tf_static links each cloud's frame to base_link as the URDF does
-    from windrow_centerline.io.urdf import load_urdf  # noqa: PLC0415
-    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
-
-    source = Path(slices['mcap']['path'])
-    result = eval_command(source, '--out', tmp_path / 'results.mcap')
-    assert result.returncode == 0, result.stderr
-    tree = load_urdf(config_file(DEFAULT_URDF))
-    for folder in (source, tmp_path / 'results'):
-        messages = _decoded(folder)
-        links = {t.child_frame_id: (t.header.frame_id, t.transform) for t in messages['/tf_static'][0].transforms}
-        for cloud_topic, frame in (('/ouster/points', 'os_sensor'), ('/zed/zed_node/point_cloud/cloud_registered',
-                                                                   'zed_left_camera_frame')):
-            assert messages[cloud_topic][0].header.frame_id == frame
-            chain, at = np.eye(4), frame
-            while at != 'base_link':
-                parent, transform = links[at]
-                step = np.eye(4)
-                step[:3, :3] = _quaternion_matrix(transform.rotation)
-                step[:3, 3] = [transform.translation.x, transform.translation.y, transform.translation.z]
-                chain, at = step @ chain, parent
-            np.testing.assert_allclose(chain, tree.transform('base_link', frame).matrix(), atol=1e-9)
-    truth_in, truth_out = (len(_decoded(f)['/ground_truth/centerline']) for f in (source, tmp_path / 'results'))
-    assert truth_out == truth_in > 0  # the truth comes along
-    assert len(messages['/windrow_centerline/markers']) == len(messages['/ouster/points']) + len(
-        messages['/zed/zed_node/point_cloud/cloud_registered'])
 
 
 def test_drops_the_node_counted_are_accounted_for():
@@ -444,9 +301,3 @@ def test_drops_the_node_counted_are_accounted_for():
     assert unaccounted_drops(report(5, None)) == {'zed': 5}  # a node that cannot say (Humble) explains none
 
 
-@pytest.mark.parametrize('key', ['/**/windrow_centerline', 'windrow_centerline_centroid_node',
-                                 '/ouster/windrow_centerline_centroid_node', '/**'])
-def test_params_files_of_this_node_in_any_namespace_and_of_the_reference_node(tmp_path, key):
-    path = tmp_path / 'params.yaml'
-    path.write_text(f'{key}:\n  ros__parameters:\n    y_max: 9.0\n    input_topic: /ouster/points\n')
-    assert params_file_values(path) == {'y_max': 9.0}  # the detector's values only

@@ -89,28 +89,8 @@ def test_memory_does_not_grow_with_the_bag(real_dir, tmp_path):
 
 # ----- on a Dask cluster -------------------------------------------------------------------
 
-@pytest.fixture(scope='module')
-def dask_runner():
-    pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
-    from windrow_centerline.cli.cluster import Runner  # noqa: PLC0415
-
-    with Runner('local:2') as runner:
-        yield runner
 
 
-def test_cluster_runs_equal_one_process(slices, tmp_path):
-    pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
-    from windrow_centerline.cli.evaluate import main  # noqa: PLC0415
-
-    bags = [slices['db3']['path'], slices['real']['path']]
-    sweep = ['--sweep', 'height_threshold_percentile=0.4,0.6', 'centerline_fit=quadratic,moving_average']
-    outputs = {}
-    for cluster in ('none', 'local:2'):
-        out = tmp_path / cluster.replace(':', '_')
-        assert main([*bags, *sweep, '--cluster', cluster, '--chunk', '0.4', '--json', str(out.with_suffix('.json')),
-                     '--best-params', str(out.with_suffix('.yaml'))]) == 0
-        outputs[cluster] = (out.with_suffix('.json').read_text(), out.with_suffix('.yaml').read_text())
-    assert outputs['none'] == outputs['local:2']  # numbers, ranking and the best params
 
 
 def test_a_worker_killed_mid_run_still_gives_the_whole_result(dask_runner, slices):
@@ -133,19 +113,3 @@ def test_a_worker_killed_mid_run_still_gives_the_whole_result(dask_runner, slice
     assert as_text(bag_summaries(combined, COMBOS)) == want
 
 
-def test_an_unreadable_bag_names_itself_and_the_rest_finishes(dask_runner, slices, tmp_path, capsys):
-    import shutil  # noqa: PLC0415
-
-    from windrow_centerline.cli.evaluate import main  # noqa: PLC0415
-
-    damaged = tmp_path / 'damaged'
-    shutil.copytree(slices['real']['path'], damaged)
-    (storage,) = [p for p in damaged.iterdir() if p.suffix == '.mcap']
-    storage.write_bytes(storage.read_bytes()[: storage.stat().st_size // 3])  # truncated on the way
-    good = slices['db3']['path']
-    out = tmp_path / 'results.json'
-    assert main([good, str(damaged), '--cluster', 'local:2', '--json', str(out)]) == 2
-    err = capsys.readouterr().err
-    assert f'{damaged} left out' in err and 'on worker tcp://127.0.0.1' in err, err
-    (result,) = json.loads(out.read_text())
-    assert result['bag'] == good and result['agreement']['frames'] > 0

@@ -11,10 +11,10 @@ import pytest
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import detect
+from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.evaluation.guidance_truth import follow, guidance_summary, scenario_frames
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import DETECTED, LOST, UNCERTAIN, Follower, GridRows, WindrowState, lookahead
-from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.guidance.fusion import fuse
 from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 
 from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET
 from windrow_centerline.evaluation.switching import (
     drive_field,
     followed_windrows,
     guidance_while,
     settled_rmse,
 )
-from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET
 from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE, SIDES, SWITCHING, Follower, GridRows
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build
@@ -92,6 +92,7 @@ def after_the_turn():
             for follow in ('nearest', 'left', 'right')}
 
 
+@pytest.mark.slow  # three closed-loop drives rendered frame by frame (about a minute)
 @pytest.mark.parametrize('follow, windrow', [('nearest', 1), ('left', 1), ('right', 2)])
 def test_after_the_headland_the_windrow_follow_names_is_taken(after_the_turn, follow, windrow):
     records = after_the_turn[follow]
@@ -103,6 +104,7 @@ def test_after_the_headland_the_windrow_follow_names_is_taken(after_the_turn, fo
     assert settled_rmse(records, windrow) <= LOOKAHEAD_RMSE_TARGET
 
 
+@pytest.mark.slow  # a closed-loop drive rendered frame by frame
 def test_a_switch_on_request_moves_to_the_neighbour_and_a_refused_one_keeps_the_windrow():
     # on the first windrow, right is asked for (nothing there: refused), then left: the tractor,
     # steered by the guidance, closes in on the second windrow and follows it

@@ -75,7 +75,8 @@ def test_damaged_headers(raw, message):
 @pytest.mark.parametrize('frame_id', ['', 'a', 'base_link', 'abcdefg'])
 @pytest.mark.parametrize('count', [0, 1, 2, 5])
 def test_path_positions_read_in_place_as_the_typestore_reads_them(frame_id, count):
-    from windrow_centerline.io import bagwrite, message_builders as messages  # noqa: PLC0415
+    from windrow_centerline.io import bagwrite  # noqa: PLC0415
+    from windrow_centerline.io import message_builders as messages  # noqa: PLC0415
     from windrow_centerline.io.cdr import path_positions  # noqa: PLC0415
 
     points = np.random.default_rng(count).random((count, 3))
@@ -88,7 +89,8 @@ def test_path_positions_read_in_place_as_the_typestore_reads_them(frame_id, coun
 
 
 def test_a_path_whose_poses_differ_in_frame_is_left_to_the_deserializer():
-    from windrow_centerline.io import bagwrite, message_builders as messages  # noqa: PLC0415
+    from windrow_centerline.io import bagwrite  # noqa: PLC0415
+    from windrow_centerline.io import message_builders as messages  # noqa: PLC0415
     from windrow_centerline.io.cdr import path_positions  # noqa: PLC0415
 
     types = bagwrite.TYPES
@@ -102,7 +104,8 @@ def test_a_path_whose_poses_differ_in_frame_is_left_to_the_deserializer():
 def test_serialized_path_is_the_typestores_path_to_the_byte(frame_id, count):
     """The node's bytes-built Path against the message builder's, serialized by rosbags (which
     zeroes the padding, as the builder does; rclpy leaves whatever was in memory there)."""
-    from windrow_centerline.io import bagwrite, message_builders as messages  # noqa: PLC0415
+    from windrow_centerline.io import bagwrite  # noqa: PLC0415
+    from windrow_centerline.io import message_builders as messages  # noqa: PLC0415
     from windrow_centerline.io.cdr import path_positions, serialized_path  # noqa: PLC0415
 
     points = np.random.default_rng(count).normal(size=(count, 3))

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from windrow_centerline.io import bagwrite, message_builders as messages
+from windrow_centerline.io import bagwrite
+from windrow_centerline.io import message_builders as messages
 from windrow_centerline.io.cloud import OUSTER_FIELDS, OUSTER_POINT_STEP, CloudLayout
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file

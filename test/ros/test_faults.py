@@ -39,7 +39,7 @@ def node(ros, rig, tmp_path_factory):
     args = ['-p', f'urdf_file:={rig}', '-p', 'diagnostics_period:=0.2', '-p', f'odometry_topic:={ODOMETRY}']
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path_factory.mktemp('faults')) as process:
         probe = Probe(TOPICS, probe_name='faults_probe')
-        assert probe.wait_for_node(30.0, process), process.log()
+        assert probe.wait_for_windrow_node(30.0, process), process.log()
         yield probe, process
         probe.destroy_node()
     assert 'Traceback' not in process.log()

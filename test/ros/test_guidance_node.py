@@ -14,9 +14,9 @@ from windrow_centerline import topics
 from windrow_centerline.evaluation import guidance_truth as guidance_eval
 from windrow_centerline.evaluation.hil import unaccounted_drops
 from windrow_centerline.io.bagread import open_reader, read_paths
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice
 from windrow_centerline.sim.truth import lateral_at
@@ -34,8 +34,8 @@ RUNS = {  # name: (scenario, seconds, seed, slice options, node parameters)
 @pytest.fixture(scope='module')
 def runs(ros, tmp_path_factory):
     """Each slice written and replayed once through its own node; the recorder's results."""
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
     from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     out = {}
     for name, (scenario_name, seconds, seed, options, node_args) in RUNS.items():

@@ -17,10 +17,10 @@ from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection
 from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, alpha_view, decode_xyz, xyz_view
 from windrow_centerline.io.urdf import load_urdf, with_joint_origin
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.compat import SIMULATE_HUMBLE
 from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.frames import sensor_cloud, zed_model_for
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel
@@ -61,7 +61,7 @@ def node(ros, tmp_path_factory, request):
     env = {**loopback_environment(), **API_SETS[request.param]}
     with NodeProcess(args, env=env, log_dir=tmp_path_factory.mktemp('node')) as process:
         probe = Probe(TOPICS)
-        assert probe.wait_for_node(30.0, process), process.log()
+        assert probe.wait_for_windrow_node(30.0, process), process.log()
         probe.humble = bool(API_SETS[request.param])
         yield probe, process
         probe.destroy_node()
@@ -81,12 +81,12 @@ def send(probe, sensor, layout, data, frame_id=None, seconds=None):
 def parameters_changed(probe, changes: dict, restore: dict):
     """The node's parameters set to ``changes`` for the block, then to ``restore``; a failed
     restore fails the test only when the block passed (it must not hide the block's failure)."""
-    results = probe.set_parameters(changes)
+    results = probe.set_node_parameters(changes)
     assert all(r.successful for r in results), [r.reason for r in results]
     try:
         yield
     finally:
-        results = probe.set_parameters(restore)
+        results = probe.set_node_parameters(restore)
     assert all(r.successful for r in results), [r.reason for r in results]
 
 
@@ -248,7 +248,7 @@ def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
     with parameters_changed(probe, {'zed.filter': False}, {'zed.filter': True}):
         _, path = send(probe, 'zed', *raw)
         np.testing.assert_allclose(path_xyz(path), unfiltered.centerline.xyz(), atol=1e-9)
-    (result,) = probe.set_parameters({'zed.filter_voxel': 0.0})
+    (result,) = probe.set_node_parameters({'zed.filter_voxel': 0.0})
     assert not result.successful and 'zed.filter_voxel' in result.reason
     send(probe, 'ouster', *scene_cloud('ouster', RidgeScene()))
     probe.diagnostics.clear()
@@ -257,13 +257,13 @@ def test_the_stereo_filter_cleans_a_raw_cloud_and_reports_each_step(node):
 
 def test_refused_parameter_changes_say_why(node):
     probe, _ = node
-    (result,) = probe.set_parameters({'x_min': 3.0})
+    (result,) = probe.set_node_parameters({'x_min': 3.0})
     assert not result.successful and 'x_min (3.0) must be less than x_max (2.0)' in result.reason
-    (result,) = probe.set_parameters({'height_threshold_percentile': 1.5})
+    (result,) = probe.set_node_parameters({'height_threshold_percentile': 1.5})
     assert not result.successful and 'height_threshold_percentile' in result.reason
-    (result,) = probe.set_parameters({'forward_axis': 'z'})
+    (result,) = probe.set_node_parameters({'forward_axis': 'z'})
     assert not result.successful and 'forward_axis must be one of y, x' in result.reason
-    (result,) = probe.set_parameters({'target_frame': 'map'})
+    (result,) = probe.set_node_parameters({'target_frame': 'map'})
     assert not result.successful and 'read-only' in result.reason
     # nothing changed: the next cloud still uses the defaults
     layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
@@ -369,7 +369,7 @@ def test_robot_description_and_a_custom_sensor(ros, tmp_path):
                      log_dir=tmp_path) as process:
         probe = Probe({'front': '/front/points'}, probe_name='van_probe')
         try:
-            assert probe.wait_for_node(30.0, process), process.log()
+            assert probe.wait_for_windrow_node(30.0, process), process.log()
             sensor = load_urdf_text(urdf).transform('base_link', 'front_lidar')
             scene = RidgeScene(offset=-0.6)  # 0.6 m to the right = y -0.6 on REP-103
             points = np.column_stack([scene.lattice(0.05, 0.05)[:, [1, 0, 2]]])
@@ -408,7 +408,7 @@ def test_a_switch_of_windrow_asked_for_on_select(ros, tmp_path):
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
         probe = Probe({'ouster': own_topics['ouster']}, node_name='select_node', probe_name='select_probe')
         try:
-            assert probe.wait_for_node(30.0, process), process.log()
+            assert probe.wait_for_windrow_node(30.0, process), process.log()
 
             def guidance_after(check):
                 probe.diagnostics.clear()
@@ -423,7 +423,7 @@ def test_a_switch_of_windrow_asked_for_on_select(ros, tmp_path):
             probe.publish_select('right')
             values = guidance_after(lambda v: 'refused' in v['last_selection'])
             assert 'no windrow seen on the right' in values['last_selection'] and values['follow'] == 'nearest'
-            (result,) = probe.set_parameters({'follow': 'right'})
+            (result,) = probe.set_node_parameters({'follow': 'right'})
             assert not result.successful and 'no windrow seen on the right' in result.reason
             probe.publish_select('left')
             values = guidance_after(lambda v: v['state'] == 'switching')
@@ -476,11 +476,11 @@ def test_a_stereo_camera_knocked_out_of_place_is_a_warning(ros, tmp_path):
         with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path / str(warned)) as process:
             probe = Probe(own_topics, node_name='mount_node', probe_name='mount_probe')
             try:
-                assert probe.wait_for_node(30.0, process), process.log()
+                assert probe.wait_for_windrow_node(30.0, process), process.log()
                 send(probe, 'ouster', *ouster, seconds=100.0)
                 send(probe, 'zed', *zed, seconds=100.02)
                 probe.diagnostics.clear()
-                assert probe.spin_until(lambda: (probe.latest_diagnostics('mount check') or (0, '', {}))[2].get(
+                assert probe.spin_until(lambda p=probe: (p.latest_diagnostics('mount check') or (0, '', {}))[2].get(
                     'zed_pairs') == '1', 5), probe.latest_diagnostics('mount check')
                 level, message, values = probe.latest_diagnostics('mount check')
             finally:
@@ -532,7 +532,7 @@ def test_the_rig_from_the_robot_description_topic(ros, tmp_path):
                              reliability=QoSReliabilityPolicy.RELIABLE)
         describe = probe.create_publisher(String, topics.ROBOT_DESCRIPTION, latched)
         try:
-            assert probe.wait_for_node(30.0, process), process.log()
+            assert probe.wait_for_windrow_node(30.0, process), process.log()
             layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
             probe.publish_cloud('ouster', layout, data, FRAMES['ouster'], 50.0)
 
@@ -565,7 +565,7 @@ def test_without_any_rig_the_packaged_one_with_a_warning(ros, tmp_path):
     with NodeProcess(args, env=loopback_environment(), log_dir=tmp_path) as process:
         probe = Probe(TOPICS, node_name='packaged_node', probe_name='packaged_probe')
         try:
-            assert probe.wait_for_node(30.0, process), process.log()
+            assert probe.wait_for_windrow_node(30.0, process), process.log()
             layout, data = scene_cloud('ouster', RidgeScene(offset=0.33, width=1.6))
             assert probe.spin_until(lambda: 'describes one particular tractor' in process.log(), ANSWER_TIMEOUT)
             _, path = send(probe, 'ouster', layout, data)
@@ -585,8 +585,8 @@ def test_a_failing_mount_check_costs_no_cloud(ros):
     from rclpy.serialization import serialize_message  # noqa: PLC0415
     from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
+    from windrow_centerline.ros.rclpy_messages import cloud_message  # noqa: PLC0415
 
     node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=URDF)])
     try:

@@ -15,18 +15,25 @@ import pytest
 
 from windrow_centerline import topics
 from windrow_centerline.evaluation.bags import PAIR_MAX_DIFF, analyzer_score
-from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, header_stamp, open_reader, pair_by_time, raw_messages
+from windrow_centerline.io.bagread import (
+    CLOUD_TYPE,
+    connections_of,
+    header_stamp,
+    open_reader,
+    pair_by_time,
+    raw_messages,
+)
 from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout, decode_xyz
 from windrow_centerline.io.message_builders import REFERENCE_MARKER_NAMESPACES
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.ros_tools.node_harness import stamp, stamp_seconds
+from windrow_centerline.settings import DetectorSettings
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / 'detection'))
-from reference_port import reference_centerline  # noqa: E402
+from reference_port import reference_centerline
 
 PAPER_PARAMS = str(config_file('windrow_centerline_paper.yaml'))
 INPUTS = {'ouster': topics.OUSTER_TOPIC, 'zed': topics.ZED_TOPIC}
@@ -160,12 +167,12 @@ def test_paper_settings_give_the_reference_poses_on_the_real_frames(real_dir, re
         assert poses.header.frame_id == 'base_link'
         assert {(p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w) for p in poses.poses} == {(0, 0, 0, 1)}
         # its ridge points, to the float32 bit, and its markers
-        assert probe.spin_until(lambda s=sensor: any(abs(stamp_of(m) - seconds) < 1e-6 for m in probe.ridge[s]), 5)
+        assert probe.spin_until(lambda s=sensor, t=seconds: any(abs(stamp_of(m) - t) < 1e-6 for m in probe.ridge[s]), 5)
         ridge_cloud = next(m for m in probe.ridge[sensor] if abs(stamp_of(m) - seconds) < 1e-6)
         assert ridge_cloud.header.frame_id == 'base_link'
         np.testing.assert_array_equal(decode_xyz(CloudLayout.from_msg(ridge_cloud), ridge_cloud.data),
                                       np.array(ridge, dtype=np.float32))
-        assert probe.spin_until(lambda s=sensor: any(abs(stamp_of(m.markers[0]) - seconds) < 1e-6
+        assert probe.spin_until(lambda s=sensor, t=seconds: any(abs(stamp_of(m.markers[0]) - t) < 1e-6
                                                      for m in probe.markers[s]), 5)
         markers = next(m for m in probe.markers[sensor] if abs(stamp_of(m.markers[0]) - seconds) < 1e-6).markers
         assert tuple(m.ns for m in markers) == REFERENCE_MARKER_NAMESPACES

@@ -28,6 +28,15 @@ from windrow_centerline.cli.arguments import (
 )
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.metrics import (
+    BOUND_BAND,
+    DISTANCE_BANDS,
+    MAX_ERROR_TARGET,
+    P99_TARGETS,
+    RMSE_TARGETS,
+    SEED_SPREAD_LEVEL,
+    target_verdict,
+)
 from windrow_centerline.evaluation.settings_accuracy import (
     CANDIDATES,
     DEFAULT_SET,
@@ -38,15 +47,6 @@ from windrow_centerline.evaluation.settings_accuracy import (
     pooled,
     score_scenario,
     targeted,
-)
-from windrow_centerline.evaluation.metrics import (
-    BOUND_BAND,
-    DISTANCE_BANDS,
-    MAX_ERROR_TARGET,
-    P99_TARGETS,
-    RMSE_TARGETS,
-    SEED_SPREAD_LEVEL,
-    target_verdict,
 )
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.settings import DetectorSettings

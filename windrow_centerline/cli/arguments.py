@@ -14,8 +14,8 @@ from pathlib import Path
 from typing import Any, Iterable
 
 from windrow_centerline import params, topics
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.errors import SettingsError
+from windrow_centerline.settings import DetectorSettings
 
 
 def parse_value(name: str, text: str) -> Any:

@@ -24,7 +24,7 @@ import json
 from pathlib import Path as FilePath
 import sys
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,12 +33,13 @@ from windrow_centerline.cli import reference_core
 from windrow_centerline.cli.arguments import params_file_values
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.io.cloud import CloudLayout
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
-from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import apply_loopback_environment
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.frames import sensor_cloud, zed_model_for
 from windrow_centerline.sim.scenarios import build
 
@@ -58,7 +59,7 @@ RATIOS = ('core', 'paper', 'core_without_centroid', 'paper_without_centroid')
 class Frame:
     name: str
     sensor: str
-    layout: object  # CloudLayout
+    layout: CloudLayout
     data: bytes
     urdf: str
     frame_id: str
@@ -149,8 +150,8 @@ def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, ove
     ``lidar_first`` (sensor, cloud) gave it a LiDAR ground to lend. Returns the node, destroyed."""
     from rclpy.parameter import Parameter  # noqa: PLC0415
 
-    from windrow_centerline.ros_tools.node_harness import Probe  # noqa: PLC0415
     from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import Probe  # noqa: PLC0415
 
     node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=frame.urdf), *overrides])
     listener = Probe({frame.sensor: '/unused'}, probe_name='benchmark_listener')
@@ -232,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
 
     rclpy.init()
     rclpy.logging.set_logger_level('windrow_centerline', rclpy.logging.LoggingSeverity.WARN)
-    results = {}
+    results: dict[str, dict[str, Any]] = {}
     guidance = GuidanceSettings()
     sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in chosen))))
     lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
@@ -247,8 +248,8 @@ def main(argv: list[str] | None = None) -> int:
         stereo = frame.sensor in settings.stereo_sensors
         if not stereo:  # its timing runs below keep its ground for the scene's stereo frames
             lidar_of_scene[frame.urdf] = (frame.sensor, raw, CloudPipeline(sensors, settings, guidance))
-        lidar, lidar_raw, pipeline = lidar_of_scene.get(frame.urdf, (None, None, CloudPipeline(sensors, settings,
-                                                                                                guidance)))
+        scene = lidar_of_scene.get(frame.urdf)
+        pipeline = scene[2] if scene is not None else CloudPipeline(sensors, settings, guidance)
         paper_pipeline = CloudPipeline(sensors, paper, guidance)
         samples: dict[str, list[float]] = {}
         points = xyz_view(frame.layout, frame.data)
@@ -265,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         samples['paper'] = samples.pop('paper core')
         samples = {k: v for k, v in samples.items() if not k.startswith('paper ')}
         node = time_callback(samples, frame, raw, node_overrides(values, frame.sensor),
-                             (lidar, lidar_raw) if stereo and lidar else None, per_round * args.rounds)
+                             (scene[0], scene[1]) if stereo and scene is not None else None, per_round * args.rounds)
         name = frame.name
         if stereo and not (pipeline.lender.lent_last and node.pipeline.lender.lent_last):
             name += ' (no LiDAR ground lent)'

@@ -20,7 +20,6 @@ from pathlib import Path
 import sys
 
 from windrow_centerline import params
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.cli.arguments import values_from
 from windrow_centerline.detection.mount_correction import COMPONENTS
 from windrow_centerline.errors import CalibrationError, WindrowError
@@ -29,6 +28,7 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.bagread import BagClouds
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.io.urdf import UrdfTree, origin_element, parse_urdf, with_joint_origin
+from windrow_centerline.settings import DetectorSettings
 
 ANGLES = ('roll', 'pitch', 'yaw')
 WHAT = {'roll': 'about the forward axis', 'pitch': 'about the lateral axis', 'yaw': 'about the up axis',
@@ -95,7 +95,8 @@ def main(argv: list[str] | None = None) -> int:
         result = calibrate(lambda: clouds, settings, args.reference, args.sensor)
         # the rig as read: a given file byte for byte (newlines as they are), else the bag's text
         text = args.urdf.read_bytes().decode('utf-8') if args.urdf is not None else clouds.urdf_text
-        tree = parse_urdf(text, str(args.urdf) if args.urdf is not None else clouds.tree.source)
+        source = str(args.urdf) if args.urdf is not None or clouds.tree is None else clouds.tree.source
+        tree = parse_urdf(text, source)
         frame = result.frame_id
         joint, origin = joint_origin(tree, frame, result.corrected_mount, target_frame)
         corrected = with_joint_origin(text, joint, origin, tree.source)

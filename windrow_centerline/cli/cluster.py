@@ -52,7 +52,7 @@ class _LaterJob:
     """A job of --cluster none: run in this process when its result is first asked for."""
 
     def __init__(self, function: Callable[..., Any], args: Sequence[Any]) -> None:
-        self._call = (function, args)
+        self._call: tuple[Callable[..., Any], Sequence[Any]] | None = (function, args)
         self._future: Future = Future()
 
     def result(self) -> Any:

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 import sys
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -28,7 +28,7 @@ from windrow_centerline.ros.dds import apply_loopback_environment, loopback_envi
 if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
     from windrow_centerline.ros_tools.bag_replay import Recorder
 
-SAMPLE = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
+SAMPLE: dict[str, Any] = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
 # Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
 MAX_RMSE = 0.10
 
@@ -63,7 +63,7 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
         connections = [c for c in reader.connections if c.topic == topics.OUSTER_TOPIC]
         best = None
         for connection, _, raw in reader.messages(connections=connections):
-            message = reader.deserialize(raw, connection.msgtype)
+            message: Any = reader.deserialize(raw, connection.msgtype)  # rosbags types it as object
             stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
             if best is None or abs(stamp - stamp_near) < abs(best[0] - stamp_near):
                 best = (stamp, message)
@@ -98,8 +98,8 @@ def replay_through_node(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorde
     tune_process()
     import rclpy  # noqa: PLC0415 (after the DDS environment is set)
 
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
     from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     rclpy.init()
     try:

@@ -26,8 +26,8 @@ from windrow_centerline.cli.arguments import sweep_combinations, values_from
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.errors import SettingsError, WindrowError
 from windrow_centerline.evaluation.bags import SCORES, rank
-from windrow_centerline.evaluation.sweep import CHUNK_SECONDS, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET
+from windrow_centerline.evaluation.sweep import CHUNK_SECONDS, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.io.files import write_atomically
 
 

@@ -14,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 import sys
+from typing import Any
 
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
@@ -55,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--json', help='also write the figures here')
     args = parser.parse_args(argv)
     if args.bags:
-        jobs = [(bag, None, None, None, None, None) for bag in args.bags]
+        jobs: list[tuple[Any, ...]] = [(bag, None, None, None, None, None) for bag in args.bags]
     else:
         sensors = tuple(dict.fromkeys(args.sensors))
         jobs = [(name, args.seconds, args.seed, args.rate, args.odometry, sensors) for name in args.scenarios]

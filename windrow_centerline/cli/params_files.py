@@ -1,4 +1,5 @@
-"""windrow_centerline_params: print the parameter table as a params YAML or README markdown."""
+"""windrow_centerline_params: print the parameter table as a params YAML, the docs' markdown or
+the settings classes' fields (settings_fields.py)."""
 
 from __future__ import annotations
 
@@ -17,8 +18,9 @@ TABLE_END = '<!-- end of the parameter table -->'
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog='windrow_centerline_params',
-        description='Print the node parameters (defaults) as a ROS params file or a markdown table.')
-    parser.add_argument('--format', choices=('yaml', 'markdown'), default='yaml')
+        description='Print the node parameters (defaults) as a ROS params file, a markdown table or the '
+                    "settings classes' fields (Python source).")
+    parser.add_argument('--format', choices=('yaml', 'markdown', 'settings'), default='yaml')
     parser.add_argument('--paper', action='store_true',
                         help="the paper's method exactly (the values where our defaults differ from it)")
     parser.add_argument('--update-table', type=Path, metavar='MARKDOWN',
@@ -34,8 +36,9 @@ def main(argv: list[str] | None = None) -> int:
         write_atomically(args.update_table, text[:start] + '\n' + params.markdown_table() + text[end:])
         return 0
     values, sensor_values = (params.PAPER_VALUES, params.PAPER_SENSOR_VALUES) if args.paper else (None, None)
-    sys.stdout.write(params.params_yaml(values, sensor_values=sensor_values) if args.format == 'yaml'
-                     else params.markdown_table())
+    made = {'yaml': lambda: params.params_yaml(values, sensor_values=sensor_values),
+            'markdown': params.markdown_table, 'settings': params.settings_fields_source}
+    sys.stdout.write(made[args.format]())
     return 0
 
 

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 import sys
 import threading
+from typing import Any
 
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
@@ -20,14 +21,15 @@ from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replay, run_h
 def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:
     from dataclasses import replace  # noqa: PLC0415
 
-    results = {}
+    results: dict[float, dict[str, Any]] = {}
     for rate in args.rates:
         report, recorder = run_hil(args.bag, replace(options, rate=rate), sensor_topics(args.sensor), args.node_name, stop)
         recorder.close()
         results[rate] = report
         dropped = sum(row['dropped'] for row in report.values())
         worst = max(row['latency_ms']['p99'] for row in report.values())
-        cpu = next(iter(report.values()), {}).get('node_cpu_percent', float('nan'))
+        first: dict[str, Any] = next(iter(report.values()), {})
+        cpu = first.get('node_cpu_percent', float('nan'))
         print(f'rate {rate:5.1f}x: dropped {dropped:4d}, worst p99 latency {worst:7.2f} ms, node CPU {cpu:5.1f} % of a core')
     best = None  # the highest rate up to which no rate tried dropped a frame
     for rate in sorted(results):

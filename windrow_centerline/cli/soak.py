@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> int:
     tune_process()
     import rclpy  # noqa: PLC0415
 
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
     from windrow_centerline.ros_tools.bag_replay import Recorder, ReplayOptions, replay, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     urdf = args.urdf or config_file(DEFAULT_URDF)
     rclpy.init()
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
 
         def watch() -> None:
             while not stop.wait(10.0):
-                memory.append((time.perf_counter() - start, resident_kib(node.process.pid)))
+                memory.append((time.perf_counter() - start, resident_kib(node.pid)))
                 if time.perf_counter() - start >= args.minutes * 60:
                     stop.set()
         watcher = threading.Thread(target=watch, daemon=True)

@@ -137,7 +137,7 @@ def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
     return threshold, above, weights
 
 
-def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarray, usable: np.ndarray,
+def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarray | None, usable: np.ndarray,
                   settings: DetectorSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """(labels, above, weights, cut_off) of the cells above the row thresholds: ridge_selection
     all (the paper) labels each row's cells as one ridge; nearest labels each run of them
@@ -146,6 +146,8 @@ def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarr
     None)."""
     if settings.ridge_selection == 'all':
         return np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None
+    if above_ground is None:  # made where the settings use it (uses_ground_line)
+        raise ValueError('ridge_selection nearest needs the ground line')
     # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
     # of it and one flank cell either side, not the stubble above the row's median next to it.
     core = above & (above_ground >= settings.min_ridge_height / 2)  # NaN (an empty cell) fails
@@ -244,9 +246,9 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         crest = np.full(n_labels, -np.inf)
         np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
     keep = weight_sum > 0
-    if settings.min_ridge_height > 0:
+    if settings.min_ridge_height > 0 and crest is not None:  # a crest height needs the ground line
         keep &= crest >= settings.min_ridge_height
-    if cut_off is not None:
+    if cut_off is not None and above_ground is not None and crest is not None:
         at_side = np.full(n_labels, -np.inf)
         np.maximum.at(at_side, label, np.where(cut_off[inside], above_ground[inside], -np.inf))
         keep &= ~(at_side > 0.6 * crest)
@@ -341,6 +343,7 @@ def ridge_points(
     row_of[centerline.rows + 1] = np.arange(len(centerline))
     position = (forward - settings.forward_min) / settings.forward_resolution
     own = clamped(np.floor(position), -1, n_forward).astype(np.int64)
+    candidates: tuple[np.ndarray, ...]
     if radius <= 0.5 * settings.forward_resolution:
         candidates = (own, np.where(position - own >= 0.5, own + 1, own - 1))
     else:
@@ -405,7 +408,7 @@ def detect(
     region, grid, filtered = first_pass.region, first_pass.grid, first_pass.filtered
     points_in_grid = grid.points_in_grid
 
-    def line_of(grid: HeightGrid, region: RegionPoints, shared: FirstPass | None) -> tuple[np.ndarray, Centerline]:
+    def line_of(grid: HeightGrid, region: RegionPoints, shared: FirstPass | None) -> tuple[np.ndarray | None, Centerline]:
         """The grounds, row centroids and line of one pass (``shared``: the first pass, whose
         grounds other settings may have made already)."""
         def ground(kind: str, make: Callable[[HeightGrid, DetectorSettings], np.ndarray]) -> np.ndarray:
@@ -465,7 +468,8 @@ def points_near_line(region: RegionPoints, line: Centerline, half_width: float) 
 def with_neighbours(line: Centerline, first: Centerline) -> Centerline:
     """``line`` (a pass near ``first``) with the ridges and neighbours each row had in ``first``,
     which saw the whole grid: a neighbouring windrow lies outside the second pass's points."""
-    if len(first) == 0 or any(v is None for v in (first.ridge_count, first.neighbour, line.ridge_count, line.neighbour)):
+    if (len(first) == 0 or first.ridge_count is None or first.neighbour is None or line.ridge_count is None
+            or line.neighbour is None):
         return line
     at = np.minimum(np.searchsorted(first.rows, line.rows), len(first) - 1)
     found = first.rows[at] == line.rows

@@ -153,7 +153,7 @@ def cell_centres(settings: DetectorSettings) -> np.ndarray:
     return settings.lateral_centres
 
 
-def clamped(values: np.ndarray, low: float, high: float, out: np.ndarray | None = None) -> np.ndarray:
+def clamped(values: np.ndarray, low: float, high: float | np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """``values`` limited to [low, high]: np.clip's numbers without its wrapper, which costs more
     than the work on the detector's small arrays."""
     return np.minimum(np.maximum(values, low, out=out), high, out=out)

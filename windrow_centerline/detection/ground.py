@@ -135,7 +135,7 @@ def grid_slope_ground(grid: HeightGrid, settings: DetectorSettings) -> np.ndarra
                       cell_weight=cell_weights(grid, settings))
 
 
-def height_reference(grid: HeightGrid, ground_line: np.ndarray, settings: DetectorSettings,
+def height_reference(grid: HeightGrid, ground_line: np.ndarray | None, settings: DetectorSettings,
                      lent_tilt: np.ndarray | None = None, slope_ground: np.ndarray | None = None) -> np.ndarray:
     """What a cell's height is taken above, as ``settings.ground_model`` says, (rows, cells):
     none: 0 (heights as they are, the paper); row_line: ``ground_line`` (ground_lines);
@@ -143,6 +143,8 @@ def height_reference(grid: HeightGrid, ground_line: np.ndarray, settings: Detect
     hand); lidar_rows: that slope with each row tilted by ``lent_tilt`` (a LiDAR cloud's
     row_tilts; grid_slope without it)."""
     if settings.ground_model == 'row_line':
+        if ground_line is None:  # the callers make it where the settings use it (uses_ground_line)
+            raise ValueError('ground_model row_line needs the ground line')
         return ground_line
     if not uses_grid_slope(settings):
         return np.zeros_like(grid.heights)

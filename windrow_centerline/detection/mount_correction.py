@@ -71,7 +71,7 @@ class MountCorrection:
         return np.array([getattr(self, name) for name in COMPONENTS])
 
     @classmethod
-    def from_vector(cls, values: Sequence[float]) -> MountCorrection:
+    def from_vector(cls, values: Sequence[float] | np.ndarray) -> MountCorrection:
         return cls(*(float(v) for v in values))
 
     def motion(self, pivot: np.ndarray, axes: tuple[int, int]) -> RigidTransform:
@@ -216,7 +216,7 @@ def combine(estimates: Sequence[PairEstimate]) -> CombinedCorrection | None:
             refused[estimate.reason] = refused.get(estimate.reason, 0) + 1
     if not used:
         return None
-    values = np.array([e.correction.vector() for e in used])
+    values = np.array([e.correction.vector() for e in used if e.correction is not None])
     median = np.median(values, axis=0)
     n = len(used)
     own = np.median(np.array([e.sigma for e in used]), axis=0) / math.sqrt(n)

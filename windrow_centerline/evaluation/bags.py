@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 import math
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -24,7 +24,8 @@ from windrow_centerline.evaluation.metrics import (
     error_summary,
     lateral_errors,
 )
-from windrow_centerline.io import bagwrite, message_builders as messages
+from windrow_centerline.io import bagwrite
+from windrow_centerline.io import message_builders as messages
 from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, open_reader, pair_by_time, raw_messages
 from windrow_centerline.settings import DetectorSettings
 
@@ -126,7 +127,7 @@ def frame_figures(frame: FrameLine) -> FrameFigures:
                         None if frame.shadowed is None else int(np.count_nonzero(frame.shadowed)),
                         line[:, 0].copy(), line[:, 1].copy(),
                         None if frame.truth is None else lateral_errors(line, frame.truth),
-                        None if variation is None else float(np.nanmean(frame.crest)), variation)
+                        None if variation is None or frame.crest is None else float(np.nanmean(frame.crest)), variation)
 
 
 def pair_figures(lines: list[FrameLine], score: str = 'paper',
@@ -159,7 +160,7 @@ def agreement_of(frames: list[FrameFigures], scored: list[PairFigures], score: s
     start = min((f.recorded for f in frames), default=0.0)
     describe = lambda pair: {'score': pair.score, 'time': pair.recorded - start, 'recorded': pair.recorded,  # noqa: E731
                              'ouster_stamp': pair.ouster_stamp, 'zed_stamp': pair.zed_stamp}
-    summary = {'score': score, 'frames': len(scored), **_stats([p.score for p in scored]),
+    summary: dict[str, Any] = {'score': score, 'frames': len(scored), **_stats([p.score for p in scored]),
                'worst': [describe(p) for p in ranked[:extremes]],
                'best': [describe(p) for p in ranked[::-1][:extremes]],
                'lateral_position': {}, 'bands': {}, 'rows': rows_of(frames)}
@@ -169,7 +170,7 @@ def agreement_of(frames: list[FrameFigures], scored: list[PairFigures], score: s
         summary['lateral_position'][sensor] = {'mean': float(lateral.mean()) if lateral.size else float('nan'),
                                                'std': float(lateral.std()) if lateral.size else float('nan')}
     for band, (low, high) in enumerate(DISTANCE_BANDS):
-        summary['bands'][f'{low:g}-{high:g} m'] = _stats([p.bands[band] for p in scored if p.bands[band] is not None])
+        summary['bands'][f'{low:g}-{high:g} m'] = _stats([value for p in scored if (value := p.bands[band]) is not None])
     summary['series'] = [(p.recorded, p.score) for p in scored]
     return summary
 
@@ -192,8 +193,9 @@ def section_of(frames: list[FrameFigures]) -> dict[str, dict]:
     for sensor in sorted({f.sensor for f in frames}):
         known = [f for f in frames if f.sensor == sensor and f.crest_variation is not None]
         if known:
-            variations = [f.crest_variation for f in known]
-            out[sensor] = {'frames': len(known), 'crest_height': float(np.median([f.crest_height for f in known])),
+            variations = [f.crest_variation for f in known if f.crest_variation is not None]
+            heights = [f.crest_height for f in known if f.crest_height is not None]
+            out[sensor] = {'frames': len(known), 'crest_height': float(np.median(heights)),
                            'crest_variation': float(np.median(variations)),
                            'crest_variation_p10_p90': [float(np.percentile(variations, 10)),
                                                        float(np.percentile(variations, 90))]}
@@ -206,7 +208,7 @@ def truth_of(frames: list[FrameFigures]) -> dict[str, dict]:
     for sensor in sorted({f.sensor for f in frames}):
         known = [f for f in frames if f.sensor == sensor and f.errors is not None]
         if known:
-            errors = [f.errors for f in known]
+            errors = [f.errors for f in known if f.errors is not None]
             out[sensor] = {**error_summary(errors, len(known)),
                            'bands': banded_summaries(errors, [f.forward for f in known], len(known))}
     return out
@@ -250,7 +252,7 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
         out.add(topics.of_node(topics.MARKERS, node_name), 'visualization_msgs/msg/MarkerArray', bagwrite.qos(True, 10))
         out.add(topics.of_node(topics.AGREEMENT, node_name), 'std_msgs/msg/Float64', bagwrite.qos(True, 10))
         for cloud in clouds:
-            if topics.TF_STATIC not in out.connections:  # the rig is known once reading has begun
+            if topics.TF_STATIC not in out.connections and clouds.tree is not None:  # known once reading has begun
                 out.add_rig(clouds.tree, clouds.urdf_text, cloud.recorded * 1e-9)
             if cloud.topic not in out.connections:
                 out.add(cloud.topic, CLOUD_TYPE, bagwrite.qos(False, 10))

@@ -165,8 +165,12 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
                    'so far off that its line or ground misses the grid needs a closer start)')
             raise CalibrationError(msg)
         combined = step
+        assert start_mount is not None  # set with ``before``, from the first pass's pairs
         end_mount = step.correction.corrected(correction.corrected(start_mount, axes), axes)
         correction = total_correction(start_mount, end_mount, axes)
+    if combined is None or before is None or start_mount is None:
+        msg = f'calibration needs at least one pass, got passes={passes}'
+        raise CalibrationError(msg)
     pairs = view_pairs(views_of(clouds_of(), settings, reference, stereo, correction), reference, stereo)
     after = figures_of(pairs, estimates_of(pairs, settings))
     return Calibration(correction, combined.uncertainty, combined.pairs_used, combined.pairs_refused, before, after,

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Iterator, Sequence
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
@@ -202,7 +202,7 @@ DEFAULT_SET = ('straight', 'curve', 'offset', 'yawed', 'irregular', 'slope', 'ga
 # The look-ahead lateral RMSE target [m], on the scenarios but these (reported, without a target).
 LOOKAHEAD_RMSE_TARGET = 0.015
 UNTARGETED = ('headland', 'irregular', 'irregular_stress', 'empty')
-WIDE = {'two-windrows': {'x_min': -6.0, 'x_max': 6.0}}
+WIDE: dict[str, dict[str, Any]] = {'two-windrows': {'x_min': -6.0, 'x_max': 6.0}}
 
 
 def scenario_guidance(name: str, seconds: float, seed: int, rate: float, odometry: bool,

@@ -5,7 +5,6 @@ seeds' errors pooled per scenario and over the set."""
 from __future__ import annotations
 
 from dataclasses import fields, replace
-
 from pathlib import Path
 from typing import Sequence
 
@@ -17,8 +16,8 @@ from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import FILTER_PARAMETERS, SPECS
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.render import Renderer
 from windrow_centerline.sim.scenarios import Scenario, build
 from windrow_centerline.sim.sensors import OusterModel, SurfaceSampler, ZedModel
@@ -93,7 +92,7 @@ def against_default(results: dict[tuple[str, int], list], names: list[str], seed
             for index, label in enumerate(labels) if index != reference}
 
 
-def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings], times: Sequence[float],
+def scenario_frame_errors(scenario: Scenario, settings_list: Sequence[DetectorSettings], times: Sequence[float] | np.ndarray,
                           seed: int = 0, urdf_path: str | Path | None = None,
                           observation: str = 'sensors') -> list[dict[str, FrameErrors]]:
     """Simulate ``scenario`` at ``times`` and score each DetectorSettings against the truth:

@@ -12,6 +12,7 @@ No scheduler here: see cli/cluster.py for running chunks in parallel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import functools
 import math
 from pathlib import Path
 import resource
@@ -107,9 +108,14 @@ def evaluate_chunk(chunk: Chunk, combos: Sequence[dict[str, Any]], urdf: str | N
         mine = [f for f, is_mine in zip(setting_lines, owned) if is_mine]
         ids = {id(f) for f in mine}
         frames.append([frame_figures(f) for f in mine])
-        pairs.append(pair_figures(setting_lines, score, lambda ouster, ids=ids: id(ouster) in ids))
+        pairs.append(pair_figures(setting_lines, score, functools.partial(_is_among, ids)))
         kept.append(mine)
     return ChunkResult(chunk, sum(owned), frames, pairs, kept if keep_lines else None, peak_memory_mb())
+
+
+def _is_among(ids: set[int], frame: Any) -> bool:
+    """Whether ``frame`` is one of the frames whose ids are ``ids`` (the chunk's own)."""
+    return id(frame) in ids
 
 
 def peak_memory_mb() -> float:

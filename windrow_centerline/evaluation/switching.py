@@ -6,21 +6,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
-from typing import Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
-from windrow_centerline.sim.motion import SteeredDrive
+from windrow_centerline.sim.motion import Drive, SteeredDrive
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 from windrow_centerline.sim.truth import truth_in_vehicle
 
 # A grid that sees the windrows beside the followed one (4-8 m apart), for the switch to find them.
-WIDE_GRID = {'x_min': -9.0, 'x_max': 9.0}
+WIDE_GRID: dict[str, Any] = {'x_min': -9.0, 'x_max': 9.0}
 # A guidance target this near [m] a windrow's centre is on it (windrows are 1-2 m wide).
 ON_WINDROW = 0.5
 
@@ -58,7 +58,7 @@ def drive_field(scenario: Scenario, follow: str = 'nearest', selects: Mapping[fl
     guidance from ``steer_from`` [s] (None: the end of its turn; before, as scripted); at each time
     of ``selects`` (s -> side) a switch is asked for. Returns the records and what each request did
     (Follower.select's text)."""
-    drive = scenario.drive
+    drive = scenario.drive if isinstance(scenario.drive, Drive) else scenario.drive.base  # steered anew
     if steer_from is None:
         steer_from = drive.turn_start + abs(drive.turn_angle / drive.turn_rate) if drive.turn_rate else 0.0
     steered = SteeredDrive(drive, min(steer_from, scenario.seconds))

@@ -203,8 +203,9 @@ class Follower:
 
     def motion(self, received: float) -> tuple[float, float]:
         """(forward speed, yaw rate) to predict with: fresh odometry, else the assumed speed."""
-        if self.odometry_fresh(received):
-            return self.odometry[0], self.odometry[1]
+        odometry = self.odometry
+        if odometry is not None and received - odometry[2] <= ODOMETRY_MAX_AGE:  # odometry_fresh
+            return odometry[0], odometry[1]
         return self.settings.vehicle_speed, 0.0
 
     def jumped(self, stamp: float, sensor: str | None = None) -> bool:
@@ -363,7 +364,7 @@ class Follower:
         updates as there are fresh sensors, its variance is counted that many times.
         """
         s = self.settings
-        if self.jumped(stamp, sensor):  # a new start: the windrow is found again, the track begun anew
+        if self.stamp is not None and self.jumped(stamp, sensor):  # a new start: found again, the track begun anew
             self.windrow.on_silence(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
             self.tracker.reset()
             self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale

@@ -6,7 +6,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 import struct
-from typing import Iterable, Iterator
+from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 from rosbags.highlevel import AnyReader, AnyReaderError
@@ -86,7 +86,7 @@ def raw_messages(reader: AnyReader, connections: list, start_ns: int | None = No
     except (ReaderError, OSError, ValueError, KeyError, EOFError) as err:
         msg = f'bag is damaged or truncated: {err}'
         raise BagReadError(msg) from err
-    except Exception as err:  # noqa: BLE001 - storage plugins raise their own kinds on damage
+    except Exception as err:
         msg = f'bag is damaged or truncated: {type(err).__name__}: {err}'
         raise BagReadError(msg) from err
 
@@ -117,7 +117,7 @@ def path_of(reader: AnyReader, raw: bytes) -> tuple[float, np.ndarray]:
     fast = path_positions(raw)
     if fast is not None:
         return fast
-    message = reader.deserialize(raw, PATH_TYPE)
+    message: Any = reader.deserialize(raw, PATH_TYPE)  # rosbags types it as object
     stamp = message.header.stamp.sec + message.header.stamp.nanosec * 1e-9
     return stamp, np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z]
                             for p in message.poses]).reshape(-1, 3)
@@ -135,7 +135,7 @@ def read_paths(reader: AnyReader, topic: str, start_ns: int | None = None,
     return out
 
 
-def pair_by_time(times_a: np.ndarray, times_b: np.ndarray, max_diff: float) -> list[tuple[int, int]]:
+def pair_by_time(times_a: Sequence[float] | np.ndarray, times_b: Sequence[float] | np.ndarray, max_diff: float) -> list[tuple[int, int]]:
     """Each a with its nearest b in time when at most ``max_diff`` apart (recording times)."""
     times_a, times_b = np.asarray(times_a, dtype=np.float64), np.asarray(times_b, dtype=np.float64)
     if times_a.size == 0 or times_b.size == 0:
@@ -156,7 +156,8 @@ def rig_for(reader: AnyReader, urdf_path: Path | None) -> tuple[UrdfTree, str]:
         return load_urdf(urdf_path), Path(urdf_path).read_text()
     described = [c for c in reader.connections if c.topic == topics.ROBOT_DESCRIPTION]
     for _, _, raw in raw_messages(reader, described):
-        text = reader.deserialize(raw, 'std_msgs/msg/String').data
+        string: Any = reader.deserialize(raw, 'std_msgs/msg/String')  # rosbags types it as object
+        text = string.data
         return parse_urdf(text, f"the bag's {topics.ROBOT_DESCRIPTION}"), text
     return load_urdf(config_file(DEFAULT_URDF)), config_file(DEFAULT_URDF).read_text()
 
@@ -209,7 +210,8 @@ class BagClouds:
 
     def __iter__(self) -> Iterator[BagCloud]:
         with open_reader(self.bag) as reader:
-            self.tree, self.urdf_text = rig_for(reader, self.urdf_path)
+            tree, self.urdf_text = rig_for(reader, self.urdf_path)
+            self.tree = tree
             mounts: dict[str, RigidTransform] = {}
             clouds = connections_of(reader, None, CLOUD_TYPE)
             truth = [c for c in reader.connections if c.topic == topics.TRUTH and c.msgtype == PATH_TYPE]
@@ -219,21 +221,21 @@ class BagClouds:
             waiting: list[tuple[str, int, bytes]] = []
             for topic, recorded, raw in raw_messages(reader, clouds + truth, self.start_ns, self.stop_ns):
                 if waiting and recorded > waiting[-1][1]:
-                    yield from self._decoded(waiting, truths, mounts)
+                    yield from self._decoded(tree, waiting, truths, mounts)
                     waiting = []
                 if topic in cloud_topics:
                     waiting.append((topic, recorded, raw))
                 else:
                     stamp, points = path_of(reader, raw)
                     truths[round(stamp, 6)] = recorded, points
-            yield from self._decoded(waiting, truths, mounts)
+            yield from self._decoded(tree, waiting, truths, mounts)
 
-    def _decoded(self, waiting: list[tuple[str, int, bytes]], truths: dict[float, tuple[int, np.ndarray]],
+    def _decoded(self, tree: UrdfTree, waiting: list[tuple[str, int, bytes]], truths: dict[float, tuple[int, np.ndarray]],
                  mounts: dict[str, RigidTransform]) -> Iterator[BagCloud]:
         for topic, recorded, raw in waiting:
             cloud = parse_pointcloud2(raw)
             if cloud.frame_id not in mounts:
-                mounts[cloud.frame_id] = self.tree.transform(self.target_frame, cloud.frame_id)
+                mounts[cloud.frame_id] = tree.transform(self.target_frame, cloud.frame_id)
             known = truths.get(round(cloud.stamp, 6))
             yield BagCloud(topic, topics.sensor_for_topic(topic), cloud.stamp, recorded,
                            xyz_view(cloud.layout, cloud.data), mounts[cloud.frame_id],

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import os
 from pathlib import Path
 import shutil
-from typing import Any, Iterator
+from typing import Any, Final, Iterator
 
 import numpy as np
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
@@ -31,7 +31,7 @@ Message = Any
 # The typestore's classes for the one set of builders (io/message_builders.py); uint8[] fields are arrays.
 TYPES = messages.MessageTypes(TYPESTORE.types.__getitem__, lambda data: np.frombuffer(data, dtype=np.uint8))
 FORMATS = {'db3': StoragePlugin.SQLITE3, 'mcap': StoragePlugin.MCAP}
-BAG_VERSION = 8  # the oldest rosbag2 metadata version rosbags writes (Humble itself writes 5)
+BAG_VERSION: Final = 8  # the oldest rosbag2 metadata version rosbags writes (Humble itself writes 5)
 
 
 _FOREVER = QosTime(2147483647, 4294967295)

@@ -126,7 +126,7 @@ def xyz_cloud(types: MessageTypes, points: np.ndarray, stamped: Message) -> Mess
 
 
 def centerline_markers(types: MessageTypes, sensor: str, colour_index: int, points: np.ndarray, stamped: Message,
-                       lifetime: float, namespaces: tuple[str, str] | None = None) -> list[Message]:
+                       lifetime: float, namespaces: tuple[str, ...] | None = None) -> list[Message]:
     """A line strip (ns ``<sensor>/centerline``) and a sphere list (``<sensor>/points``) of one
     sensor's line (K, 3); DELETE markers where it has too few points for one. ``namespaces``:
     other ns names for the two (the reference node's, REFERENCE_MARKER_NAMESPACES)."""

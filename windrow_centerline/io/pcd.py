@@ -77,15 +77,15 @@ def read_pcd(path: str | Path) -> PcdCloud:
     if data_kind == 'binary':
         return PcdCloud(layout, body[: layout.height * layout.row_step])
     if data_kind == 'ascii':
-        values = np.loadtxt(body.decode('ascii').splitlines(), dtype=np.float64, ndmin=2)
-        if values.shape != (layout.n_points, sum(counts)):
-            msg = f'{path}: ASCII data has shape {values.shape}, header claims {layout.n_points} points'
+        table = np.loadtxt(body.decode('ascii').splitlines(), dtype=np.float64, ndmin=2)
+        if table.shape != (layout.n_points, sum(counts)):
+            msg = f'{path}: ASCII data has shape {table.shape}, header claims {layout.n_points} points'
             raise CloudFormatError(msg)
         from windrow_centerline.io.cloud import encode_points  # noqa: PLC0415 (rare path)
 
         columns, start = {}, 0
         for field in fields:
-            columns[field.name] = values[:, start] if field.count == 1 else values[:, start:start + field.count]
+            columns[field.name] = table[:, start] if field.count == 1 else table[:, start:start + field.count]
             start += field.count
         return PcdCloud(layout, encode_points(fields, offset, columns))
     msg = f"{path}: DATA {data_kind} is not supported (use 'binary' or 'ascii')"

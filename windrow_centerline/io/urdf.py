@@ -98,7 +98,7 @@ def _floats(text: str | None, what: str) -> tuple[float, float, float]:
     if len(values) != 3 or not all(math.isfinite(v) for v in values):
         msg = f'{what} must be three finite numbers, got {text!r}'
         raise UrdfError(msg)
-    return values  # type: ignore[return-value]
+    return values[0], values[1], values[2]
 
 
 def _joint(element: ET.Element, index: int, source: str) -> Joint:
@@ -134,7 +134,7 @@ def parse_urdf(text: str, source: str = '<robot_description>') -> UrdfTree:
         msg = f'{source} is not a URDF: root element is <{root.tag}>, not <robot>'
         raise UrdfError(msg)
     warnings: list[str] = []
-    links = {link.get('name') for link in root.findall('link') if link.get('name')}
+    links = {name for link in root.findall('link') if (name := link.get('name'))}
     joints = [_joint(element, i, source) for i, element in enumerate(root.findall('joint'))]
     names_seen: set[str] = set()
     parent_joint: dict[str, Joint] = {}
@@ -219,7 +219,9 @@ def with_joint_origin(text: str, joint: str, origin: RigidTransform, source: str
     for name, value in (('xyz', xyz), ('rpy', rpy)):
         attribute = re.compile(r'\b' + name + r'\s*=\s*(["\'])[^"\']*\1')
         if attribute.search(tag):
-            tag = attribute.sub(lambda m, v=value, n=name: f'{n}={m.group(1)}{v}{m.group(1)}', tag, count=1)
+            tag = attribute.sub(lambda m, v=value, n=name: f'{n}={m.group(1)}{v}{m.group(1)}', tag,  # type: ignore[misc]
+                                count=1)
         else:
-            tag = re.sub(r'\s*/?>$', lambda m, v=value, n=name: f' {n}="{v}"{m.group()}', tag, count=1)
+            tag = re.sub(r'\s*/?>$', lambda m, v=value, n=name: f' {n}="{v}"{m.group()}', tag,  # type: ignore[misc]
+                         count=1)
     return text[:tag_start] + tag + text[tag_end:]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 import traceback
-from typing import Any, Callable
+from typing import Any
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
@@ -109,7 +109,7 @@ class WindrowCenterlineNode(Node):
         for sensor in self.sensor_names:
             topic = self.parameters.input_topic or values[params.sensor_topic_param(sensor)]
             # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
-            callback: Callable[..., None]
+            callback: Any  # rclpy types it as taking the message alone
             if compat.has_message_info():
                 callback = lambda raw, info, s=sensor: self.on_cloud(s, raw, info)  # noqa: E731
             else:  # Humble: the message only; its sequence numbers and transport time are not known

@@ -125,7 +125,8 @@ class NodeParameters:
         return self.node.get_parameter(name).value
 
     def current(self) -> dict[str, Any]:
-        return {name: p.value for name, p in self.node.get_parameters_by_prefix('').items()}
+        declared: dict[str, Any] = self.node.get_parameters_by_prefix('')  # Parameters (rclpy types them as values)
+        return {name: p.value for name, p in declared.items()}
 
     def _declare(self, name: str, default: Any, desc: ParameterDescriptor) -> None:
         try:

@@ -9,6 +9,7 @@ processing time, as a table and as JSON / CSV.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import functools
 from pathlib import Path
 import queue
 import sys
@@ -119,7 +120,7 @@ class Recorder:
         self.answer = threading.Condition(self.lock)
         for sensor in sensors.values():
             self.node.create_subscription(PathMsg, topics.of_node(topics.centerline(sensor), node_name),
-                                          lambda m, s=sensor: self._on_path(s, m), 50)
+                                          functools.partial(self._on_path, sensor), 50)
         # the guidance outputs, by the stamp of the cloud that made them
         self.guidance: dict[float, tuple[float, float, float]] = {}  # stamp -> (x, y, yaw)
         self.fused: dict[float, np.ndarray] = {}
@@ -128,7 +129,7 @@ class Recorder:
         self.node.create_subscription(PathMsg, topics.of_node(topics.FUSED, node_name), self._on_fused, 50)
         latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=QoSReliabilityPolicy.RELIABLE)
-        self.node.create_subscription(String, topics.of_node(topics.STATE, node_name), lambda m: self.states.append(m.data), latched)
+        self.node.create_subscription(String, topics.of_node(topics.STATE, node_name), self._on_state, latched)
         self.guidance_diagnostics: dict[str, str] = {}
         self.process_times: list[tuple[float, float, float]] = []  # (received, node CPU s, node clock s)
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10)
@@ -158,6 +159,9 @@ class Recorder:
         p, q = message.pose.position, message.pose.orientation
         with self.lock:
             self.guidance[_stamp_of(message)] = (p.x, p.y, 2.0 * float(np.arctan2(q.z, q.w)))
+
+    def _on_state(self, message: RosMessage) -> None:
+        self.states.append(message.data)
 
     def _on_fused(self, message: RosMessage) -> None:
         line = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in message.poses])
@@ -331,11 +335,11 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
                 clock_pub.publish(_clock(recorded + int(offset * 1e9)))
             sensor = recorder.sensor_of_topic.get(topic) if recorder is not None else None
             stamp = header_stamp(raw)
-            if sensor is not None:
+            if recorder is not None and sensor is not None:
                 recorder.sent(sensor, stamp, time.perf_counter())
             publishers[topic].publish(raw)
             published[topic] += 1
-            if options.rate == 0 and sensor is not None:
+            if options.rate == 0 and recorder is not None and sensor is not None:
                 recorder.wait_answer(sensor, stamp, options.answer_timeout)
             now = time.perf_counter()
             if options.progress and now - last_progress > 0.5:

@@ -7,6 +7,7 @@ them exercise the node exactly as a user runs it: its own process, loopback DDS.
 from __future__ import annotations
 
 from collections import defaultdict
+import functools
 import os
 from pathlib import Path as FilePath
 import signal
@@ -46,7 +47,7 @@ class NodeProcess:
         self.process: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> NodeProcess:
-        self.log_file = open(self.log_path, 'wb')  # noqa: SIM115 (closed in stop)
+        self.log_file = open(self.log_path, 'wb')
         self.process = subprocess.Popen(self.command, env=self.env, stdout=self.log_file,
                                         stderr=subprocess.STDOUT)
         return self
@@ -69,6 +70,11 @@ class NodeProcess:
 
     def running(self) -> bool:
         return self.process is not None and self.process.poll() is None
+
+    @property
+    def pid(self) -> int:
+        """The node process's id (0 before it is started)."""
+        return self.process.pid if self.process is not None else 0
 
     def log(self) -> str:
         if not self.log_file.closed:
@@ -111,17 +117,28 @@ class Probe(Node):
             return topics.of_node(topic, node_name)
 
         for sensor in sensor_topics:
-            self.create_subscription(Path, of_node(topics.centerline(sensor)),
-                                     lambda m, s=sensor: self.paths[s].append((time.perf_counter(), m)), 10)
+            self.create_subscription(Path, of_node(topics.centerline(sensor)), functools.partial(self._on_path, sensor), 10)
             self.create_subscription(PointCloud2, of_node(topics.ridge_points(sensor)),
-                                     lambda m, s=sensor: self.ridge_clouds[s].append(m), 10)
+                                     functools.partial(self._on_ridge, sensor), 10)
             self.create_subscription(Float64MultiArray, of_node(topics.row_sigma(sensor)),
-                                     lambda m, s=sensor: self.row_sigmas[s].append(list(m.data)), 10)
+                                     functools.partial(self._on_row_sigma, sensor), 10)
         self.create_subscription(MarkerArray, of_node(topics.MARKERS), self.markers.append, 10)
-        self.create_subscription(Float64, of_node(topics.AGREEMENT), lambda m: self.agreement.append(m.data), 10)
+        self.create_subscription(Float64, of_node(topics.AGREEMENT), self._on_agreement, 10)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append, 10)
         self.parameter_client = self.create_client(SetParameters, f'/{node_name}/set_parameters')
         self.select_pub = self.create_publisher(String, of_node(topics.SELECT), 10)
+
+    def _on_path(self, sensor: str, message: Path) -> None:
+        self.paths[sensor].append((time.perf_counter(), message))
+
+    def _on_ridge(self, sensor: str, message: PointCloud2) -> None:
+        self.ridge_clouds[sensor].append(message)
+
+    def _on_row_sigma(self, sensor: str, message: Float64MultiArray) -> None:
+        self.row_sigmas[sensor].append(list(message.data))
+
+    def _on_agreement(self, message: Float64) -> None:
+        self.agreement.append(message.data)
 
     def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
         deadline = time.monotonic() + timeout
@@ -134,7 +151,7 @@ class Probe(Node):
     def spin_for(self, seconds: float) -> None:
         self.spin_until(lambda: False, seconds)
 
-    def wait_for_node(self, timeout: float = 30.0, process: NodeProcess | None = None) -> bool:
+    def wait_for_windrow_node(self, timeout: float = 30.0, process: NodeProcess | None = None) -> bool:
         """Until the node subscribes to every sensor topic and publishes every centerline."""
         def connected() -> bool:
             if process is not None and not process.running():
@@ -153,7 +170,7 @@ class Probe(Node):
             answered = False
             while not answered and time.monotonic() < deadline:
                 self.publish_cloud(sensor, empty, b'', self.target_frame, PRIME_STAMP)
-                answered = self.spin_until(lambda s=sensor: bool(self.answers(s, PRIME_STAMP)), 0.2)
+                answered = self.spin_until(functools.partial(self.answered, sensor, PRIME_STAMP), 0.2)
             if not answered:
                 return False
         for sensor in self.cloud_pubs:
@@ -172,11 +189,14 @@ class Probe(Node):
         """Ask the node for a switch of windrow (its ~/select)."""
         self.select_pub.publish(String(data=side))
 
+    def answered(self, sensor: str, seconds: float) -> bool:
+        return bool(self.answers(sensor, seconds))
+
     def answers(self, sensor: str, seconds: float) -> list[Path]:
         """Centerlines received for the cloud stamped ``seconds``."""
         return [m for _, m in self.paths[sensor] if abs(stamp_seconds(m.header.stamp) - seconds) < 1e-6]
 
-    def set_parameters(self, values: Mapping[str, Any], timeout: float = 10.0) -> list[SetParametersResult]:
+    def set_node_parameters(self, values: Mapping[str, Any], timeout: float = 10.0) -> list[SetParametersResult]:
         if not self.parameter_client.wait_for_service(timeout_sec=timeout):
             raise TimeoutError('set_parameters service of the node did not appear')
         request = SetParameters.Request()

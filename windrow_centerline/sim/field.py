@@ -75,12 +75,12 @@ class Windrow:
     gaps: tuple[tuple[float, float], ...] = ()  # (Y from, Y to) without hay
     taper: float = 0.5  # [m] over which the ends and gaps fall to zero
 
-    def course(self, y: np.ndarray) -> np.ndarray:
+    def course(self, y: np.ndarray | float) -> np.ndarray:
         """The row's smooth course X at Y (what a driver follows), without the meander."""
         y = np.asarray(y, dtype=np.float64)
         return self.x0 + self.slope * y + self.bend * (1 - np.cos(2 * np.pi * y / self.bend_length))
 
-    def course_direction(self, y: np.ndarray) -> np.ndarray:
+    def course_direction(self, y: np.ndarray | float) -> np.ndarray:
         """dX/dY of the course."""
         y = np.asarray(y, dtype=np.float64)
         return self.slope + self.bend * 2 * np.pi / self.bend_length * np.sin(2 * np.pi * y / self.bend_length)

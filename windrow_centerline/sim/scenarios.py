@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 import math
+from typing import Any
 
 import numpy as np
 
 from windrow_centerline.sim.field import Field, HeightRaster, Windrow, Wobble
-from windrow_centerline.sim.motion import Drive, Oscillation
+from windrow_centerline.sim.motion import Drive, Oscillation, SteeredDrive
 
 DESCRIPTIONS = {
     'straight': 'a straight windrow, the tractor wandering +-10 cm and +-1.5 degrees about it',
@@ -35,7 +36,7 @@ IRREGULAR_SECTION = {'irregular': 0.10, 'irregular_stress': 0.25}
 class Scenario:
     name: str
     surface: Field
-    drive: Drive
+    drive: Drive | SteeredDrive  # steered: a closed-loop drive (evaluation.switching)
     seconds: float
 
     @property
@@ -56,7 +57,7 @@ class Scenario:
                              for t in np.linspace(0.0, self.seconds, 64)])
             x_range = [min(x_range[0], path[:, 0].min() - margin), max(x_range[1], path[:, 0].max() + margin)]
             y_range = [min(y_range[0], path[:, 1].min() - margin), max(y_range[1], path[:, 1].max() + margin)]
-        return HeightRaster.build(self.surface, tuple(x_range), tuple(y_range))
+        return HeightRaster.build(self.surface, (x_range[0], x_range[1]), (y_range[0], y_range[1]))
 
 
 def next_windrow_field(rng: np.random.Generator, first: Windrow, seconds: float, speed: float
@@ -119,14 +120,14 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
     rng = np.random.default_rng(seed)
     speed = 10 / 3.6
     windrow = irregular_windrow(rng)
-    drive = dict(
+    drive: dict[str, Any] = dict(
         speed=speed,
         offset=Oscillation(0.0, 0.10, float(rng.uniform(6, 10)), float(rng.uniform(0, 6))),
         yaw=Oscillation(0.0, math.radians(1.5), float(rng.uniform(5, 9)), float(rng.uniform(0, 6))),
         roll=Oscillation(0.0, math.radians(1.0), float(rng.uniform(2, 4)), float(rng.uniform(0, 6))),
         pitch=Oscillation(0.0, math.radians(0.5), float(rng.uniform(1.5, 3)), float(rng.uniform(0, 6))),
     )
-    surface = dict(slope_x=0.01, slope_y=0.005, roughness=Wobble.random(rng, 0.015, (1.5, 8.0), two_d=True),
+    surface: dict[str, Any] = dict(slope_x=0.01, slope_y=0.005, roughness=Wobble.random(rng, 0.015, (1.5, 8.0), two_d=True),
                    stubble=0.04)
     others: tuple[Windrow, ...] = ()
     travel = speed * seconds

@@ -145,7 +145,7 @@ class ZedModel:
             return zed_cloud(points[keep].astype(np.float32), self._colour(points[keep], surface, sensor_to_world))
         # the raw cloud's own draws come from a stream split off this one, which they leave as
         # the filtered cloud leaves it: raw and filtered clouds of a drive share their noise
-        extra = np.random.Generator(rng.bit_generator.jumped())
+        extra = np.random.Generator(rng.bit_generator.jumped())  # type: ignore[attr-defined]  # PCG64's, untyped
         far = returned & (depth > self.max_depth) & (depth <= self.raw_max_depth)
         points = np.concatenate([points, self._on_surface(rays.reshape(-1, 3)[far] * depth[far, None], surface,
                                                           sensor_to_world, extra)])
@@ -178,15 +178,15 @@ class ZedModel:
         for centre_u, centre_v, radius in zip(rng.random(self.smudges), rng.random(self.smudges),
                                               rng.uniform(*self.smudge_radius, self.smudges)):
             smudged |= (u - centre_u) ** 2 + ((v - centre_v) * aspect) ** 2 <= radius**2
-        smudged = smudged.nonzero()[0]
-        smeared = points[smudged] * rng.uniform(*self.smear_depth, (smudged.size, 1))
-        speckle = (rng.random(count) < self.speckle).nonzero()[0]
+        smudged_at = smudged.nonzero()[0]
+        smeared = points[smudged_at] * rng.uniform(*self.smear_depth, (smudged_at.size, 1))
+        speckle = np.flatnonzero(rng.random(count) < self.speckle)
         speckled = points[speckle] * (rng.uniform(self.min_depth, self.raw_max_depth, speckle.size)
                                       / points[speckle, 0])[:, None]
         full = np.concatenate([rng.random(count) >= self.low_alpha, rng.random(len(smeared)) < self.smear_full_alpha,
                                rng.random(len(speckled)) < self.speckle_full_alpha])
         alpha = np.where(full, 255, rng.integers(0, 255, full.size)).astype(np.uint8)
-        return (np.concatenate([points, smeared, speckled]), np.concatenate([np.arange(count), smudged, speckle]),
+        return (np.concatenate([points, smeared, speckled]), np.concatenate([np.arange(count), smudged_at, speckle]),
                 alpha)
 
     def _not_isolated(self, points: np.ndarray) -> np.ndarray:

@@ -49,7 +49,7 @@ _WORKER: dict = {}
 
 def _init_worker(scenario: Scenario, urdf_text: str, options: SliceOptions) -> None:
     """Per process: the renderer, with the rasterized field (the field is static)."""
-    models = {'ouster': OusterModel(columns=options.ouster_columns, rate_hz=options.ouster_rate),
+    models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=options.ouster_columns, rate_hz=options.ouster_rate),
               'zed': ZedModel(rate_hz=options.zed_rate, raw=options.raw_zed)}
     _WORKER['renderer'] = Renderer(scenario, models, parse_urdf(urdf_text, 'slice URDF'))
 

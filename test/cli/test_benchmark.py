@@ -18,8 +18,8 @@ from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.settings import DetectorSettings
 
 
 def benchmark(*args: str, cache=None) -> subprocess.CompletedProcess:

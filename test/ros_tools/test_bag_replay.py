@@ -20,10 +20,10 @@ from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.io.cloud import CloudLayout, alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
-from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.ros_tools.bag_replay import cpu_share
+from windrow_centerline.settings import DetectorSettings
 
 URDF = config_file(DEFAULT_URDF)
 TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
