@@ -2,7 +2,7 @@
 <?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
 <package format="3">
   <name>windrow_centerline</name>
-  <version>0.1.0</version>
+  <version>0.3.0</version>
   <description>
     Live windrow centerline detection from a tractor's LiDAR and stereo point clouds
     (height grid and per-row weighted centroid, after Gunreben et al. 2025), on a pure numpy core.

@@ -6,7 +6,7 @@ package_name = 'windrow_centerline'
 
 setup(
     name=package_name,
-    version='0.1.0',
+    version='0.3.0',
     packages=find_packages(exclude=['test', 'test.*']),
     package_data={package_name: ['parameters.yaml', 'cli/reference_core.cpp']},
     data_files=[

@@ -8,7 +8,7 @@ import re
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-PAGES = [REPO / 'README.md', REPO / 'CHANGELOG.md', *sorted((REPO / 'docs').glob('*.md'))]
+PAGES = [REPO / 'README.md', REPO / 'CHANGELOG.md', *sorted((REPO / 'docs').rglob('*.md'))]
 LINK = re.compile(r'!?\[[^\]]*\]\(([^)\s]+)\)')
 README_LIMIT = 15 * 1024  # bytes: a front page read in five minutes
 

@@ -24,9 +24,14 @@ def wheel(repo, tmp_path_factory):
     return zipfile.ZipFile(path)
 
 
+def package_version(repo) -> str:
+    return ET.parse(repo / 'package.xml').getroot().findtext('version')
+
+
 def test_wheel_installs_share_files(wheel, repo):
     names = set(wheel.namelist())
-    data = 'windrow_centerline-0.1.0.data/data/share/'
+    version = package_version(repo)
+    data = f'windrow_centerline-{version}.data/data/share/'
     assert data + 'ament_index/resource_index/packages/windrow_centerline' in names
     assert data + 'windrow_centerline/package.xml' in names
     for config in (repo / 'config').iterdir():
@@ -35,10 +40,20 @@ def test_wheel_installs_share_files(wheel, repo):
         assert f'{data}windrow_centerline/launch/{launch.name}' in names
     assert 'windrow_centerline/parameters.yaml' in names  # the parameter table the node reads
     assert 'windrow_centerline/cli/reference_core.cpp' in names  # what the benchmark builds
-    entry_points = wheel.read('windrow_centerline-0.1.0.dist-info/entry_points.txt').decode()
+    entry_points = wheel.read(f'windrow_centerline-{version}.dist-info/entry_points.txt').decode()
     for executable in EXECUTABLES:
         assert f'{executable} = ' in entry_points
     assert not any(name.startswith('test/') for name in names)
+
+
+def test_one_version_in_package_xml_setup_py_and_the_changelog(repo):
+    import re  # noqa: PLC0415
+
+    version = package_version(repo)
+    assert re.fullmatch(r'\d+\.\d+\.\d+', version)
+    assert f"version='{version}'" in (repo / 'setup.py').read_text()
+    releases = re.findall(r'(?m)^## \[(\d+\.\d+\.\d+)\] - \d{4}-\d{2}-\d{2}$', (repo / 'CHANGELOG.md').read_text())
+    assert releases and releases[0] == version, releases  # the newest release is the package's
 
 
 def test_colcon_finds_the_executables_where_ros2_run_looks(repo):

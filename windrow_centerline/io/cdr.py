@@ -162,7 +162,7 @@ def _aligned(position: int, size: int) -> int:
 
 def serialized_path(sec: int, nanosec: int, frame_id: str, positions: np.ndarray, quaternions: np.ndarray) -> bytes:
     """A CDR-serialized nav_msgs/Path: (K, 3) positions, (K, 4) orientations (x, y, z, w), every
-    pose stamped with the Path's own header, as the node's builder (io.messages.path) makes it.
+    pose stamped with the Path's own header, as the node's builder (io.message_builders.path) makes it.
 
     Built as one byte table (the poses after the first are laid out alike: see path_positions),
     not through K message objects, which rclpy would walk field by field to serialize."""

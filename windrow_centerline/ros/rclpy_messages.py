@@ -38,7 +38,7 @@ def output_header(stamp: Time, frame_id: str) -> Header:
 
 def serialized_centerline_path(centerline: Centerline, header: Header) -> bytes:
     """nav_msgs/Path, one pose per centerline point, oriented along the line, serialized for a
-    publisher to send as it is (io.messages.path's message): made as bytes, it costs about a
+    publisher to send as it is (io.message_builders.path's message): made as bytes, it costs about a
     tenth of building a PoseStamped per point and having rclpy serialize them."""
     points = centerline.xyz()
     return serialized_path(header.stamp.sec, header.stamp.nanosec, header.frame_id, points,
