@@ -68,6 +68,30 @@ def test_a_switch_shifts_the_track_and_is_confirmed_before_guidance_resumes():
     assert follower.select('sideways')[0] is False
 
 
+def test_two_sensors_that_place_the_neighbour_apart_confirm_a_switch_within_a_second():
+    # the Ouster puts the neighbour at -4.24 m, the ZED at -4.00 (a stereo camera's far side, 4 m
+    # out, centimetres off): the shift lies between them, and the new windrow's rows must still pass
+    # the gate; the ZED's, further off the track than its noise, are gated out, and that must not
+    # break the confirmation. The two sensors at their own rates and stamps.
+    follower = Follower(['ouster', 'zed'], GridRows.of(DetectorSettings(x_min=-6.0, x_max=6.0)), GuidanceSettings())
+    clock = {'ouster': 1 / 18.3, 'zed': 1 / 23.5}
+    frames = sorted((k * period, sensor) for sensor, period in clock.items() for k in range(60))
+    place = {'ouster': -4.24, 'zed': -4.00}
+    switched_at, confirmed_at = None, None
+    for stamp, sensor in frames:
+        if switched_at is None and stamp >= 1.0:
+            accepted, text = follower.select('left')
+            assert accepted and 'switching by -4.12' in text, text
+            switched_at = stamp
+        on = (place[sensor], 0.0) if switched_at is not None else (0.0, place[sensor])
+        result = follower.on_line(sensor, two_ridges(*on), stamp, stamp)
+        if switched_at is not None and confirmed_at is None and result.state == DETECTED:
+            confirmed_at = stamp
+        assert (result.guidance is None) == (result.state in NO_GUIDANCE)
+    assert confirmed_at is not None and confirmed_at - switched_at <= 1.0, follower.windrow.reason
+    assert result.guidance.lateral == pytest.approx(-4.24, abs=0.1)
+
+
 def test_while_lost_follow_takes_the_windrow_on_its_side():
     # lost, the detector finds the ridge nearest the axis: 2 m right, a neighbour 3 m left; with
     # follow left that one is not taken, the next clouds look for the one beside it

@@ -95,8 +95,15 @@ class WindrowState:
             self.changes += 1
         self.state, self.reason = state, reason
 
-    def on_frame(self, stamp: float, odometer: float, seen: bool, lateral_sigma: float) -> str:
+    def on_frame(self, stamp: float, odometer: float, seen: bool, lateral_sigma: float,
+                 seen_by_another: bool = False) -> str:
+        """One sensor's frame: ``seen`` whether its rows saw the windrow, ``seen_by_another``
+        whether another fresh sensor's latest line did. A frame that misses what another sensor
+        still sees changes nothing: one sensor's miss neither breaks a confirmation nor makes the
+        windrow uncertain."""
         s = self.settings
+        if not seen and seen_by_another:
+            return self.state
         if seen:
             self.streak += 1
             self.last_seen = (stamp, odometer)
@@ -271,10 +278,13 @@ class Follower:
         if not self._following():
             return self._selected(True, f'{side}: the next windrow found is taken by that rule')
         s = self.settings
-        shift = self._nearest_shift() if side == NEAREST else float(np.median(self._neighbour_offsets(side)))
+        shift, spread = self._nearest_shift() if side == NEAREST else self._shift_to(side)
         if shift == 0.0:
             return self._selected(True, 'nearest: the followed windrow is the nearest, kept')
         self.tracker.state = self.tracker.state + np.array([shift, 0.0, 0.0])
+        # the shift is measured: as uncertain as the sensors' rows spread about it (two sensors
+        # may put the neighbour centimetres apart), so the gate takes the new windrow's rows
+        self.tracker.covariance = self.tracker.covariance + np.diag([spread, 0.0, 0.0])
         self.latest.clear()  # lines of the windrow left behind must not fuse with the new one's
         self.windrow.on_switch(f'switching {side} by {shift:+.2f} m: confirming', self.stamp or 0.0, self.odometer)
         return self._selected(True, f'{side}: switching by {shift:+.2f} m, confirming over {s.confirm_frames} frames')
@@ -295,18 +305,24 @@ class Follower:
     def _following(self) -> bool:
         return self.windrow.state != LOST and self.tracker.started
 
-    def _nearest_shift(self) -> float:
+    def _shift_to(self, side: str) -> tuple[float, float]:
+        """The shift onto the neighbour on ``side`` [m]: the median of the rows' offsets, and their
+        variance [m^2] (0 with one row)."""
+        offsets = self._neighbour_offsets(side)
+        return float(np.median(offsets)), float(np.var(offsets)) if offsets.size > 1 else 0.0
+
+    def _nearest_shift(self) -> tuple[float, float]:
         """The shift onto whichever of the followed windrow and its neighbours lies nearest the
-        vehicle's axis at the look-ahead [m] (0: the followed one)."""
+        vehicle's axis at the look-ahead [m] (0: the followed one), and its variance [m^2]."""
         s = self.settings
         current = float(self.tracker.lateral_at(np.array([s.lookahead_distance]))[0])
-        candidates = [(abs(current), 0.0)]
+        candidates = [(abs(current), 0.0, 0.0)]
         for side in (LEFT, RIGHT):
-            offsets = self._neighbour_offsets(side)
-            if offsets.size >= s.min_rows:
-                shift = float(np.median(offsets))
-                candidates.append((abs(current + shift), shift))
-        return min(candidates)[1]
+            if self._neighbour_offsets(side).size >= s.min_rows:
+                shift, spread = self._shift_to(side)
+                candidates.append((abs(current + shift), shift, spread))
+        _, shift, spread = min(candidates)
+        return shift, spread
 
     def _selected(self, accepted: bool, text: str) -> tuple[bool, str]:
         self.stats.selection = text
@@ -394,12 +410,13 @@ class Follower:
             return FollowResult(fused, tuple(fresh), self.windrow.state, None)
 
         seen = int(used.sum()) >= s.min_rows
+        seen_by_another = any(len(self.latest[name].line) >= s.min_rows for name in fresh if name != sensor)
         if seen or (self.tracker.started and len(fused)):
             self.tracker.update(stamp, fused.forward_raw, fused.lateral_raw, fused.sigma * np.sqrt(len(fresh)),
                                 None, speed, yaw_rate)
         previous = self.windrow.state
         sigma_ahead = self.tracker.lateral_sigma_at(s.lookahead_distance) if self.tracker.started else math.inf
-        state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead)
+        state = self.windrow.on_frame(stamp, self.odometer, seen, sigma_ahead, seen_by_another)
         if state == LOST and (previous != LOST or not seen):
             self.tracker.reset()  # a new windrow starts a new track
         if state != LOST:
