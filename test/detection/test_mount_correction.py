@@ -11,11 +11,14 @@ import pytest
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.mount_correction import (
     MIN_GROUND_POINTS,
+    GroundPlane,
     MountCheck,
     MountCorrection,
+    NoGround,
     combine,
     ground_plane,
     pair_correction,
+    refusals,
 )
 from windrow_centerline.geometry import RigidTransform, rodrigues, rotation_vector
 from windrow_centerline.settings import DetectorSettings
@@ -53,10 +56,11 @@ def test_rotation_vector_is_the_inverse_of_rodrigues():
 def test_the_ground_plane_leaves_the_windrow_out():
     points = field()
     plane = ground_plane(points, SETTINGS)
-    assert plane is not None
+    assert isinstance(plane, GroundPlane)
     assert (plane.lateral_slope, plane.forward_slope) == pytest.approx((0.01, -0.02), abs=2e-4)
     assert plane.offset == pytest.approx(0.0, abs=3e-3)
-    assert ground_plane(points[:MIN_GROUND_POINTS // 2], SETTINGS) is None  # too few points: none, not a guess
+    too_few = ground_plane(points[:MIN_GROUND_POINTS // 2], SETTINGS)  # none, not a guess
+    assert isinstance(too_few, NoGround) and f'< {MIN_GROUND_POINTS}' in too_few.reason
 
 
 def test_a_known_correction_is_recovered_from_one_pair():
@@ -82,15 +86,39 @@ def test_a_known_correction_is_recovered_from_one_pair():
 def test_pairs_without_ground_or_common_rows_are_refused_and_the_median_is_robust():
     line = line_on(windrow_line())
     plane = ground_plane(field(), SETTINGS, line)
-    assert 'no ground plane from the stereo cloud' in pair_correction(plane, None, line, line, PIVOT, SETTINGS).reason
+    rough = NoGround('ground scatter 9.1 cm > 15 cm')
+    assert pair_correction(plane, rough, line, line, PIVOT, SETTINGS).reason == \
+        'no ground plane from the stereo cloud: ground scatter 9.1 cm > 15 cm'
     assert '0 rows in both lines' in pair_correction(plane, plane, line, line.take(np.zeros(6, bool)), PIVOT,
                                                      SETTINGS).reason
     good = pair_correction(plane, plane, line, line, PIVOT, SETTINGS)
     # one wild pair (a sensor seeing straw) among five does not move the median
     wild = type(good)(MountCorrection(0.2, 0.2, 0.2, 1.0, 1.0), good.sigma)
-    combined = combine([good] * 4 + [wild, pair_correction(plane, None, line, line, PIVOT, SETTINGS)])
+    combined = combine([good] * 4 + [wild, pair_correction(plane, rough, line, line, PIVOT, SETTINGS)])
     assert combined.pairs_used == 5 and sum(combined.pairs_refused.values()) == 1
     np.testing.assert_allclose(combined.correction.vector(), 0.0, atol=1e-9)
+
+
+def test_a_rough_ground_is_refused_with_its_scatter_and_the_refusals_grouped(monkeypatch):
+    # ground points scattered about 20 cm (far more than a stereo camera at its specified depth
+    # noise gives): no plane, and the reason says by how much; the refusals of several pairs are
+    # one reason with the range of its figure
+    from windrow_centerline.detection import mount_correction  # noqa: PLC0415
+
+    points = field()
+    points[:, 2] += np.random.default_rng(1).normal(0.0, 0.2, points.shape[0])
+    rough = ground_plane(points, SETTINGS)
+    assert isinstance(rough, NoGround) and rough.reason.startswith('ground scatter ')
+    scatter = float(rough.reason.split()[2])
+    assert 15.0 < scatter < 25.0 and rough.reason.endswith(f'> {mount_correction.MAX_GROUND_SIGMA * 100:g} cm')
+    # a camera at the specification's scatter (14 cm at the grid's far edge, less nearer) has one
+    points = field()
+    points[:, 2] += np.random.default_rng(2).normal(0.0, 0.005, points.shape[0]) * 2.8 * points[:, 1]
+    assert isinstance(ground_plane(points, SETTINGS), GroundPlane)
+    line = line_on(windrow_line())
+    estimates = [pair_correction(ground_plane(field(), SETTINGS, line), NoGround(f'ground scatter {s} cm > 15 cm'),
+                                 line, line, PIVOT, SETTINGS) for s in ('17.2', '16.1', '19.0')]
+    assert refusals(estimates) == {'no ground plane from the stereo cloud: ground scatter 16.1-19.0 cm > 15 cm': 3}
 
 
 def test_the_mount_check_pairs_clouds_of_one_moment_once_a_period():

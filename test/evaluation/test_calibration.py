@@ -39,11 +39,10 @@ HEIGHT_TOLERANCE, LATERAL_TOLERANCE, LATERAL_AT_CAMERA_TOLERANCE = 0.01, 0.01, 0
 LOOKAHEAD = 6.0
 
 
-@pytest.fixture(scope='module')
-def drive():
+def drive_clouds(zed: ZedModel) -> list[BagCloud]:
     """12 frame pairs over 6 s of the straight scenario, both sensors mounted as the packaged rig says."""
     tree = load_urdf(config_file(DEFAULT_URDF))
-    renderer = Renderer(build('straight', 6.0, 3), {'ouster': OusterModel(columns=512), 'zed': ZedModel()}, tree)
+    renderer = Renderer(build('straight', 6.0, 3), {'ouster': OusterModel(columns=512), 'zed': zed}, tree)
     rng = np.random.default_rng(0)
     clouds = []
     for scheduled in frame_schedule(6.0, {'ouster': 2.0, 'zed': 2.0}):
@@ -52,6 +51,11 @@ def drive():
                                np.array(xyz_view(frame.layout, frame.data)), frame.mount, None, b'',
                                alpha_view(frame.layout, frame.data), FRAMES[scheduled.sensor]))
     return clouds
+
+
+@pytest.fixture(scope='module')
+def drive():
+    return drive_clouds(ZedModel())
 
 
 def with_stereo_mount(clouds: list[BagCloud], mount) -> list[BagCloud]:
@@ -85,6 +89,26 @@ def test_a_stereo_mount_off_by_known_amounts_is_recovered(drive, off):
     assert result.after.agreement >= 0.99 and abs(result.after.ground_offset) <= 0.005
     if off.vector().any():
         assert result.before.agreement < 0.9 and abs(result.before.ground_offset) > 0.1  # as it started: far off
+
+
+# The ZED2i's specified depth noise: about 5 % of the range at 10 m (the simulator's default camera
+# is a third of that).
+SPEC_DISPARITY_NOISE = ZedModel().disparity_noise_px * 0.05 * 10.0 / float(ZedModel().depth_sigma(np.array(10.0)))
+
+
+def test_a_stereo_camera_at_its_specified_depth_noise_is_calibrated():
+    # its ground scatters several centimetres (the limit was once 6 cm, and every pair was refused
+    # as "no ground plane"); the plane through thousands of points still pins the mount: the
+    # tolerances here are the noisier ground's, 0.3 deg and 3 cm
+    clouds = drive_clouds(ZedModel(disparity_noise_px=SPEC_DISPARITY_NOISE))
+    true_mount = next(c.mount for c in clouds if c.sensor == 'zed')
+    off = MountCorrection(0.0, math.radians(3.0), 0.0, 0.0, 0.05)
+    start = off.corrected(true_mount, AXES)
+    result = calibrate(lambda: with_stereo_mount(clouds, start), SETTINGS)
+    assert result.pairs_used == 12 and not result.pairs_refused
+    error = result.correction.vector() - total_correction(start, true_mount, AXES).vector()
+    assert np.all(np.abs(np.degrees(error[:3])) <= 0.3) and np.all(np.abs(error[3:]) <= 0.03), error
+    assert result.after.agreement >= 0.98
 
 
 def real_clouds(real_dir: Path, urdf: str) -> list[BagCloud]:

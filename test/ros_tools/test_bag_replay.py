@@ -158,6 +158,41 @@ def test_as_fast_as_the_node_keeps_up(node, slices):
     assert all(row['dropped'] == 0 and row['output_rate_hz'] > 0 for row in report.values())
 
 
+def node_received(ros, after: float) -> dict[str, int]:
+    """Clouds the module's node has received per sensor, from its first diagnostics after ``after``
+    (monotonic seconds)."""
+    from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+
+    listener = ros.create_node('received_listener')
+    got: dict[str, int] = {}
+
+    def on_diagnostics(array) -> None:
+        if time.monotonic() > after:
+            for status in array.status:
+                values = {kv.key: kv.value for kv in status.values}
+                if 'messages_received' in values:
+                    got[status.hardware_id] = int(values['messages_received'])
+
+    listener.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, 10)
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and not {'ouster', 'zed'} <= set(got):
+        ros.spin_once(listener, timeout_sec=0.1)
+    listener.destroy_node()
+    return got
+
+
+def test_a_plain_replay_delivers_every_cloud_before_it_exits(ros, node, slices):
+    # no recorder waits for answers: the replay lingers before its publishers go, so the node
+    # receives the last cloud of each sensor too (it was lost now and then)
+    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replay  # noqa: PLC0415
+
+    before = node_received(ros, time.monotonic())
+    result = replay(Path(slices['real']['path']), ReplayOptions(rate=2.0, progress=False))
+    after = node_received(ros, time.monotonic())
+    for topic, sensor in TOPICS.items():
+        assert after[sensor] - before[sensor] == result['published'][topic], (sensor, before, after, result)
+
+
 def replay_command(*args: str) -> list[str]:
     return [sys.executable, '-m', 'windrow_centerline.cli.replay', *args]
 

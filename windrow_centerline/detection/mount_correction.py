@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 import math
+import re
 from typing import Sequence
 
 import numpy as np
@@ -27,9 +28,14 @@ from windrow_centerline.settings import DetectorSettings
 # sensors see it there), points within WINDROW_HALF_WIDTH of the reference line left out.
 GROUND_HALF_WIDTH = 4.0
 WINDROW_HALF_WIDTH = 1.2
-# A plane from fewer ground points, or whose points scatter more than this [m], is not used.
+# A plane from fewer ground points, or whose points scatter more than MAX_GROUND_SIGMA, is not used.
+# The limit passes a stereo camera at its specified depth noise: the ZED2i's, about 5 % of the
+# range at 10 m and growing with its square, moves a ground point at range r by 0.005 r^2 along the
+# ray, and its height by that times (camera height / r): 0.005 r h, 5.6-14 cm from 4 to 10 m for a
+# camera 2.8 m up (the Vario rig's). The robust scatter over the grid's 4-10 m is below the far
+# edge's 14 cm; 15 cm still refuses what is no ground plane (straw lying across it, a wrong frame).
 MIN_GROUND_POINTS = 200
-MAX_GROUND_SIGMA = 0.06
+MAX_GROUND_SIGMA = 0.15
 # A plane is fitted to at most about this many of the points (evenly spread), and the live check
 # transforms at most about MOUNT_CHECK_POINTS of a cloud: its cost stays a few ms on any cloud.
 GROUND_FIT_POINTS = 8000
@@ -54,6 +60,13 @@ class GroundPlane:
 
     def height_at(self, lateral: np.ndarray, forward: np.ndarray) -> np.ndarray:
         return self.offset + self.lateral_slope * lateral + self.forward_slope * forward
+
+
+@dataclass(frozen=True)
+class NoGround:
+    """Why a cloud gave no ground plane, with the figure that decided it."""
+
+    reason: str  # e.g. 'ground scatter 9.1 cm > 15 cm'
 
 
 @dataclass(frozen=True)
@@ -91,10 +104,11 @@ class MountCorrection:
         return self.motion(mount.translation, axes) @ mount
 
 
-def ground_plane(points: np.ndarray, settings: DetectorSettings, line: Centerline | None = None) -> GroundPlane | None:
+def ground_plane(points: np.ndarray, settings: DetectorSettings, line: Centerline | None = None
+                 ) -> GroundPlane | NoGround:
     """The ground plane under the grid's forward range from target-frame ``points`` (N, 3), the
     windrow left out: points near ``line`` (the reference line), then, iteratively, points
-    standing above the plane (the windrow's flanks, straw). None: too few points or too rough."""
+    standing above the plane (the windrow's flanks, straw). NoGround: too few points or too rough."""
     lateral_axis, forward_axis = settings.lateral_axis_index, settings.forward_axis_index
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     lateral, forward, height = points[:, lateral_axis], points[:, forward_axis], points[:, 2]
@@ -105,7 +119,7 @@ def ground_plane(points: np.ndarray, settings: DetectorSettings, line: Centerlin
         near &= np.abs(lateral - lateral_on_line(line, forward)) > WINDROW_HALF_WIDTH
     chosen = np.flatnonzero(near)
     if chosen.size < MIN_GROUND_POINTS:
-        return None
+        return NoGround(f'{chosen.size} ground points beside the windrow 4-10 m ahead < {MIN_GROUND_POINTS}')
     chosen = chosen[::max(1, chosen.size // GROUND_FIT_POINTS)]  # a plane needs no more: evenly thinned
     lateral, forward, height = lateral[chosen], forward[chosen], height[chosen]
     design = np.column_stack([np.ones_like(lateral), lateral, forward])
@@ -120,8 +134,10 @@ def ground_plane(points: np.ndarray, settings: DetectorSettings, line: Centerlin
             break
         keep = updated
     points_used = int(np.count_nonzero(keep))
-    if points_used < MIN_GROUND_POINTS or sigma > MAX_GROUND_SIGMA:
-        return None
+    if points_used < MIN_GROUND_POINTS:
+        return NoGround(f'{points_used} ground points on the plane < {MIN_GROUND_POINTS}')
+    if sigma > MAX_GROUND_SIGMA:
+        return NoGround(f'ground scatter {sigma * 100:.1f} cm > {MAX_GROUND_SIGMA * 100:g} cm')
     return GroundPlane(float(coef[0]), float(coef[1]), float(coef[2]), points_used, sigma)
 
 
@@ -148,15 +164,16 @@ def sample_points(plane: GroundPlane, settings: DetectorSettings) -> np.ndarray:
     return out
 
 
-def pair_correction(reference_plane: GroundPlane | None, stereo_plane: GroundPlane | None,
+def pair_correction(reference_plane: GroundPlane | NoGround, stereo_plane: GroundPlane | NoGround,
                     reference_line: Centerline, stereo_line: Centerline, pivot: np.ndarray,
                     settings: DetectorSettings) -> PairEstimate:
     """The correction that puts the stereo camera's ground on the reference's and its line on the
     reference's, from one frame pair (planes and lines in the target frame with the current
     mount; ``pivot``: the camera's position there)."""
-    if reference_plane is None or stereo_plane is None:
-        which = 'reference' if reference_plane is None else 'stereo'
-        return PairEstimate(None, reason=f'no ground plane from the {which} cloud')
+    if isinstance(reference_plane, NoGround):
+        return PairEstimate(None, reason=f'no ground plane from the reference cloud: {reference_plane.reason}')
+    if isinstance(stereo_plane, NoGround):
+        return PairEstimate(None, reason=f'no ground plane from the stereo cloud: {stereo_plane.reason}')
     rows = np.intersect1d(reference_line.rows, stereo_line.rows)
     if rows.size < MIN_COMMON_ROWS:
         return PairEstimate(None, reason=f'{rows.size} rows in both lines, {MIN_COMMON_ROWS} needed')
@@ -205,15 +222,35 @@ class CombinedCorrection:
     pairs_refused: dict[str, int]  # reason -> pairs
 
 
+_FIGURE = re.compile(r'-?\d+(?:\.\d+)?')
+
+
+def refusals(estimates: Sequence[PairEstimate]) -> dict[str, int]:
+    """How many pairs were refused for each reason; the reasons that differ only in their first
+    figure are one, with the range of that figure ('ground scatter 8.7-9.6 cm > 15 cm')."""
+    figures: dict[str, list[tuple[float, str]]] = {}
+    for estimate in estimates:
+        if estimate.correction is None:
+            found = _FIGURE.search(estimate.reason)
+            key = estimate.reason if found is None else _FIGURE.sub('{}', estimate.reason, count=1)
+            figures.setdefault(key, []).append((float(found.group()) if found else math.nan,
+                                                found.group() if found else ''))
+    out = {}
+    for key, values in figures.items():
+        if '{}' not in key:
+            out[key] = len(values)
+            continue
+        low, high = min(values), max(values)
+        out[key.replace('{}', low[1] if low[1] == high[1] else f'{low[1]}-{high[1]}', 1)] = len(values)
+    return out
+
+
 def combine(estimates: Sequence[PairEstimate]) -> CombinedCorrection | None:
     """The median over the pairs that gave a correction (robust to pairs where a sensor was poor);
     its standard error from their spread (1.25 x 1.48 MAD / sqrt(n)), at least the pairs' own fit
     error over sqrt(n). None: no pair gave one."""
     used = [e for e in estimates if e.correction is not None]
-    refused: dict[str, int] = {}
-    for estimate in estimates:
-        if estimate.correction is None:
-            refused[estimate.reason] = refused.get(estimate.reason, 0) + 1
+    refused = refusals(estimates)
     if not used:
         return None
     values = np.array([e.correction.vector() for e in used if e.correction is not None])
@@ -253,6 +290,7 @@ class MountCheck:
         self.reference: tuple[str, float, GroundPlane] | None = None  # the LiDAR, its stamp, its ground
         self.offsets: dict[str, deque[GroundOffset]] = {}
         self.without_ground: dict[str, int] = {}
+        self.no_ground: dict[str, str] = {}  # per stereo sensor, why its last cloud without a ground had none
         self._compared: dict[str, float] = {}  # per stereo sensor, the reference stamp it was compared with
 
     def configure(self, stereo_sensors: Sequence[str], period: float, pairs: int) -> None:
@@ -271,14 +309,15 @@ class MountCheck:
             if reference is not None and (reference[0] != sensor or 0.0 <= stamp - reference[1] < self.period):
                 return False  # one LiDAR is the reference; its ground is taken once a period
             plane = cloud_ground(points, mount, line, settings)
-            self.reference = None if plane is None else (sensor, stamp, plane)
+            self.reference = (sensor, stamp, plane) if isinstance(plane, GroundPlane) else None
             return True
         if reference is None or abs(stamp - reference[1]) > PAIR_MAX_DIFF or self._compared.get(sensor) == reference[1]:
             return False
         self._compared[sensor] = reference[1]
         plane = cloud_ground(points, mount, line, settings)
-        if plane is None:
+        if isinstance(plane, NoGround):
             self.without_ground[sensor] = self.without_ground.get(sensor, 0) + 1
+            self.no_ground[sensor] = plane.reason
         else:
             kept = self.offsets.setdefault(sensor, deque(maxlen=self.pairs))
             kept.append(ground_offset(reference[2], plane, settings))
@@ -294,13 +333,13 @@ class MountCheck:
 
 
 def cloud_ground(points: np.ndarray, mount: RigidTransform, line: Centerline,
-                 settings: DetectorSettings) -> GroundPlane | None:
+                 settings: DetectorSettings) -> GroundPlane | NoGround:
     """The mount check's ground plane of one cloud (``points`` in its frame): of every k-th point,
     at most about MOUNT_CHECK_POINTS, so it costs a few ms on any cloud."""
     flat = points.reshape(-1, 3)
     return ground_plane(mount.apply(flat[::max(1, flat.shape[0] // MOUNT_CHECK_POINTS)]), settings, line)
 
 
-__all__ = ['COMPONENTS', 'CombinedCorrection', 'GroundOffset', 'GroundPlane', 'MountCheck', 'MountCorrection',
+__all__ = ['COMPONENTS', 'CombinedCorrection', 'GroundOffset', 'GroundPlane', 'MountCheck', 'MountCorrection', 'NoGround',
            'PairEstimate', 'cloud_ground', 'combine', 'ground_offset',
            'ground_plane', 'pair_correction', 'sample_points']

@@ -5,7 +5,6 @@ with the agreement score and the ground offset before and after."""
 
 from __future__ import annotations
 
-from collections import Counter
 from dataclasses import dataclass
 import math
 from typing import Callable, Iterable, Sequence
@@ -19,10 +18,12 @@ from windrow_centerline.detection.mount_correction import (
     CombinedCorrection,
     GroundPlane,
     MountCorrection,
+    NoGround,
     PairEstimate,
     combine,
     ground_plane,
     pair_correction,
+    refusals,
 )
 from windrow_centerline.errors import CalibrationError
 from windrow_centerline.geometry import RigidTransform, rotation_vector
@@ -41,7 +42,7 @@ class CloudView:
     sensor: str
     recorded: float  # [s]
     line: Centerline
-    plane: GroundPlane | None
+    plane: GroundPlane | NoGround
     mount: RigidTransform  # the mount it was seen with
     frame_id: str  # the cloud's frame
 
@@ -137,6 +138,18 @@ def total_correction(start: RigidTransform, end: RigidTransform, axes: tuple[int
                            float(shift[lateral_axis]), float(shift[2]))
 
 
+def _hint(refused: dict[str, int]) -> str:
+    """What a user can do about the refusals: a start closer to the mount where the line or the
+    ground missed the grid; a look at the camera where its ground scattered more than the limit."""
+    hints = []
+    if any('rows in both lines' in why or 'ground points' in why for why in refused):
+        hints.append('a mount so far off that its line or ground misses the grid needs a closer start')
+    if any('ground scatter' in why for why in refused):
+        hints.append('the stereo ground scatters more than a camera at its specified depth noise does: '
+                     'check its depth mode and confidence filter, or calibrate on flatter ground')
+    return f" ({'; '.join(hints)})" if hints else ''
+
+
 def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSettings, reference: str = 'ouster',
               stereo: str = 'zed', passes: int = PASSES) -> Calibration:
     """Calibrate ``stereo`` against ``reference`` over the clouds ``clouds_of()`` gives (called
@@ -160,9 +173,9 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
             before, start_mount, frame_id = figures_of(pairs, estimates), pairs[0][1].mount, pairs[0][1].frame_id
         step = combine(estimates)
         if step is None:
-            reasons = '; '.join(f'{n} {why}' for why, n in sorted(Counter(e.reason for e in estimates).items()))
-            msg = (f'no frame pair of {len(pairs)} gave a correction of the {stereo} mount: {reasons} (a mount '
-                   'so far off that its line or ground misses the grid needs a closer start)')
+            refused = refusals(estimates)
+            reasons = '; '.join(f'{n} {why}' for why, n in sorted(refused.items()))
+            msg = f'no frame pair of {len(pairs)} gave a correction of the {stereo} mount: {reasons}{_hint(refused)}'
             raise CalibrationError(msg)
         combined = step
         assert start_mount is not None  # set with ``before``, from the first pass's pairs

@@ -69,6 +69,8 @@ def mount_status(prefix: str, check: MountCheck, sensor_names: list[str], settin
         offset, pairs = check.estimate(sensor)
         values[f'{sensor}_pairs'] = str(pairs)
         values[f'{sensor}_pairs_without_ground'] = str(check.without_ground.get(sensor, 0))
+        if sensor in check.no_ground:
+            values[f'{sensor}_last_without_ground'] = check.no_ground[sensor]
         if offset is None:
             waiting.append(sensor)
             continue

@@ -58,6 +58,11 @@ RosMessage = Any
 
 # Warm-up clouds carry stamps this far in the past, so that no answer is taken for a timed one.
 WARMUP_STAMP_SHIFT = -3600.0
+# After the last cloud [s]: a best-effort sample has no acknowledgement, and a publisher destroyed
+# right after writing one can take it along before the node has read it (the last cloud lost
+# now and then); with a recorder, the answers are waited for instead, up to ANSWER_WAIT.
+LINGER = 0.5
+ANSWER_WAIT = 5.0
 
 
 def message_class(msgtype: str) -> type | None:
@@ -351,8 +356,10 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         if options.progress:
             print(file=sys.stderr)
         seconds = time.perf_counter() - wall0
+        # every cloud delivered before the publishers go: answered (HIL), else given time to be read
         if recorder is not None:
-            recorder.wait_idle(2.0)
+            recorder.wait_idle(ANSWER_WAIT)
+        time.sleep(LINGER)
         return {'published': published, 'seconds': seconds}
     finally:
         finished.set()
