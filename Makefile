@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test check test-main test-kilted test-oldest benchmark hil soak guidance params clean
+.PHONY: demo test check drives test-main test-ros2 test-kilted test-oldest benchmark hil soak guidance params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -17,10 +17,10 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 demo: $(STAMP)
 	$(VENV)/bin/windrow_centerline_demo
 
-# The whole suite: the lint and type checks, everything on the pinned Jazzy wheels, the node once
-# more on Kilted's, the core once more with the oldest numpy and matplotlib (each environment made
-# on first use).
-test: check test-main test-kilted test-oldest
+# The whole suite: the lint and type checks, everything on the pinned Jazzy wheels, the package built
+# with colcon and tested as ROS users run it, the node once more on Kilted's, the core once more with
+# the oldest numpy and matplotlib (each environment made on first use).
+test: check test-main test-ros2 test-kilted test-oldest
 
 # ruff (ruff.toml) and mypy (mypy.ini): zero findings at the level their files set.
 check: $(STAMP)
@@ -29,6 +29,11 @@ check: $(STAMP)
 
 test-main: $(STAMP)
 	$(PY) -m pytest
+
+# The package built with colcon and tested as ROS users run it: launch_testing, ros2 run / param /
+# topic, colcon test (scripts/test_ros2.sh; the workspace is built once into .ros2ws).
+test-ros2: .venv-colcon/.installed
+	scripts/test_ros2.sh
 
 KILTED := .venv-kilted
 OLDEST := .venv-oldest
@@ -67,6 +72,10 @@ soak: $(STAMP)
 guidance: $(STAMP)
 	$(VENV)/bin/windrow_centerline_guidance --json out/guidance.json
 
+# The drive matrix: every feature with every rig in closed loop (about 15 minutes on 2 cores).
+drives: $(STAMP)
+	$(VENV)/bin/windrow_centerline_drives --json out/drives.json --replay out/drive_slices
+
 # Regenerate from the parameter table: the params files, the table in docs/parameters.md and the
 # settings classes' fields (a test checks all four).
 params: $(STAMP)
@@ -76,4 +85,4 @@ params: $(STAMP)
 	$(VENV)/bin/windrow_centerline_params --update-table docs/parameters.md
 
 clean:
-	rm -rf $(VENV) $(KILTED) $(OLDEST) build *.egg-info
+	rm -rf $(VENV) $(KILTED) $(OLDEST) .venv-colcon .ros2ws build *.egg-info

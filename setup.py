@@ -13,7 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*')),
-        ('share/' + package_name + '/launch', glob('launch/*.launch.py')),
+        ('share/' + package_name + '/launch', glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
     ],
     # the oldest the tests ran with: numpy 1.21.5, matplotlib 3.5.1 (Ubuntu 22.04's)
     install_requires=['setuptools', 'numpy>=1.21', 'pyyaml', 'rosbags>=0.11'],
@@ -37,6 +37,7 @@ setup(
             'windrow_centerline_eval = windrow_centerline.cli.evaluate:main',
             'windrow_centerline_soak = windrow_centerline.cli.soak:main',
             'windrow_centerline_calibrate = windrow_centerline.cli.calibrate:main',
+            'windrow_centerline_drives = windrow_centerline.cli.drives:main',
         ],
     },
 )

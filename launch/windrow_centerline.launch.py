@@ -4,16 +4,15 @@
       [params_file:=...] [robot_description:=<URDF text>] [robot_state_publisher:=true] [rviz:=true]
 
 The Fast DDS profile for large clouds is set for the processes this file starts; the driver and
-any other process on the clouds' path need it too (README).
+any other process on the clouds' path need it too (README). The XML twin: windrow_centerline.launch.xml.
 """
 
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable, Shutdown
 from launch.conditions import IfCondition
 from launch.substitutions import Command, LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
-
-from launch import LaunchDescription
 
 PACKAGE = 'windrow_centerline'
 
@@ -35,9 +34,11 @@ def generate_launch_description() -> LaunchDescription:
         SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE',
                                PathJoinSubstitution([share, 'config', 'fastdds_large_clouds.xml'])),
         SetEnvironmentVariable('OPENBLAS_NUM_THREADS', '1'),  # the core's products are too small to share
+        # the launch ends when the node does (a wrong urdf_file, say): nothing runs on without it
         Node(package=PACKAGE, executable='windrow_centerline_node', name='windrow_centerline', output='screen',
              parameters=[params_file, {'urdf_file': urdf_file,
-                                       'robot_description': LaunchConfiguration('robot_description')}]),
+                                       'robot_description': LaunchConfiguration('robot_description')}],
+             on_exit=Shutdown()),
         Node(package='robot_state_publisher', executable='robot_state_publisher', output='screen',
              parameters=[{'robot_description': Command(['cat ', urdf_file])}],
              condition=IfCondition(LaunchConfiguration('robot_state_publisher'))),

@@ -29,8 +29,22 @@ def keyword(call: ast.Call, name: str) -> ast.expr | None:
     return next((k.value for k in call.keywords if k.arg == name), None)
 
 
-def test_there_are_the_two_launch_files():
+def test_there_are_the_launch_files():
     assert [p.name for p in LAUNCH_FILES] == ['windrow_centerline.launch.py', 'windrow_centerline_replay.launch.py']
+    assert (REPO / 'launch' / 'windrow_centerline.launch.xml').is_file()
+
+
+def test_the_xml_launch_file_starts_the_node_as_the_python_one_does():
+    import xml.etree.ElementTree as ET  # noqa: PLC0415
+
+    root = ET.parse(REPO / 'launch' / 'windrow_centerline.launch.xml').getroot()
+    (node,) = root.findall('node')
+    assert (node.get('pkg'), node.get('exec'), node.get('name')) == (
+        'windrow_centerline', 'windrow_centerline_node', 'windrow_centerline')
+    assert node.get('exec') in entry_points() and node.get('on_exit') == 'shutdown'
+    assert {p.get('name') for p in node.findall('param') if p.get('name')} <= set(params.SPECS)
+    assert {a.get('name') for a in root.findall('arg')} == {'params_file', 'urdf_file', 'robot_description'}
+    assert {e.get('name') for e in root.findall('set_env')} == {'FASTRTPS_DEFAULT_PROFILES_FILE', 'OPENBLAS_NUM_THREADS'}
 
 
 @pytest.mark.parametrize('path', LAUNCH_FILES, ids=lambda p: p.name)
@@ -63,7 +77,8 @@ def test_launch_file_imports_only_launch_and_names_what_exists(path):
 
 
 def test_setup_installs_the_launch_files():
-    assert "('share/' + package_name + '/launch', glob('launch/*.launch.py'))" in (REPO / 'setup.py').read_text()
+    assert "('share/' + package_name + '/launch', glob('launch/*.launch.py') + glob('launch/*.launch.xml'))" in \
+        (REPO / 'setup.py').read_text()
 
 
 def test_the_rviz_view_shows_our_topics():

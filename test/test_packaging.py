@@ -12,7 +12,7 @@ import pytest
 EXECUTABLES = {'windrow_centerline_node', 'windrow_centerline_demo', 'windrow_centerline_params',
                'windrow_centerline_benchmark', 'windrow_centerline_replay', 'windrow_centerline_make_slice',
                'windrow_centerline_pack_real', 'windrow_centerline_accuracy', 'windrow_centerline_guidance', 'windrow_centerline_eval',
-               'windrow_centerline_soak', 'windrow_centerline_calibrate'}
+               'windrow_centerline_soak', 'windrow_centerline_calibrate', 'windrow_centerline_drives'}
 
 
 @pytest.fixture(scope='module')
@@ -36,7 +36,7 @@ def test_wheel_installs_share_files(wheel, repo):
     assert data + 'windrow_centerline/package.xml' in names
     for config in (repo / 'config').iterdir():
         assert f'{data}windrow_centerline/config/{config.name}' in names
-    for launch in (repo / 'launch').glob('*.launch.py'):
+    for launch in (repo / 'launch').glob('*.launch.*'):
         assert f'{data}windrow_centerline/launch/{launch.name}' in names
     assert 'windrow_centerline/parameters.yaml' in names  # the parameter table the node reads
     assert 'windrow_centerline/cli/reference_core.cpp' in names  # what the benchmark builds

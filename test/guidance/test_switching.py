@@ -1,25 +1,16 @@
-"""Switching windrows: the next windrow after a headland turn taken on the side ``follow`` names,
-a switch to a neighbour on request (and one refused where there is none), checked against the
-truth of a simulated field of parallel windrows driven in closed loop."""
+"""Switching windrows in the follower: a switch to a neighbour on request (and one refused where
+there is none), confirmed before guidance resumes, with one sensor or two; while lost, the windrow
+``follow`` names. The same driven in closed loop on a simulated field: the drive matrix
+(test/evaluation/test_drive_matrix.py)."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
 
 from windrow_centerline.detection.centerline import Centerline
-from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET
-from windrow_centerline.evaluation.switching import (
-    drive_field,
-    followed_windrows,
-    guidance_while,
-    settled_rmse,
-)
 from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE, SIDES, SWITCHING, Follower, GridRows
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
-from windrow_centerline.sim.scenarios import build
 
 SEED = 0  # windrows at 0, -4.9 and -11.4 m; after the turn the second lies 2.3 m left, the third 4.2 m right
 FORWARD = np.arange(4.5, 10.0, 1.0)
@@ -105,39 +96,3 @@ def test_while_lost_follow_takes_the_windrow_on_its_side():
     # a windrow ahead (within a metre of the axis) is taken whichever side is asked for
     ahead = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings(follow='right', confirm_frames=1))
     assert ahead.on_line('ouster', two_ridges(-0.6, -5.0), 0.0, 0.0).state == DETECTED
-
-
-@pytest.fixture(scope='module')
-def after_the_turn():
-    """The next_windrow drive with each follow setting (the Ouster at 10 Hz, steered by the guidance
-    once the turn is done; the ZED's rendering would triple the time and the fusion is tested apart)."""
-    scenario = build('next_windrow', 27.0, SEED)
-    return {follow: drive_field(scenario, follow, sensors=LIDAR, seed=SEED)[0]
-            for follow in ('nearest', 'left', 'right')}
-
-
-@pytest.mark.slow  # three closed-loop drives rendered frame by frame (about a minute)
-@pytest.mark.parametrize('follow, windrow', [('nearest', 1), ('left', 1), ('right', 2)])
-def test_after_the_headland_the_windrow_follow_names_is_taken(after_the_turn, follow, windrow):
-    records = after_the_turn[follow]
-    stretches = followed_windrows(records)
-    assert [w for w, _, _ in stretches] == [0, windrow], stretches  # the first, then the one asked for
-    states = [r.state for r in records]
-    assert LOST in states[states.index(DETECTED):]  # the first windrow's end was lost, then the next found
-    assert all(guidance_while(records, state) == 0 for state in NO_GUIDANCE)
-    assert settled_rmse(records, windrow) <= LOOKAHEAD_RMSE_TARGET
-
-
-@pytest.mark.slow  # a closed-loop drive rendered frame by frame
-def test_a_switch_on_request_moves_to_the_neighbour_and_a_refused_one_keeps_the_windrow():
-    # on the first windrow, right is asked for (nothing there: refused), then left: the tractor,
-    # steered by the guidance, closes in on the second windrow and follows it
-    scenario = build('next_windrow', 60.0, SEED)  # the windrows run 40 m: long enough to close in
-    records, answers = drive_field(scenario, 'nearest', {1.0: 'right', 1.5: 'left'}, sensors=LIDAR, seed=SEED,
-                                   steer_from=0.0, seconds=15.0)
-    assert answers[0].startswith('right: refused') and answers[1].startswith('left: switching')
-    assert [w for w, _, _ in followed_windrows(records)] == [0, 1]
-    switching = [r for r in records if r.state == SWITCHING]
-    assert switching and all(math.isnan(r.guidance) for r in switching)  # no guidance while switching
-    assert max(r.stamp for r in switching) - min(r.stamp for r in switching) < 0.5  # confirmed at once
-    assert settled_rmse(records, 1) <= LOOKAHEAD_RMSE_TARGET

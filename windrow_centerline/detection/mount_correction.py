@@ -332,6 +332,15 @@ class MountCheck:
         return GroundOffset(*(float(v) for v in values)), len(kept)
 
 
+def mount_problems(offset: GroundOffset, warn_height: float, warn_angle: float) -> list[str]:
+    """What of a stereo sensor's ground offset passes the limits (height [m], angles [rad]), as
+    the mount check warns of it ('height +6.1 cm', 'pitch +2.00 deg'); empty: within them."""
+    off = [f'height {offset.height * 100:+.1f} cm'] if abs(offset.height) > warn_height else []
+    off += [f'{label} {math.degrees(angle):+.2f} deg' for label, angle in (('pitch', offset.pitch), ('roll', offset.roll))
+            if abs(angle) > warn_angle]
+    return off
+
+
 def cloud_ground(points: np.ndarray, mount: RigidTransform, line: Centerline,
                  settings: DetectorSettings) -> GroundPlane | NoGround:
     """The mount check's ground plane of one cloud (``points`` in its frame): of every k-th point,
@@ -341,5 +350,5 @@ def cloud_ground(points: np.ndarray, mount: RigidTransform, line: Centerline,
 
 
 __all__ = ['COMPONENTS', 'CombinedCorrection', 'GroundOffset', 'GroundPlane', 'MountCheck', 'MountCorrection', 'NoGround',
-           'PairEstimate', 'cloud_ground', 'combine', 'ground_offset',
+           'PairEstimate', 'cloud_ground', 'combine', 'ground_offset', 'mount_problems', 'refusals',
            'ground_plane', 'pair_correction', 'sample_points']

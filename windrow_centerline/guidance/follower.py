@@ -98,11 +98,11 @@ class WindrowState:
     def on_frame(self, stamp: float, odometer: float, seen: bool, lateral_sigma: float,
                  seen_by_another: bool = False) -> str:
         """One sensor's frame: ``seen`` whether its rows saw the windrow, ``seen_by_another``
-        whether another fresh sensor's latest line did. A frame that misses what another sensor
-        still sees changes nothing: one sensor's miss neither breaks a confirmation nor makes the
-        windrow uncertain."""
+        whether another fresh sensor's latest line did. While confirming (lost or switching), a
+        frame that misses what another sensor still sees changes nothing: one sensor's rows gated
+        out (two sensors placing a neighbour centimetres apart) must not restart the count."""
         s = self.settings
-        if not seen and seen_by_another:
+        if not seen and seen_by_another and self.state in (LOST, SWITCHING):
             return self.state
         if seen:
             self.streak += 1

@@ -9,7 +9,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 
-from windrow_centerline.detection.mount_correction import MountCheck
+from windrow_centerline.detection.mount_correction import MountCheck, mount_problems
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import DETECTED, NO_GUIDANCE, Follower, FollowResult
 from windrow_centerline.ros.monitor import SensorMonitor
@@ -77,10 +77,7 @@ def mount_status(prefix: str, check: MountCheck, sensor_names: list[str], settin
         values.update({f'{sensor}_ground_height_m': f'{offset.height:.3f}',
                        f'{sensor}_ground_pitch_rad': f'{offset.pitch:.4f}',
                        f'{sensor}_ground_roll_rad': f'{offset.roll:.4f}'})
-        off = [f'height {offset.height * 100:+.1f} cm'] if abs(offset.height) > warn_height else []
-        off += [f'{label} {math.degrees(angle):+.2f} deg' for label, angle in (('pitch', offset.pitch),
-                                                                             ('roll', offset.roll))
-                if abs(angle) > warn_angle]
+        off = mount_problems(offset, warn_height, warn_angle)
         if off:
             problems.append(f"{sensor} ground off the {values['reference']}'s: {', '.join(off)}")
     if problems:

@@ -36,7 +36,7 @@ IRREGULAR_SECTION = {'irregular': 0.10, 'irregular_stress': 0.25}
 class Scenario:
     name: str
     surface: Field
-    drive: Drive | SteeredDrive  # steered: a closed-loop drive (evaluation.switching)
+    drive: Drive | SteeredDrive  # steered: a closed-loop drive (evaluation.drive_matrix)
     seconds: float
 
     @property

@@ -1,0 +1,78 @@
+"""The drive matrix (evaluation/drive_matrix.py): how a cell is scored, and a subset of its cells driven in
+closed loop (all of them: `make drives`)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from windrow_centerline.detection.mount_correction import MountCheck
+from windrow_centerline.evaluation.drive_matrix import (
+    CASES,
+    MOUNT_CHECK_PERIOD,
+    CellResult,
+    DriveFrame,
+    cells,
+    drive,
+    followed_windrows,
+    score_cell,
+)
+from windrow_centerline.guidance.follower import DETECTED, LOST
+
+CASE = {case.name: case for case in CASES}
+
+
+def frames_on(errors: list[float], state: str = DETECTED) -> list[DriveFrame]:
+    """Frames whose guidance lies ``error`` off a windrow straight ahead (windrow 0 at 0 m)."""
+    return [DriveFrame('ouster', 0.05 * k, state, error, 0.0, (0.0,), True, 0.14 * k) for k, error in enumerate(errors)]
+
+
+def scored(case_name: str, frames: list[DriveFrame]) -> CellResult:
+    result = CellResult(case_name, 'ouster')
+    score_cell(CASE[case_name], frames, result, MountCheck(['zed'], MOUNT_CHECK_PERIOD, 30))
+    return result
+
+
+def test_a_cell_fails_on_each_missed_target_with_its_figure():
+    assert scored('straight', frames_on([0.01, -0.01] * 10)).passed
+    off = scored('straight', frames_on([0.03, -0.03] * 10))
+    assert off.failed == ['settled look-ahead RMSE 3.00 cm > 1.5 cm (20 frames)']
+    lost_with_guidance = scored('straight', frames_on([0.0] * 10) + frames_on([0.0] * 2, LOST))
+    assert any('while lost or switching' in why for why in lost_with_guidance.failed)
+    empty = scored('100 m of empty field', [DriveFrame('ouster', 0.0, DETECTED, 0.4, 0.0, (math.nan,), False, 0.0)])
+    assert empty.failed == ['guidance in 1 frames without a windrow']
+    never_lost = scored('headland', frames_on([0.0] * 10) + [
+        DriveFrame('ouster', 1.0 + 0.1 * k, DETECTED, 0.0, 0.0, (0.0,), False, 3.0 + 0.3 * k) for k in range(40)])
+    assert any(why.startswith('lost inf m after the windrow left the grid') for why in never_lost.failed)
+    no_switch = scored('select left mid-row', frames_on([0.0] * 5))
+    assert any(why.startswith('switch confirmed after nan s') for why in no_switch.failed)
+
+
+def test_every_rig_drives_every_case_it_applies_to():
+    pairs = cells()
+    assert {rig for _, rig in pairs} == {'both', 'ouster', 'zed'}
+    assert all((case.name, rig) in pairs for case in CASES for rig in case.rigs)
+    assert ('ZED mounted 2 deg off', 'ouster') not in pairs  # an Ouster alone has no stereo mount to check
+
+
+# The cells of `make test` (every cell: `make drives`): the two-sensor switch that once never
+# finished, a sensor's outage with both, the stereo camera alone, the Ouster after a headland.
+SUBSET = [('select left mid-row', 'both'), ('sensor stops and comes back', 'both'), ('curve', 'zed'),
+          ('next_windrow right', 'ouster')]
+
+
+@pytest.mark.slow  # closed-loop drives rendered frame by frame at the sensors' rates (1-3 minutes each)
+@pytest.mark.parametrize('case_name, rig', SUBSET, ids=[f'{c}-{r}' for c, r in SUBSET])
+def test_a_matrix_cell_meets_the_guidance_targets(case_name, rig):
+    case = CASE[case_name]
+    frames, result = drive(case, rig)
+    assert result.passed, result
+    windrows = [w for w, _, _ in followed_windrows(frames)]
+    assert windrows[-1] == case.windrow, windrows  # ends on the windrow asked for
+    if case.selects:
+        assert result.selections[0].startswith('right: refused') and result.selections[1].startswith('left: switching')
+        assert windrows == [0, case.windrow]
+    if case.steer_from is None:  # after the headland turn: the first windrow's end was lost, then the next found
+        states = [f.state for f in frames]
+        assert LOST in states[states.index(DETECTED):]

@@ -1,0 +1,110 @@
+"""The command line as a ROS user types it: ros2 run, ros2 param set / describe, ros2 topic echo
+--once and ros2 topic hz, against the node built with colcon. Run in the colcon workspace
+(make test-ros2; colcon test); skipped where the ros2 command is absent."""
+
+from __future__ import annotations
+
+from pathlib import Path
+import re
+import shutil
+import subprocess
+import time
+
+import pytest
+
+if shutil.which('ros2') is None:
+    pytest.skip('the ros2 command is not on PATH: make test-ros2 runs this in the colcon workspace',
+                allow_module_level=True)
+
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros.dds import loopback_environment
+
+URDF = str(config_file(DEFAULT_URDF))
+NODE = '/windrow_centerline'
+
+
+def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
+    """``ros2 ARGS`` as a user runs it (the daemon off, so every call discovers anew on loopback)."""
+    return subprocess.run(['ros2', *args], env=loopback_environment(), capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope='module')
+def node(tmp_path_factory):
+    """ros2 run windrow_centerline windrow_centerline_node --ros-args -p urdf_file:=..."""
+    log = (tmp_path_factory.mktemp('ros2_run') / 'node.log').open('w')
+    process = subprocess.Popen(['ros2', 'run', 'windrow_centerline', 'windrow_centerline_node', '--ros-args',
+                                '-p', f'urdf_file:={URDF}'], env=loopback_environment(), stdout=log,
+                               stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and NODE not in ros2('node', 'list', '--no-daemon').stdout.split():
+        time.sleep(0.5)
+    yield process
+    process.send_signal(2)
+    process.wait(timeout=20)
+    log.close()
+    assert process.returncode == 0, Path(log.name).read_text()
+
+
+def test_ros2_param_set_takes_a_valid_value_and_refuses_an_invalid_one_with_the_reason(node):
+    result = ros2('param', 'set', NODE, 'min_ridge_height', '0.2')
+    assert 'Set parameter successful' in result.stdout, result
+    assert ros2('param', 'get', NODE, 'min_ridge_height').stdout.strip() == 'Double value is: 0.2'
+    refused = ros2('param', 'set', NODE, 'x_min', '5.0')
+    assert 'Setting parameter failed: x_min (5.0) must be less than x_max (2.0)' in refused.stdout, refused
+    assert ros2('param', 'set', NODE, 'min_ridge_height', '0.15').returncode == 0
+
+
+def test_ros2_param_describe_gives_the_tables_description(node):
+    result = ros2('param', 'describe', NODE, 'height_threshold_percentile')
+    assert 'Type: double' in result.stdout and 'percentile of the row cell heights' in result.stdout, result
+
+
+def test_ros2_topic_echo_once_of_the_state_says_lost(node):
+    result = ros2('topic', 'echo', '--once', f'{NODE}/state', timeout=30)
+    assert result.stdout.startswith('data: lost'), result
+
+
+def replay_command(bag: Path) -> list[str]:
+    return ['ros2', 'run', 'windrow_centerline', 'windrow_centerline_replay', str(bag), '--rate', '1', '--no-progress']
+
+
+@pytest.fixture(scope='module')
+def curve(tmp_path_factory):
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
+
+    bag = tmp_path_factory.mktemp('ros2_cli') / 'curve'
+    write_scenario_slice(bag, build('curve', 4.0, 7), 7, 'mcap', options=SliceOptions(ouster_columns=512))
+    return bag
+
+
+def test_ros2_topic_echo_once_of_the_lateral_error_and_hz_of_a_centerline_during_a_replay(node, curve):
+    replay = subprocess.Popen(replay_command(curve), env=loopback_environment(), stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    try:
+        hz = subprocess.Popen(['ros2', 'topic', 'hz', f'{NODE}/ouster/centerline'], env=loopback_environment(),
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        echo = ros2('topic', 'echo', '--once', f'{NODE}/lateral_error', timeout=60)
+        time.sleep(2.0)
+        hz.send_signal(2)
+        hz_out = hz.communicate(timeout=20)[0]
+    finally:
+        replay.wait(timeout=120)
+    assert replay.returncode == 0, replay.stdout.read() if replay.stdout else ''
+    assert re.match(r'data: -?\d+\.\d+', echo.stdout), echo
+    rates = [float(r) for r in re.findall(r'average rate: ([\d.]+)', hz_out)]
+    # the Ouster's 18.3 Hz as replayed; a busy machine's scheduling moves it, not by half
+    assert rates and 9.0 < rates[-1] < 30.0, hz_out
+
+
+def test_the_readme_gives_these_commands():
+    readme = (Path(__file__).resolve().parents[2] / 'README.md').read_text()
+    for command in ('ros2 run windrow_centerline windrow_centerline_node --ros-args',
+                    'ros2 param set /windrow_centerline min_ridge_height 0.2',
+                    'ros2 param describe /windrow_centerline height_threshold_percentile',
+                    'ros2 topic echo --once /windrow_centerline/state',
+                    'ros2 topic echo --once /windrow_centerline/lateral_error',
+                    'ros2 topic hz /windrow_centerline/ouster/centerline',
+                    'ros2 launch windrow_centerline windrow_centerline.launch.py urdf_file:='):
+        assert command in readme, command
+

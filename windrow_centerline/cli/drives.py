@@ -1,0 +1,132 @@
+"""windrow_centerline_drives: the drive matrix, every feature with every rig in closed loop.
+
+Each cell is a simulated drive steered by the pipeline's guidance, the sensors at their recorded
+rates (Ouster 18.3 Hz, ZED 23.5 Hz, each with its own stamps), held to the guidance targets
+(docs/guidance.md, "The drive matrix"). ``--replay DIR``: the matrix's scenarios also written as
+slices and replayed through the running node (open loop), each rig's node, every cloud answered.
+Exit status 1 when a cell or a replay fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+import sys
+
+from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.drive_matrix import CASE_NAMES, CASES, RATES, RIGS, CellResult, cells, run_cell
+from windrow_centerline.io.files import write_atomically
+
+
+def _cm(value: float) -> str:
+    return f'{value * 100:.2f}' if math.isfinite(value) else '-'
+
+
+def table(results: list[CellResult]) -> str:
+    """The matrix as a markdown table: one row per case and rig, its figures and verdict."""
+    lines = ['| case | rig | settled look-ahead RMSE cm (frames) | switch s | lost after m | mount check | verdict |',
+             '|---|---|---|---|---|---|---|']
+    for r in results:
+        verdict = 'pass' if r.passed else 'FAIL: ' + '; '.join(r.failed)
+        switch = f'{r.switch_s:.2f}' if math.isfinite(r.switch_s) else '-'
+        lost = f'{r.lost_after_m:.2f}' if math.isfinite(r.lost_after_m) else '-'
+        lines.append(f'| {r.case} | {r.rig} | {_cm(r.settled_rmse_m)} ({r.settled_frames}) | {switch} | {lost} | '
+                     f'{r.mount_warning or "-"} | {verdict} |')
+    return '\n'.join(lines)
+
+
+# The slices replayed: each scenario of the matrix (its features that need closed loop or a request
+# mid-row are the matrix's), a few seconds of it.
+REPLAY_SECONDS = 2.5
+
+
+def _replay_slice(folder: Path, scenario: str, raw_zed: bool) -> Path:
+    """A slice of ``scenario`` (the matrix's seed 3, both sensors at their rates), written once."""
+    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
+    from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
+
+    bag = folder / f"{scenario}{'_raw_zed' if raw_zed else ''}"
+    if not bag.exists():
+        write_scenario_slice(bag, build(scenario, REPLAY_SECONDS, 3), 3, 'mcap',
+                             options=SliceOptions(ouster_columns=512, ouster_rate=RATES['ouster'],
+                                                  zed_rate=RATES['zed'], raw_zed=raw_zed))
+    return bag
+
+
+def replay_through_node(folder: Path) -> list[str]:
+    """Each scenario's slice replayed at 1x through a node of each rig (``sensors`` set to it);
+    returns what failed: a cloud not answered, a node that stopped."""
+    from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment  # noqa: PLC0415
+
+    apply_loopback_environment()
+    import rclpy  # noqa: PLC0415 (after the DDS environment is set)
+
+    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
+    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
+    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
+
+    failed = []
+    scenarios = list(dict.fromkeys((case.scenario, case.raw_zed) for case in CASES))
+    rclpy.init()
+    try:
+        for rig, sensors in RIGS.items():
+            mine = {topic: sensor for topic, sensor in sensor_topics([]).items() if sensor in sensors}
+            args = ['-p', f'urdf_file:={config_file(DEFAULT_URDF)}', '-p', f"sensors:=[{','.join(sensors)}]"]
+            with NodeProcess(args, env=loopback_environment(), log_dir=folder / f'node_{rig}') as node:
+                for scenario, raw_zed in scenarios:
+                    if raw_zed and 'zed' not in sensors:
+                        continue
+                    bag = _replay_slice(folder, scenario, raw_zed)
+                    report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=0.5, progress=False,
+                                                                  topics=tuple(mine)), mine)
+                    recorder.close()
+                    answered = {s: f"{row['frames_out']}/{row['frames_in']}" for s, row in report.items()}
+                    print(f'replay {bag.name:22s} {rig:7s}: answered ' + ', '.join(f'{s} {a}' for s, a in answered.items()))
+                    failed += [f'{bag.name} {rig}: {s} {row["dropped"]} of {row["frames_in"]} clouds unanswered'
+                               for s, row in report.items() if row['dropped'] or not row['frames_in']]
+                if not node.running():
+                    failed.append(f'the {rig} node stopped: {node.log()[-2000:]}')
+    finally:
+        rclpy.try_shutdown()
+    return failed
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog='windrow_centerline_drives', description=__doc__.split('\n')[0])
+    parser.add_argument('--cases', nargs='+', choices=CASE_NAMES, metavar='CASE',
+                        help=f"the cases to drive (default: all): {', '.join(repr(n) for n in CASE_NAMES)}")
+    parser.add_argument('--rigs', nargs='+', choices=tuple(RIGS), help='the rigs (default: all)')
+    parser.add_argument('--cluster', help=CLUSTER_HELP)
+    parser.add_argument('--json', type=Path, help='also write every cell\'s figures here')
+    parser.add_argument('--replay', type=Path, metavar='DIR',
+                        help='also replay the scenarios through the running node of each rig (slices written in DIR)')
+    parser.add_argument('--no-drives', action='store_true', help='only the replays (with --replay)')
+    args = parser.parse_args(argv)
+    replay_failed = []
+    if args.replay:
+        args.replay.mkdir(parents=True, exist_ok=True)
+        replay_failed = replay_through_node(args.replay)
+        print('\n'.join(replay_failed) or 'every cloud of every replay answered')
+        if args.no_drives:
+            return 1 if replay_failed else 0
+    jobs = cells(args.cases, args.rigs)
+    try:
+        with Runner(args.cluster) as runner:
+            runner.announce()
+            results = runner.map(run_cell, jobs, 'drives')
+    except (WindrowError, OSError) as err:
+        print(f'windrow_centerline_drives: {err}', file=sys.stderr)
+        return 2
+    print(table(results))
+    failed = [r for r in results if not r.passed]
+    print(f'\n{len(results) - len(failed)} passed, {len(failed)} failed')
+    if args.json:
+        write_atomically(args.json, json.dumps([vars(r) for r in results], indent=2, default=float) + '\n')
+    return 1 if failed or replay_failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,278 @@
+"""The drive matrix: every feature with every rig, in closed loop. Each cell is a simulated drive
+whose tractor is steered by the pipeline's guidance (pure pursuit on its look-ahead target), the
+sensors at their recorded rates with their own stamps, and is held to the guidance targets.
+
+A cell's checks:
+- ``settled``: the look-ahead RMSE on the windrow, once the tractor is on it, at most 1.5 cm;
+- ``no guidance while lost or switching``, always;
+- ``switch``: a switch asked for is confirmed within 1 s of stamps;
+- ``lost``: lost within lost_distance of the windrow's end (the last hay leaving the grid);
+- ``empty``: no guidance over a field without a windrow;
+- ``mount``: the mount check warns of a stereo camera mounted off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection, mount_problems
+from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET, windrow_in_grid
+from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE
+from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.io.cloud import alpha_view, xyz_view
+from windrow_centerline.params import SPECS
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
+from windrow_centerline.sim.motion import Drive, SteeredDrive
+from windrow_centerline.sim.render import Renderer, frame_schedule
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.sensors import OusterModel, ZedModel
+from windrow_centerline.sim.slices import SliceOptions
+from windrow_centerline.sim.truth import truth_in_vehicle
+
+# The sensors at the dataset's recorded rates (the slices' too), each with its own stamps.
+RATES = {'ouster': SliceOptions.ouster_rate, 'zed': SliceOptions.zed_rate}
+RIGS: dict[str, tuple[str, ...]] = {'both': ('ouster', 'zed'), 'ouster': ('ouster',), 'zed': ('zed',)}
+SWITCH_WITHIN = 1.0  # [s] of stamps from a switch asked for to its confirmation
+# A grid that sees the windrows beside the followed one (4-8 m apart), for a switch to find them.
+WIDE_GRID: dict[str, Any] = {'x_min': -9.0, 'x_max': 9.0}
+ON_WINDROW = 0.5  # [m]: a guidance target this near a windrow's centre is on it
+# Followed: the tractor within this of the windrow at the look-ahead, and turned to it within
+# SETTLE_HEADING, as the guidance targets are measured (not while closing in on it).
+SETTLE_LATERAL, SETTLE_HEADING = 0.3, 0.03
+# The mount check compares the clouds' grounds this often [s] in the drives (the node: once a second,
+# over mount_check_pairs), so a drive of seconds has pairs enough.
+MOUNT_CHECK_PERIOD = 0.25
+
+
+@dataclass(frozen=True)
+class Case:
+    """One row of the matrix: a scenario and what is asked of the pipeline on it."""
+
+    name: str
+    scenario: str
+    seconds: float  # driven
+    checks: tuple[str, ...]
+    field_seconds: float | None = None  # the field built for a drive this long (default: ``seconds``)
+    start: float = 0.0  # [s] the first frame: the sensors come on this far into the drive
+    windrow: int = 0  # which of the field's windrows the guidance must end on
+    seed: int = 3
+    follow: str = 'nearest'
+    selects: tuple[tuple[float, str], ...] = ()  # (time [s], side) switches asked for on ~/select
+    steer_from: float | None = 0.0  # None: after the scenario's scripted turn
+    odometry: bool = False
+    outage: tuple[float, float] | None = None  # (from, to) [s]: the rig's first sensor sends nothing
+    zed_mount_off: MountCorrection | None = None  # the ZED's URDF mount this far from where it sits
+    raw_zed: bool = False  # the ZED's raw cloud (the node's filter on), not the dataset's filtered one
+    wide: bool = False
+    speed_kmh: float | None = None
+    rigs: tuple[str, ...] = tuple(RIGS)
+
+
+CASES: tuple[Case, ...] = (
+    *(Case(name, name, 6.0, ('settled',)) for name in ('straight', 'curve', 'yawed', 'slope', 'irregular')),
+    Case('headland', 'headland', 8.0, ('settled', 'lost'), odometry=True),
+    # from 2 s before the headland turn (at 9 s) to 6 s past its end (about 14 s)
+    Case('next_windrow left', 'next_windrow', 20.0, ('settled',), field_seconds=27.0, start=7.0, windrow=1, seed=0,
+         follow='left', steer_from=None),
+    Case('next_windrow right', 'next_windrow', 20.0, ('settled',), field_seconds=27.0, start=7.0, windrow=2, seed=0,
+         follow='right', steer_from=None),
+    # the windrows run 40 m: long enough to close in on the neighbour
+    Case('select left mid-row', 'next_windrow', 10.0, ('switch', 'settled'), field_seconds=60.0, windrow=1, seed=0,
+         selects=((1.0, 'right'), (1.5, 'left'))),
+    Case('sensor stops and comes back', 'straight', 8.0, ('settled',), outage=(2.5, 4.5)),
+    Case('ZED mounted 2 deg off', 'straight', 6.0, ('mount', 'settled'),
+         zed_mount_off=MountCorrection(0.0, math.radians(2.0), 0.0, 0.0, 0.0), rigs=('both',)),
+    Case('raw ZED, filtered', 'curve', 6.0, ('settled',), raw_zed=True, rigs=('both', 'zed')),
+    Case('100 m of empty field', 'empty', 100.0 / (15 / 3.6), ('empty',), speed_kmh=15.0),
+)
+CASE_NAMES = tuple(case.name for case in CASES)
+
+
+@dataclass(frozen=True)
+class DriveFrame:
+    sensor: str
+    stamp: float
+    state: str
+    guidance: float  # the look-ahead target's lateral [m]; NaN while there is none
+    heading: float  # the windrow's heading there [rad]; NaN as guidance
+    truths: tuple[float, ...]  # each windrow's true lateral at the look-ahead [m]; NaN: not there
+    in_view: bool  # the followed windrow (``Case.windrow``) crosses the grid
+    odometer: float  # [m] driven
+
+    @property
+    def on(self) -> int | None:
+        """The windrow the guidance target is on (the nearest within ON_WINDROW), None: none."""
+        if not math.isfinite(self.guidance):
+            return None
+        gaps = [abs(self.guidance - truth) if math.isfinite(truth) else math.inf for truth in self.truths]
+        return int(np.argmin(gaps)) if min(gaps) <= ON_WINDROW else None
+
+
+@dataclass
+class CellResult:
+    case: str
+    rig: str
+    frames: int = 0
+    settled_rmse_m: float = math.nan
+    settled_frames: int = 0
+    guidance_while_lost_or_switching: int = 0
+    switch_s: float = math.nan  # from the switch asked for to its confirmation
+    lost_after_m: float = math.nan  # from the windrow's last hay leaving the grid to lost
+    guidance_frames: int = 0
+    mount_warning: str = ''
+    selections: list[str] = field(default_factory=list)
+    failed: list[str] = field(default_factory=list)  # the checks missed, each with its figure
+
+    @property
+    def passed(self) -> bool:
+        return not self.failed
+
+
+def _scenario(case: Case) -> Any:
+    return build(case.scenario, case.field_seconds or case.seconds, case.seed, speed_kmh=case.speed_kmh)
+
+
+def _controller_curvature(base: Drive, t: float, guidance_curvature: float | None) -> float:
+    """The driver: pure pursuit on the guidance; through a scripted headland turn, the turn itself."""
+    if math.isfinite(base.turn_start) and base.turn_rate and t >= base.turn_start:
+        turned = (t - base.turn_start) * abs(base.turn_rate)
+        if turned < abs(base.turn_angle):
+            return base.turn_rate / base.speed
+        return 0.0
+    return guidance_curvature if guidance_curvature is not None else 0.0
+
+
+def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
+    """One cell: ``case`` driven by ``rig`` in closed loop."""
+    scenario = _scenario(case)
+    base = scenario.drive
+    if not isinstance(base, Drive):
+        raise TypeError(f'{case.scenario}: a scripted drive to steer, got {type(base).__name__}')
+    driver_turns = case.steer_from == 0.0 and math.isfinite(base.turn_start) and case.scenario == 'headland'
+    steer_from = case.steer_from
+    if steer_from is None:
+        steer_from = base.turn_start + abs(base.turn_angle / base.turn_rate) if base.turn_rate else 0.0
+    steered = SteeredDrive(base, min(steer_from, case.seconds))
+    scenario = replace(scenario, drive=steered)
+    sensors = RIGS[rig]
+    models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=512), 'zed': ZedModel(raw=case.raw_zed)}
+    renderer = Renderer(scenario, {s: models[s] for s in sensors})
+    detector = DetectorSettings(**(WIDE_GRID if case.wide or case.scenario == 'next_windrow' else {}))
+    guidance_settings = GuidanceSettings(follow=case.follow)
+    pipeline = CloudPipeline(sensors, detector, guidance_settings)
+    mount_check = MountCheck(detector.stereo_sensors, MOUNT_CHECK_PERIOD, int(SPECS['mount_check_pairs'].default))
+    distance = guidance_settings.lookahead_distance
+    given_mount = {s: renderer.mounts[s] for s in sensors}
+    if case.zed_mount_off is not None and 'zed' in given_mount:
+        axes = (detector.lateral_axis_index, detector.forward_axis_index)
+        given_mount['zed'] = case.zed_mount_off.corrected(given_mount['zed'], axes)
+    silent = sensors[0]
+    pending = sorted(case.selects)
+    rng = np.random.default_rng(case.seed)
+    frames: list[DriveFrame] = []
+    result = CellResult(case.name, rig)
+    switch_asked: float | None = None
+    for scheduled in frame_schedule(case.seconds, {s: RATES[s] for s in sensors}):
+        if scheduled.time < case.start:
+            continue
+        if case.outage is not None and scheduled.sensor == silent and case.outage[0] <= scheduled.time < case.outage[1]:
+            continue
+        while pending and pending[0][0] <= scheduled.time:
+            accepted, text = pipeline.follower.select(pending.pop(0)[1])
+            result.selections.append(text)
+            if accepted and 'switching' in text:
+                switch_asked = scheduled.time
+        frame = renderer.render(scheduled.sensor, scheduled.time, rng)
+        if case.odometry:
+            pipeline.follower.on_odometry(steered.speed, steered.yaw_rate(frame.time), frame.time)
+        points = xyz_view(frame.layout, frame.data)
+        mount = given_mount[frame.sensor]
+        processed = pipeline.process(frame.sensor, points, mount, frame.time, frame.time, with_ridge=False,
+                                     alpha=alpha_view(frame.layout, frame.data))
+        follow = processed.follow
+        mount_check.on_cloud(frame.sensor, frame.time, points, mount, processed.detection.centerline,
+                             detector.for_sensor(frame.sensor))
+        guidance = follow.guidance
+        curvature = _controller_curvature(base, frame.time, guidance.curvature if guidance else None) \
+            if driver_turns else (guidance.curvature if guidance is not None else 0.0)
+        steered.steer(frame.time, curvature, scenario.surface)
+        windrows = scenario.surface.windrows
+        truths = tuple(float(truth_in_vehicle(w, scenario.surface, frame.vehicle).lateral_at(np.array([distance]))[0])
+                       for w in windrows)
+        followed = truth_in_vehicle(windrows[case.windrow], scenario.surface, frame.vehicle).centre
+        frames.append(DriveFrame(frame.sensor, frame.time, follow.state,
+                                 guidance.lateral if guidance is not None else math.nan,
+                                 guidance.heading if guidance is not None else math.nan, truths,
+                                 followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
+                                 steered.speed * frame.time))
+        if switch_asked is not None and math.isnan(result.switch_s) and follow.state == DETECTED:
+            result.switch_s = frame.time - switch_asked
+    score_cell(case, frames, result, mount_check)
+    return frames, result
+
+
+def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mount_check: MountCheck) -> None:
+    """Fill ``result`` with the drive's figures and the checks it missed (``result.failed``)."""
+    settings = GuidanceSettings()
+    result.frames = len(frames)
+    result.guidance_frames = sum(1 for f in frames if math.isfinite(f.guidance))
+    result.guidance_while_lost_or_switching = sum(1 for f in frames if f.state in NO_GUIDANCE
+                                                  and math.isfinite(f.guidance))
+    settled = [f.guidance - f.truths[case.windrow] for f in frames if f.on == case.windrow
+               and abs(f.guidance) <= SETTLE_LATERAL and abs(f.heading) <= SETTLE_HEADING]
+    result.settled_frames = len(settled)
+    result.settled_rmse_m = float(np.sqrt(np.mean(np.square(settled)))) if settled else math.nan
+    in_view = np.array([f.in_view for f in frames])
+    if in_view.any() and not in_view[-1]:
+        last_in_view = int(np.flatnonzero(in_view)[-1])
+        lost = [f for f in frames[last_in_view:] if f.state == LOST]
+        result.lost_after_m = lost[0].odometer - frames[last_in_view].odometer if lost else math.inf
+    for sensor in ('zed',):
+        offset, _ = mount_check.estimate(sensor)
+        if offset is not None:
+            result.mount_warning = '; '.join(mount_problems(offset, SPECS['mount_warn_height'].default,
+                                                            SPECS['mount_warn_angle'].default))
+    failed = result.failed
+    if result.guidance_while_lost_or_switching:
+        failed.append(f'guidance in {result.guidance_while_lost_or_switching} frames while lost or switching')
+    if 'settled' in case.checks and not result.settled_rmse_m <= LOOKAHEAD_RMSE_TARGET:
+        failed.append(f'settled look-ahead RMSE {result.settled_rmse_m * 100:.2f} cm > '
+                      f'{LOOKAHEAD_RMSE_TARGET * 100:g} cm ({result.settled_frames} frames)')
+    if 'switch' in case.checks and not result.switch_s <= SWITCH_WITHIN:
+        failed.append(f'switch confirmed after {result.switch_s:.2f} s > {SWITCH_WITHIN:g} s')
+    if 'lost' in case.checks and not result.lost_after_m <= settings.lost_distance:
+        failed.append(f'lost {result.lost_after_m:.2f} m after the windrow left the grid > {settings.lost_distance:g} m')
+    if 'empty' in case.checks and result.guidance_frames:
+        failed.append(f'guidance in {result.guidance_frames} frames without a windrow')
+    if 'mount' in case.checks and 'zed' in RIGS[result.rig] and not result.mount_warning:
+        failed.append('the mount check did not warn')
+
+
+def followed_windrows(frames: Sequence[DriveFrame]) -> list[tuple[int, float, float]]:
+    """The stretches the guidance stayed on one windrow: (windrow, from, to) stamps."""
+    out: list[tuple[int, float, float]] = []
+    for frame in frames:
+        on = frame.on
+        if on is None:
+            continue
+        if out and out[-1][0] == on:
+            out[-1] = (on, out[-1][1], frame.stamp)
+        else:
+            out.append((on, frame.stamp, frame.stamp))
+    return out
+
+
+def cells(cases: Sequence[str] | None = None, rigs: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """The (case, rig) pairs of the matrix, in order: every rig a case applies to."""
+    chosen = [c for c in CASES if cases is None or c.name in cases]
+    return [(c.name, rig) for c in chosen for rig in c.rigs if rigs is None or rig in rigs]
+
+
+def run_cell(case_name: str, rig: str) -> CellResult:
+    """One cell by name (for a cluster's workers)."""
+    case = next(c for c in CASES if c.name == case_name)
+    return drive(case, rig)[1]
