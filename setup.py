@@ -17,7 +17,7 @@ setup(
     ],
     # the oldest the tests ran with: numpy 1.21.5, matplotlib 3.5.1 (Ubuntu 22.04's)
     install_requires=['setuptools', 'numpy>=1.21', 'pyyaml', 'rosbags>=0.11'],
-    extras_require={'plots': ['matplotlib>=3.5'], 'cluster': ['dask[distributed]>=2024.1']},
+    extras_require={'plots': ['matplotlib>=3.5'], 'cluster': ['dask[distributed]>=2024.1'], 'test': ['pytest']},
     zip_safe=True,
     maintainer='windrow_centerline developers',
     maintainer_email='windrow-centerline@users.noreply.github.com',

@@ -7,6 +7,7 @@ import json
 import os
 from pathlib import Path
 import tempfile
+import time
 import unittest
 
 import pytest
@@ -41,8 +42,10 @@ def generate_test_description():
 
 
 class TestTheReplay(unittest.TestCase):
-    def test_the_hil_report_is_written(self, proc_output):
-        proc_output.assertWaitFor('latency ms', timeout=120)  # the replay's table, once it has run
+    def test_the_hil_report_is_written(self):
+        deadline = time.monotonic() + 120  # the replay starts 3 s after the node, and runs 1.2 s of bag
+        while time.monotonic() < deadline and not REPORT.exists():
+            time.sleep(0.5)
         report = json.loads(REPORT.read_text())
         for sensor in ('ouster', 'zed'):
             row = report['sensors'][sensor]

@@ -32,8 +32,9 @@ def generate_test_description(launch_file):
 
 
 class TestTheRefusal(unittest.TestCase):
-    def test_the_message_names_the_path(self, proc_output):
+    def test_the_message_names_the_path_and_the_node_stops(self, proc_output, proc_info):
         proc_output.assertWaitFor(MISSING, timeout=30)
+        proc_info.assertWaitForShutdown('windrow_centerline_node', timeout=30)
 
 
 @launch_testing.post_shutdown_test()

@@ -4,9 +4,11 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 import re
 import shutil
+import signal
 import subprocess
 import time
 
@@ -24,8 +26,14 @@ NODE = '/windrow_centerline'
 
 
 def ros2(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
-    """``ros2 ARGS`` as a user runs it (the daemon off, so every call discovers anew on loopback)."""
+    """``ros2 ARGS`` as a user runs it (with the ros2 daemon, on loopback in the tests' domain)."""
     return subprocess.run(['ros2', *args], env=loopback_environment(), capture_output=True, text=True, timeout=timeout)
+
+
+def interrupt(process: subprocess.Popen, timeout: float = 20.0) -> None:
+    """Ctrl-C, as a terminal sends it: to the process group (ros2 run's child too)."""
+    os.killpg(process.pid, signal.SIGINT)
+    process.wait(timeout=timeout)
 
 
 @pytest.fixture(scope='module')
@@ -34,13 +42,13 @@ def node(tmp_path_factory):
     log = (tmp_path_factory.mktemp('ros2_run') / 'node.log').open('w')
     process = subprocess.Popen(['ros2', 'run', 'windrow_centerline', 'windrow_centerline_node', '--ros-args',
                                 '-p', f'urdf_file:={URDF}'], env=loopback_environment(), stdout=log,
-                               stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and NODE not in ros2('node', 'list', '--no-daemon').stdout.split():
+                               stderr=subprocess.STDOUT, start_new_session=True)
+    deadline = time.monotonic() + 60  # until the node answers on its parameter services, through the daemon
+    while time.monotonic() < deadline and ros2('param', 'get', NODE, 'target_frame').returncode != 0:
         time.sleep(0.5)
     yield process
-    process.send_signal(2)
-    process.wait(timeout=20)
+    interrupt(process)
+    ros2('daemon', 'stop')
     log.close()
     assert process.returncode == 0, Path(log.name).read_text()
 
@@ -50,7 +58,7 @@ def test_ros2_param_set_takes_a_valid_value_and_refuses_an_invalid_one_with_the_
     assert 'Set parameter successful' in result.stdout, result
     assert ros2('param', 'get', NODE, 'min_ridge_height').stdout.strip() == 'Double value is: 0.2'
     refused = ros2('param', 'set', NODE, 'x_min', '5.0')
-    assert 'Setting parameter failed: x_min (5.0) must be less than x_max (2.0)' in refused.stdout, refused
+    assert 'Setting parameter failed: x_min (5.0) must be less than x_max (2.0)' in refused.stderr, refused
     assert ros2('param', 'set', NODE, 'min_ridge_height', '0.15').returncode == 0
 
 
@@ -79,18 +87,17 @@ def curve(tmp_path_factory):
 
 
 def test_ros2_topic_echo_once_of_the_lateral_error_and_hz_of_a_centerline_during_a_replay(node, curve):
+    hz = subprocess.Popen(['ros2', 'topic', 'hz', f'{NODE}/ouster/centerline'], env=loopback_environment(),
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     replay = subprocess.Popen(replay_command(curve), env=loopback_environment(), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
     try:
-        hz = subprocess.Popen(['ros2', 'topic', 'hz', f'{NODE}/ouster/centerline'], env=loopback_environment(),
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         echo = ros2('topic', 'echo', '--once', f'{NODE}/lateral_error', timeout=60)
-        time.sleep(2.0)
-        hz.send_signal(2)
-        hz_out = hz.communicate(timeout=20)[0]
+        replayed = replay.communicate(timeout=120)[0]
     finally:
-        replay.wait(timeout=120)
-    assert replay.returncode == 0, replay.stdout.read() if replay.stdout else ''
+        os.killpg(hz.pid, signal.SIGINT)
+        hz_out = hz.communicate(timeout=20)[0]
+    assert replay.returncode == 0, replayed
     assert re.match(r'data: -?\d+\.\d+', echo.stdout), echo
     rates = [float(r) for r in re.findall(r'average rate: ([\d.]+)', hz_out)]
     # the Ouster's 18.3 Hz as replayed; a busy machine's scheduling moves it, not by half
