@@ -24,6 +24,12 @@ CLUSTER_HELP = ("where jobs run: local[:N] (a Dask LocalCluster of N worker proc
                 "cores), tcp://HOST:PORT (a running `dask scheduler`; bags at the same path on its workers) or "
                 "none (this process, no Dask)")
 
+# What a local worker starts with: one BLAS thread each (Dask's default), but not Dask's
+# MALLOC_TRIM_THRESHOLD_: setting it turns off glibc's adaptive mmap threshold, so every large
+# array is mapped afresh and faulted in; measured here, a drive took 27 s on a worker against 8.8 s
+# in this process.
+WORKER_ENVIRONMENT = {'OMP_NUM_THREADS': 1, 'MKL_NUM_THREADS': 1, 'OPENBLAS_NUM_THREADS': 1}
+
 
 class ClusterError(WindrowError):
     """A --cluster that cannot be used: a bad spec, Dask missing, a scheduler not answering."""
@@ -83,6 +89,7 @@ class Runner:
             msg = f"--cluster takes local, local:N, tcp://HOST:PORT or none, got {self.spec!r}"
             raise ClusterError(msg)
         try:
+            import dask  # noqa: PLC0415
             from distributed import Client, LocalCluster  # noqa: PLC0415
         except ImportError as err:
             if spec is None:
@@ -94,8 +101,10 @@ class Runner:
             workers = self._local_workers()
             # loopback only, one thread per worker (the core is single-threaded numpy); a job's failure
             # is reported by the tool, naming the bag, not logged again with Dask's traceback
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host='127.0.0.1',
-                                         dashboard_address='127.0.0.1:0', silence_logs=logging.CRITICAL)
+            with dask.config.set({'distributed.nanny.pre-spawn-environ': WORKER_ENVIRONMENT}):
+                self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                             host='127.0.0.1', dashboard_address='127.0.0.1:0',
+                                             silence_logs=logging.CRITICAL)
             self.client = Client(self._cluster)
             self.workers = workers
             self.description = f'a local Dask cluster of {workers} workers'

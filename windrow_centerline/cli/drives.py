@@ -29,12 +29,17 @@ def table(results: list[CellResult]) -> str:
     """The matrix as a markdown table: one row per case and rig, its figures and verdict."""
     lines = ['| case | rig | settled look-ahead RMSE cm (frames) | switch s | lost after m | mount check | verdict |',
              '|---|---|---|---|---|---|---|']
+    no_target = {case.name: case.no_target for case in CASES}
     for r in results:
         verdict = 'pass' if r.passed else 'FAIL: ' + '; '.join(r.failed)
+        if r.passed and no_target[r.case]:
+            verdict = 'pass (RMSE reported, no target)'
         switch = f'{r.switch_s:.2f}' if math.isfinite(r.switch_s) else '-'
         lost = f'{r.lost_after_m:.2f}' if math.isfinite(r.lost_after_m) else '-'
         lines.append(f'| {r.case} | {r.rig} | {_cm(r.settled_rmse_m)} ({r.settled_frames}) | {switch} | {lost} | '
                      f'{r.mount_warning or "-"} | {verdict} |')
+    shown = dict.fromkeys(r.case for r in results if no_target[r.case])
+    lines += [f'\n{case}: no target, {no_target[case]}.' for case in shown]
     return '\n'.join(lines)
 
 
@@ -56,6 +61,11 @@ def _replay_slice(folder: Path, scenario: str, raw_zed: bool) -> Path:
     return bag
 
 
+def replay_scenarios() -> list[tuple[str, bool]]:
+    """The slices replayed: (scenario, raw ZED cloud), each once."""
+    return list(dict.fromkeys((case.scenario, case.raw_zed) for case in CASES))
+
+
 def replay_through_node(folder: Path) -> list[str]:
     """Each scenario's slice replayed at 1x through a node of each rig (``sensors`` set to it);
     returns what failed: a cloud not answered, a node that stopped."""
@@ -69,7 +79,7 @@ def replay_through_node(folder: Path) -> list[str]:
     from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
     failed = []
-    scenarios = list(dict.fromkeys((case.scenario, case.raw_zed) for case in CASES))
+    scenarios = replay_scenarios()
     rclpy.init()
     try:
         for rig, sensors in RIGS.items():
@@ -94,6 +104,15 @@ def replay_through_node(folder: Path) -> list[str]:
     return failed
 
 
+# a rig's rendering cost per second of drive, relative (a ZED frame costs about three Ouster frames)
+RIG_COST = {'both': 4.0, 'ouster': 1.0, 'zed': 3.0}
+
+
+def _cost(case_name: str, rig: str) -> float:
+    case = next(c for c in CASES if c.name == case_name)
+    return (case.seconds - case.start) * RIG_COST[rig]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog='windrow_centerline_drives', description=__doc__.split('\n')[0])
     parser.add_argument('--cases', nargs='+', choices=CASE_NAMES, metavar='CASE',
@@ -105,18 +124,21 @@ def main(argv: list[str] | None = None) -> int:
                         help='also replay the scenarios through the running node of each rig (slices written in DIR)')
     parser.add_argument('--no-drives', action='store_true', help='only the replays (with --replay)')
     args = parser.parse_args(argv)
-    replay_failed = []
-    if args.replay:
-        args.replay.mkdir(parents=True, exist_ok=True)
-        replay_failed = replay_through_node(args.replay)
-        print('\n'.join(replay_failed) or 'every cloud of every replay answered')
-        if args.no_drives:
-            return 1 if replay_failed else 0
+    replay_failed: list[str] = []
     jobs = cells(args.cases, args.rigs)
+    # the longest drives first, so no worker is left with one at the end; the table in matrix order
+    by_cost = sorted(range(len(jobs)), key=lambda i: -_cost(*jobs[i]))
     try:
         with Runner(args.cluster) as runner:
             runner.announce()
-            results = runner.map(run_cell, jobs, 'drives')
+            if args.replay:
+                args.replay.mkdir(parents=True, exist_ok=True)
+                replay_failed = replay_through_node(args.replay)
+                print('\n'.join(replay_failed) or 'every cloud of every replay answered')
+                if args.no_drives:
+                    return 1 if replay_failed else 0
+            finished = runner.map(run_cell, [jobs[i] for i in by_cost], 'drives')
+        results = [result for _, result in sorted(zip(by_cost, finished), key=lambda pair: pair[0])]
     except (WindrowError, OSError) as err:
         print(f'windrow_centerline_drives: {err}', file=sys.stderr)
         return 2

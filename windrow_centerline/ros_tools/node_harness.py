@@ -47,6 +47,7 @@ class NodeProcess:
         self.process: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> NodeProcess:
+        self.log_path.parent.mkdir(parents=True, exist_ok=True)
         self.log_file = open(self.log_path, 'wb')
         self.process = subprocess.Popen(self.command, env=self.env, stdout=self.log_file,
                                         stderr=subprocess.STDOUT)

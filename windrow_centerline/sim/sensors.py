@@ -190,8 +190,14 @@ class ZedModel:
                 alpha)
 
     def _not_isolated(self, points: np.ndarray) -> np.ndarray:
-        keys = np.floor(points / self.voxel).astype(np.int64)
-        _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+        if points.shape[0] == 0:
+            return np.zeros(0, dtype=bool)
+        cells = np.floor(points / self.voxel).astype(np.int64)
+        cells -= cells.min(axis=0)
+        span = cells.max(axis=0) + 1
+        # one integer per voxel: a 1-D unique is several times faster than one over rows
+        keys = (cells[:, 0] * span[1] + cells[:, 1]) * span[2] + cells[:, 2]
+        _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
         return counts[inverse.reshape(-1)] >= 2
 
 

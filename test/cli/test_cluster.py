@@ -1,0 +1,16 @@
+"""--cluster (cli/cluster.py): what a local worker starts with."""
+
+from __future__ import annotations
+
+import os
+
+
+def _environment(names):
+    return {name: os.environ.get(name) for name in names}
+
+
+def test_local_workers_keep_one_blas_thread_and_glibcs_adaptive_mmap_threshold(dask_runner):
+    # Dask's default MALLOC_TRIM_THRESHOLD_ turns the adaptive threshold off: a drive ran 3x slower
+    names = ('MALLOC_TRIM_THRESHOLD_', 'OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS')
+    seen = dask_runner.map(_environment, [(names,), (names,)])
+    assert seen == [{'MALLOC_TRIM_THRESHOLD_': None, 'OPENBLAS_NUM_THREADS': '1', 'OMP_NUM_THREADS': '1'}] * 2
