@@ -163,4 +163,3 @@ def test_results_bag_and_slice_open_in_the_viewers_readers(slices, tmp_path):
     assert truth_out == truth_in > 0  # the truth comes along
     assert len(messages['/windrow_centerline/markers']) == len(messages['/ouster/points']) + len(
         messages['/zed/zed_node/point_cloud/cloud_registered'])
-
