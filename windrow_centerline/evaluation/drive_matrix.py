@@ -78,11 +78,12 @@ CASES: tuple[Case, ...] = (
     Case('irregular', 'irregular', 6.0, (), no_target='the centre meanders 6 cm over 2 m, and the tracked line, '
          'smooth over 1 m rows 4-10 m ahead, does not follow it'),
     Case('headland', 'headland', 8.0, ('settled', 'lost'), odometry=True),
-    # from 2 s before the headland turn (at 9 s) to 13 s past its end (about 14 s): the controller
-    # takes 10 s to steer the tractor, across the windrow when the turn ends, onto it
-    Case('next_windrow left', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=7.0, windrow=1, seed=0,
+    # from the first windrow's last metres (lost at about 4.5 s), through the headland turn (9-14 s),
+    # to 13 s past it: the controller takes 10 s to steer the tractor, across the next windrow as
+    # the turn ends, onto it
+    Case('next_windrow left', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=3.0, windrow=1, seed=0,
          follow='left', steer_from=None),
-    Case('next_windrow right', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=7.0, windrow=2, seed=0,
+    Case('next_windrow right', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=3.0, windrow=2, seed=0,
          follow='right', steer_from=None),
     # the windrows run 40 m: long enough to close in on the neighbour (4.4 m left) and settle on it
     Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled'), field_seconds=60.0, windrow=1, seed=0,
