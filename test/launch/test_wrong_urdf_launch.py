@@ -1,43 +1,31 @@
-"""launch_testing: a urdf_file that does not exist stops the launch, with a message naming the
-path and exit status 2. Run in the colcon workspace (make test-ros2; colcon test)."""
+"""A urdf_file that does not exist stops `ros2 launch` of either launch file, with the node's
+message naming the path and its exit status 2. Run in the colcon workspace (make test-ros2; colcon
+test); skipped where the ros2 command is absent.
+
+`ros2 launch` as a user types it, not launch_testing: a launch that ends by itself races
+launch_testing's active tests ("Launch stopped before the active tests finished", now and then)."""
 
 from __future__ import annotations
 
-import os
-import unittest
+import shutil
+import subprocess
 
 import pytest
 
-pytest.importorskip(
-    'launch_testing', reason='launch_testing is not installed here: make test-ros2 runs this in the colcon workspace')
+if shutil.which('ros2') is None:
+    pytest.skip('the ros2 command is not on PATH: make test-ros2 runs this in the colcon workspace',
+                allow_module_level=True)
 
-from ament_index_python.packages import get_package_share_directory
-from launch import LaunchDescription
-from launch.actions import IncludeLaunchDescription
-from launch.launch_description_sources import AnyLaunchDescriptionSource
-import launch_testing.actions
-import launch_testing.asserts
+from windrow_centerline.ros.dds import loopback_environment
 
 MISSING = '/nonexistent/rig_for_the_launch_test.urdf'
 
 
-@pytest.mark.launch_test
-@launch_testing.parametrize('launch_file', ['windrow_centerline.launch.py', 'windrow_centerline.launch.xml'])
-def generate_test_description(launch_file):
-    path = os.path.join(get_package_share_directory('windrow_centerline'), 'launch', launch_file)
-    return LaunchDescription([
-        IncludeLaunchDescription(AnyLaunchDescriptionSource(path), launch_arguments={'urdf_file': MISSING}.items()),
-        launch_testing.actions.ReadyToTest(),
-    ])
-
-
-class TestTheRefusal(unittest.TestCase):
-    def test_the_message_names_the_path_and_the_node_stops(self, proc_output, proc_info):
-        proc_output.assertWaitFor(MISSING, timeout=30)
-        proc_info.assertWaitForShutdown('windrow_centerline_node', timeout=30)
-
-
-@launch_testing.post_shutdown_test()
-class TestShutdown(unittest.TestCase):
-    def test_the_node_exits_with_status_2(self, proc_info):
-        launch_testing.asserts.assertExitCodes(proc_info, allowable_exit_codes=[2])
+@pytest.mark.parametrize('launch_file', ['windrow_centerline.launch.py', 'windrow_centerline.launch.xml'])
+def test_a_missing_urdf_file_stops_the_launch_naming_the_path(launch_file):
+    # the timeout is the failure: a launch left running after its node died
+    result = subprocess.run(['ros2', 'launch', 'windrow_centerline', launch_file, f'urdf_file:={MISSING}'],
+                            env=loopback_environment(), capture_output=True, text=True, timeout=120)
+    output = result.stdout + result.stderr
+    assert f'cannot read URDF file {MISSING}' in output, output
+    assert 'process has died' in output and 'exit code 2' in output, output
