@@ -9,6 +9,7 @@ import pytest
 
 from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.evaluation.drive_matrix import (
+    CASE_BY_NAME,
     CASES,
     MOUNT_CHECK_PERIOD,
     CellResult,
@@ -20,7 +21,7 @@ from windrow_centerline.evaluation.drive_matrix import (
 )
 from windrow_centerline.guidance.follower import DETECTED, LOST
 
-CASE = {case.name: case for case in CASES}
+CASE = CASE_BY_NAME
 
 
 def frames_on(errors: list[float], state: str = DETECTED) -> list[DriveFrame]:

@@ -17,7 +17,16 @@ import sys
 
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.drive_matrix import CASE_NAMES, CASES, RATES, RIGS, CellResult, cells, run_cell
+from windrow_centerline.evaluation.drive_matrix import (
+    CASE_BY_NAME,
+    CASE_NAMES,
+    CASES,
+    RATES,
+    RIGS,
+    CellResult,
+    cells,
+    run_cell,
+)
 from windrow_centerline.io.files import write_atomically
 
 
@@ -29,17 +38,16 @@ def table(results: list[CellResult]) -> str:
     """The matrix as a markdown table: one row per case and rig, its figures and verdict."""
     lines = ['| case | rig | settled look-ahead RMSE cm (frames) | switch s | lost after m | mount check | verdict |',
              '|---|---|---|---|---|---|---|']
-    no_target = {case.name: case.no_target for case in CASES}
     for r in results:
         verdict = 'pass' if r.passed else 'FAIL: ' + '; '.join(r.failed)
-        if r.passed and no_target[r.case]:
+        if r.passed and CASE_BY_NAME[r.case].no_target:
             verdict = 'pass (RMSE reported, no target)'
         switch = f'{r.switch_s:.2f}' if math.isfinite(r.switch_s) else '-'
         lost = f'{r.lost_after_m:.2f}' if math.isfinite(r.lost_after_m) else '-'
         lines.append(f'| {r.case} | {r.rig} | {_cm(r.settled_rmse_m)} ({r.settled_frames}) | {switch} | {lost} | '
                      f'{r.mount_warning or "-"} | {verdict} |')
-    shown = dict.fromkeys(r.case for r in results if no_target[r.case])
-    lines += [f'\n{case}: no target, {no_target[case]}.' for case in shown]
+    shown = dict.fromkeys(r.case for r in results if CASE_BY_NAME[r.case].no_target)
+    lines += [f'\n{case}: no target, {CASE_BY_NAME[case].no_target}.' for case in shown]
     return '\n'.join(lines)
 
 
@@ -109,7 +117,7 @@ RIG_COST = {'both': 4.0, 'ouster': 1.0, 'zed': 3.0}
 
 
 def _cost(case_name: str, rig: str) -> float:
-    case = next(c for c in CASES if c.name == case_name)
+    case = CASE_BY_NAME[case_name]
     return (case.seconds - case.start) * RIG_COST[rig]
 
 

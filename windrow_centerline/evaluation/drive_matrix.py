@@ -94,7 +94,8 @@ CASES: tuple[Case, ...] = (
     Case('raw ZED, filtered', 'curve', 6.0, ('settled',), raw_zed=True, rigs=('both', 'zed')),
     Case('100 m of empty field', 'empty', 100.0 / (15 / 3.6), ('empty',), speed_kmh=15.0),
 )
-CASE_NAMES = tuple(case.name for case in CASES)
+CASE_BY_NAME = {case.name: case for case in CASES}
+CASE_NAMES = tuple(CASE_BY_NAME)
 
 
 @dataclass(frozen=True)
@@ -279,5 +280,4 @@ def cells(cases: Sequence[str] | None = None, rigs: Sequence[str] | None = None)
 
 def run_cell(case_name: str, rig: str) -> CellResult:
     """One cell by name (for a cluster's workers)."""
-    case = next(c for c in CASES if c.name == case_name)
-    return drive(case, rig)[1]
+    return drive(CASE_BY_NAME[case_name], rig)[1]
