@@ -115,3 +115,26 @@ def test_serialized_path_is_the_typestores_path_to_the_byte(frame_id, count):
     raw = serialized_path(1_754_042_401, 987_654_321, frame_id, points, messages.path_orientations(points, 'x'))
     assert raw == expected
     assert np.array_equal(path_positions(raw)[1], points.reshape(-1, 3))
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'abcd', 'base_link', 'abcdefg'])
+def test_small_messages_built_as_bytes_are_the_typestores_to_the_byte(frame_id):
+    """The node's guidance pose, errors and row sigma, against rosbags' serialization of the same
+    messages built by the message builders."""
+    from windrow_centerline.io import bagwrite  # noqa: PLC0415
+    from windrow_centerline.io import message_builders as messages  # noqa: PLC0415
+    from windrow_centerline.io.cdr import serialized_float64, serialized_float64_array, serialized_pose_stamped  # noqa: PLC0415
+
+    types, store = bagwrite.TYPES, bagwrite.TYPESTORE
+    stamped = messages.header(types, messages.time(types, 1_754_042_401, 987_654_321), frame_id)
+    pose = messages.pose_at(types, stamped, (0.1, 7.0, 0.0), 1.9)
+    q = pose.pose.orientation
+    raw = serialized_pose_stamped(1_754_042_401, 987_654_321, frame_id, (0.1, 7.0, 0.0), (q.x, q.y, q.z, q.w))
+    assert raw == bytes(store.serialize_cdr(pose, 'geometry_msgs/msg/PoseStamped'))
+    assert serialized_float64(-0.0123) == bytes(store.serialize_cdr(types('std_msgs/msg/Float64')(data=-0.0123),
+                                                                    'std_msgs/msg/Float64'))
+    for count in (0, 1, 5):
+        values = np.linspace(0.01, 0.05, count)
+        array = types('std_msgs/msg/Float64MultiArray')(
+            layout=types('std_msgs/msg/MultiArrayLayout')(dim=[], data_offset=0), data=values)
+        assert serialized_float64_array(values) == bytes(store.serialize_cdr(array, 'std_msgs/msg/Float64MultiArray'))

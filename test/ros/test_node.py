@@ -213,6 +213,9 @@ def test_diagnostics_by_value(node):
     # the process's own CPU time, whose share over a replay make hil reports
     _, share, process = probe.latest_diagnostics('process')
     assert share.endswith('% of one core') and float(process['cpu_s']) > 0 and float(process['clock_s']) > 0
+    # its executor thread's part of it, and the cloud callbacks' time (wall clock: make hil splits the share)
+    assert 0 < float(process['executor_thread_cpu_s']) <= float(process['cpu_s'])
+    assert float(process['cloud_callbacks_s']) > 0
     # the figures that need the message info: counted, or said to be missing (never just absent)
     if probe.humble:
         assert values['messages_lost'] == values['transport_ms_mean'] == values['wait_ms_mean'] == \

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+import re
 import signal
 import subprocess
 import sys
@@ -15,14 +16,21 @@ import pytest
 from windrow_centerline import topics
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.lending import LEND_MAX_AGE
-from windrow_centerline.evaluation.hil import SensorTimes, summarize, table, unaccounted_drops
+from windrow_centerline.evaluation.hil import (
+    ProcessSample,
+    SensorTimes,
+    add_core_ratios,
+    cpu_split,
+    summarize,
+    table,
+    unaccounted_drops,
+)
 from windrow_centerline.evaluation.metrics import error_summary, lateral_errors
 from windrow_centerline.io.bagread import CLOUD_TYPE, connections_of, open_reader, raw_messages, read_paths
 from windrow_centerline.io.cloud import CloudLayout, alpha_view, xyz_view
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
-from windrow_centerline.ros_tools.bag_replay import cpu_share
 from windrow_centerline.settings import DetectorSettings
 
 URDF = config_file(DEFAULT_URDF)
@@ -210,13 +218,60 @@ def test_replay_command_writes_the_hil_report(node, slices, tmp_path):
     assert rows[0].startswith('sensor,frames_in,frames_out,dropped') and len(rows) == 3
     assert rows[0].endswith(',transport_ms_mean,wait_ms_mean,answer_ms_mean') and 'wait' in result.stdout
     assert 'node process:' in result.stdout and 'node_cpu_percent' in report['sensors']['ouster']
+    assert 'taking messages and the executor' in result.stdout and 'the core on the same clouds' in result.stdout
+    assert report['sensors']['ouster']['callback_over_core'] > 0
 
 
-def test_cpu_share_from_the_node_diagnostics():
-    # (received, node CPU s, node clock s): only what arrived while the bag played counts
-    times = [(0.5, 10.0, 100.0), (1.5, 10.2, 101.0), (2.5, 10.5, 102.0), (3.5, 10.6, 103.0), (9.0, 20.0, 108.0)]
-    assert cpu_share(times, 1.0, 4.0) == pytest.approx(100.0 * 0.4 / 2.0)
-    assert np.isnan(cpu_share(times[:2], 1.0, 4.0)) and np.isnan(cpu_share([], 0.0, 1.0))
+def test_the_floor_listener_takes_every_cloud_of_a_replay(slices):
+    """make hil's floor: a node that only takes the clouds counts them and gives its CPU per cloud."""
+    listener = subprocess.Popen([sys.executable, '-m', 'windrow_centerline.cli.listen_floor', '--timeout', '60'],
+                                env=loopback_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(2.0)  # discovery before the first cloud
+        played = subprocess.run(replay_command(slices['real']['path'], '--no-progress'), env=loopback_environment(),
+                                capture_output=True, text=True, timeout=120)
+        out, err = listener.communicate(timeout=60)
+    finally:
+        listener.kill()
+    assert played.returncode == 0, played.stderr
+    assert listener.returncode == 0, err
+    # counted from the first cloud taken: at most the slice's 43 less that one (best effort: a busy
+    # machine may lose some on the way, which this does not judge)
+    found = re.search(r'a node that only takes the clouds: (\d+) clouds, [\d.]+ ms a cloud .* % of one core', out)
+    assert found is not None and 0 < int(found.group(1)) <= 42, out
+
+
+def test_a_floor_listener_without_clouds_says_so():
+    result = subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.listen_floor', '--timeout', '0.5'],
+                            env=loopback_environment(), capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1 and 'no cloud came' in result.stderr
+
+
+def test_cpu_split_from_the_node_diagnostics():
+    # only what arrived while the bag played counts: from the sample at 1.5 to the one at 3.5
+    samples = [ProcessSample(0.5, 10.0, 100.0, 8.0, 5.0, 0), ProcessSample(1.5, 10.2, 101.0, 8.1, 5.05, 10),
+               ProcessSample(2.5, 10.5, 102.0, 8.3, 5.2, 30), ProcessSample(3.5, 10.6, 103.0, 8.4, 5.25, 50),
+               ProcessSample(9.0, 20.0, 108.0, 9.0, 6.0, 60)]
+    split = cpu_split(samples, 1.0, 4.0)
+    assert split['node_cpu_percent'] == pytest.approx(100.0 * 0.4 / 2.0)
+    assert split['callbacks_percent'] == pytest.approx(100.0 * 0.2 / 2.0)
+    assert split['executor_rest_percent'] == pytest.approx(100.0 * 0.1 / 2.0)
+    assert split['other_threads_percent'] == pytest.approx(100.0 * 0.1 / 2.0)
+    assert split['callback_ms_per_cloud'] == pytest.approx(200.0 / 40)
+    assert np.isnan(cpu_split(samples[:2], 1.0, 4.0)['node_cpu_percent'])
+    assert np.isnan(cpu_split([], 0.0, 1.0)['other_threads_ms_per_cloud'])
+
+
+def test_callback_over_the_core_on_the_same_clouds():
+    times = SensorTimes(sent={1.0: 0.0}, answered={1.0: 0.01}, node_ms_mean=6.0,
+                        stage_ms={'decode': 0.5, 'centroid': 3.5, 'guidance': 0.5, 'publish': 1.0})
+    report = summarize({'ouster': times}, 1.0)
+    add_core_ratios(report, {'ouster': 3.0}, {'ouster': 5.0})
+    row = report['ouster']
+    assert row['callback_over_core'] == pytest.approx(2.0) and row['core_ms_paced'] == 5.0
+    # the core's stages as the node timed them: all but the guidance and the publishing
+    assert row['core_ms_in_node'] == pytest.approx(4.0) and row['callback_over_core_in_node'] == pytest.approx(1.5)
+    assert 'ouster: callback 6.00 ms = 2.00x the core on the same clouds back to back' in table(report)
 
 
 def test_answer_time_is_the_latency_less_the_transport():

@@ -131,7 +131,7 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
         detection = pipeline.process(sensor, points, transform, 1.0, time.monotonic(), timings=timings,
                                      alpha=alpha).detection
         core_done = time.perf_counter()
-        messages.serialized_centerline_path(detection.centerline, header)
+        messages.serialized_centerline_path(detection.centerline, header.stamp, header.frame_id)
         messages.xyz_cloud(detection.ridge_points, header)
         MarkerArray(markers=messages.centerline_markers(sensor, 0, detection.centerline, header, 1.0))
         timings['messages'] = (time.perf_counter() - core_done) * 1e3

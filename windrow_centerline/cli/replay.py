@@ -12,10 +12,12 @@ from typing import Any
 
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.hil import table, write_report
+from windrow_centerline.evaluation.core_time import core_times
+from windrow_centerline.evaluation.hil import add_core_ratios, table, write_report
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.ros.dds import apply_loopback_environment
 from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replay, run_hil, sensor_topics
+from windrow_centerline.settings import DetectorSettings
 
 
 def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:
@@ -66,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--warmup', type=float, default=None,
                         help='seconds of the bag played first and not timed (default: 1 with --hil, else 0)')
     parser.add_argument('--no-progress', action='store_true')
+    parser.add_argument('--no-core', action='store_true',
+                        help="with --hil, leave out timing the core on the bag's clouds (default settings) "
+                             'for the callback/core ratio')
     args = parser.parse_args(argv)
     if args.rate < 0:
         parser.error('--rate must be >= 0')
@@ -88,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.hil or args.rate == 0:
             report, recorder = run_hil(args.bag, options, sensor_topics(args.sensor), args.node_name, stop)
             recorder.close()
+            if args.hil and not args.no_core:
+                core = core_times(args.bag, None, DetectorSettings(), list(report))
+                add_core_ratios(report, core.back_to_back_ms, core.paced_ms)
             print(table(report))
             write_report(report, args.json, args.csv, {'bag': str(args.bag), 'rate': args.rate})
         else:

@@ -25,9 +25,46 @@ class SensorTimes:
     transport_ms_mean: float = float('nan')  # the cloud's DDS transport to the node (NaN: not known, Humble)
     wait_ms_mean: float = float('nan')  # from its arrival at the node to its callback (NaN: not known, Humble)
     node_lost: int | None = None  # clouds the node counted lost on the way (its diagnostics), if it says
+    stage_ms: dict[str, float] = field(default_factory=dict)  # the node's mean milliseconds per stage of its callback
 
     def latencies_ms(self) -> np.ndarray:
         return np.array([(self.answered[s] - self.sent[s]) * 1e3 for s in self.sent if s in self.answered])
+
+
+@dataclass(frozen=True)
+class ProcessSample:
+    """The node's process figures of one diagnostics message (its 'process' status and the
+    sensors' processed counts), with when the replay received it."""
+
+    received: float  # [s] the replay's monotonic clock
+    cpu_s: float  # the node process's CPU time, all threads
+    clock_s: float  # the node's monotonic clock
+    executor_s: float = float('nan')  # the CPU time of its executor's thread (every callback runs there)
+    callbacks_s: float = float('nan')  # the cloud callbacks' time, summed
+    clouds: int = 0  # clouds processed
+
+
+def cpu_split(samples: list[ProcessSample], started: float, ended: float) -> dict[str, float]:
+    """The node's CPU between its first and last diagnostics received from ``started`` to
+    ``ended``, over its own clock: in percent of one core ('node_cpu_percent', and split into
+    'callbacks', 'executor_rest' (taking messages, the executor, timers) and 'other_threads' (the
+    DDS ones)), and in milliseconds per cloud processed; NaN where not known."""
+    during = [s for s in samples if started <= s.received <= ended]
+    keys = ('node_cpu_percent', 'callbacks_percent', 'executor_rest_percent', 'other_threads_percent',
+            'callback_ms_per_cloud', 'executor_rest_ms_per_cloud', 'other_threads_ms_per_cloud')
+    split = dict.fromkeys(keys, float('nan'))
+    if len(during) < 2 or during[-1].clock_s <= during[0].clock_s:
+        return split
+    first, last = during[0], during[-1]
+    span, clouds = last.clock_s - first.clock_s, last.clouds - first.clouds
+    parts = {'callbacks': last.callbacks_s - first.callbacks_s,
+             'executor_rest': (last.executor_s - first.executor_s) - (last.callbacks_s - first.callbacks_s),
+             'other_threads': (last.cpu_s - first.cpu_s) - (last.executor_s - first.executor_s)}
+    split['node_cpu_percent'] = 100.0 * (last.cpu_s - first.cpu_s) / span
+    for name, seconds in parts.items():
+        split[f'{name}_percent'] = 100.0 * seconds / span
+        split[f"{name.removesuffix('s')}_ms_per_cloud"] = 1e3 * seconds / clouds if clouds > 0 else float('nan')
+    return split
 
 
 def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dict]:
@@ -48,12 +85,30 @@ def summarize(sensors: dict[str, SensorTimes], duration: float) -> dict[str, dic
             'output_rate_hz': frames_out / duration if duration > 0 else float('nan'),
             'latency_ms': stats,
             'node_processing_ms': {'mean': times.node_ms_mean, 'max': times.node_ms_max},
+            'node_stage_ms': times.stage_ms,
             'transport_ms_mean': times.transport_ms_mean,
             'wait_ms_mean': times.wait_ms_mean,
             'answer_ms_mean': stats['mean'] - times.transport_ms_mean,
             'counted_lost_by_node': times.node_lost,
         }
     return report
+
+
+# The node's callback stages outside the core (decode to ridge points, as make benchmark times it).
+NOT_CORE_STAGES = ('guidance', 'publish', 'publish_line', 'publish_guidance')
+
+
+def add_core_ratios(report: dict[str, dict], back_to_back_ms: dict[str, float], paced_ms: dict[str, float]) -> None:
+    """Per sensor: the core's mean ms on the same clouds outside the node (back to back, and paced
+    at 1x), the core as the node's own stages timed it, and the callback over each."""
+    for name, row in report.items():
+        callback = row['node_processing_ms']['mean']
+        in_node = sum(ms for stage, ms in row['node_stage_ms'].items() if stage not in NOT_CORE_STAGES)
+        core = back_to_back_ms.get(name, float('nan'))
+        row.update(core_ms_back_to_back=core, core_ms_paced=paced_ms.get(name, float('nan')),
+                   core_ms_in_node=in_node if row['node_stage_ms'] else float('nan'),
+                   callback_over_core=callback / core if core > 0 else float('nan'),
+                   callback_over_core_in_node=callback / in_node if in_node > 0 else float('nan'))
 
 
 def unaccounted_drops(report: dict[str, dict]) -> dict[str, int]:
@@ -73,9 +128,18 @@ def table(report: dict[str, dict]) -> str:
                      f"{row['output_rate_hz']:8.2f}   {lat['mean']:16.2f} {lat['p50']:7.2f} {lat['p99']:7.2f} "
                      f"{lat['max']:7.2f}   {node['mean']:13.2f} {node['max']:7.2f}   "
                      f"{row['transport_ms_mean']:9.2f} {row['wait_ms_mean']:6.2f} {row['answer_ms_mean']:7.2f}")
-    shares = [row['node_cpu_percent'] for row in report.values() if 'node_cpu_percent' in row]
-    if shares:
-        lines.append(f'node process: {shares[0]:.1f} % of one core (its own CPU time while the bag played)')
+    first = next(iter(report.values()), {})
+    if 'node_cpu_percent' in first:
+        lines.append(f"node process: {first['node_cpu_percent']:.1f} % of one core (its own CPU time while the bag "
+                     f"played): callbacks {first['callbacks_percent']:.1f} %, taking messages and the executor "
+                     f"{first['executor_rest_percent']:.1f} %, DDS threads {first['other_threads_percent']:.1f} %")
+    for name, row in report.items():
+        if 'callback_over_core' in row:
+            lines.append(f"{name}: callback {row['node_processing_ms']['mean']:.2f} ms = "
+                         f"{row['callback_over_core']:.2f}x the core on the same clouds back to back "
+                         f"({row['core_ms_back_to_back']:.2f} ms; {row['core_ms_paced']:.2f} ms paced at 1x), "
+                         f"{row['callback_over_core_in_node']:.2f}x the core's stages in the node "
+                         f"({row['core_ms_in_node']:.2f} ms)")
     return '\n'.join(lines)
 
 

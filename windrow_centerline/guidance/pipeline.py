@@ -44,12 +44,23 @@ class CloudPipeline:
         clock): ``points`` (..., 3) in its frame, ``mount`` target <- sensor, ``alpha`` its colour
         alpha per point if it has one (for the sensor's cloud filter). ``timings`` gets the
         milliseconds of each detector stage and of 'guidance'."""
+        detection = self.detect(sensor, points, mount, stamp, received, timings, with_ridge, alpha)
+        return CloudResult(detection, self.follow(sensor, detection, stamp, received, timings))
+
+    def detect(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
+               timings: MutableMapping[str, float] | None = None, with_ridge: bool = True,
+               alpha: np.ndarray | None = None) -> Detection:
+        """process's first step: the cloud's own line (a node publishes it before the second)."""
         # the followed line tells the detector which ridge is ours when there are several
         prior = self.follower.prior(stamp, received, sensor)
-        detection = self.lender.detect(points, mount, self.detector_settings, sensor, stamp,
-                                       timings=timings, with_ridge=with_ridge, prior=prior, alpha=alpha)
+        return self.lender.detect(points, mount, self.detector_settings, sensor, stamp,
+                                  timings=timings, with_ridge=with_ridge, prior=prior, alpha=alpha)
+
+    def follow(self, sensor: str, detection: Detection, stamp: float, received: float,
+               timings: MutableMapping[str, float] | None = None) -> FollowResult:
+        """process's second step: the follower's update with the cloud's line."""
         started = time.perf_counter()
         follow = self.follower.on_line(sensor, detection.centerline, stamp, received)
         if timings is not None:
             timings['guidance'] = (time.perf_counter() - started) * 1e3
-        return CloudResult(detection, follow)
+        return follow

@@ -185,3 +185,26 @@ def serialized_path(sec: int, nanosec: int, frame_id: str, positions: np.ndarray
         table[:, :len(stamped)] = stamped
         table[:, stride - _POSE_BYTES:] = pose_bytes[1:]
     return _LITTLE_ENDIAN_CDR + payload.tobytes()
+
+
+def serialized_float64(value: float) -> bytes:
+    """A CDR-serialized std_msgs/Float64."""
+    return _LITTLE_ENDIAN_CDR + struct.pack('<d', value)
+
+
+def serialized_float64_array(values: np.ndarray) -> bytes:
+    """A CDR-serialized std_msgs/Float64MultiArray of ``values`` with an empty layout (no
+    dimensions, data_offset 0), as the node's row sigma."""
+    data = np.ascontiguousarray(values, dtype='<f8')
+    # layout.dim count, layout.data_offset, the data's count; the doubles (if any) start 8-aligned at 16
+    counts = struct.pack('<III', 0, 0, data.size)
+    return _LITTLE_ENDIAN_CDR + counts + (bytes(4) + data.tobytes() if data.size else b'')
+
+
+def serialized_pose_stamped(sec: int, nanosec: int, frame_id: str, position: tuple[float, float, float],
+                            quaternion: tuple[float, float, float, float]) -> bytes:
+    """A CDR-serialized geometry_msgs/PoseStamped (orientation x, y, z, w)."""
+    name = frame_id.encode('utf-8') + b'\x00'
+    stamped = struct.pack('<iII', sec, nanosec, len(name)) + name  # std_msgs/Header
+    padding = bytes(_aligned(len(stamped), 8) - len(stamped))
+    return _LITTLE_ENDIAN_CDR + stamped + padding + struct.pack('<7d', *position, *quaternion)

@@ -9,6 +9,7 @@ figures that need the message info say they are not available.
 from __future__ import annotations
 
 import os
+from typing import Any
 
 from rclpy.node import Node
 from rclpy.subscription import Subscription
@@ -29,3 +30,19 @@ def has_post_set_parameters_callback() -> bool:
 def has_message_info() -> bool:
     """Whether a subscription callback can take the MessageInfo as its second argument (Iron and newer)."""
     return hasattr(Subscription, 'CallbackType') and not _simulated()
+
+
+def quiet_publisher_events() -> Any:
+    """Publisher event callbacks without rclpy's two default handlers (incompatible QoS and type
+    warnings): each is a waitable the executor adds to its wait set on every wake-up. Measured
+    here: 16 publishers with them cost a bare subscriber about 1 ms more per cloud taken. A
+    subscriber with incompatible QoS is still warned of on its own side. None where rclpy has no
+    way to leave them out (its defaults then)."""
+    try:
+        from rclpy.event_handler import PublisherEventCallbacks  # noqa: PLC0415
+    except ImportError:  # Humble
+        from rclpy.qos_event import PublisherEventCallbacks  # noqa: PLC0415
+    try:
+        return PublisherEventCallbacks(use_default_callbacks=False)
+    except TypeError:
+        return None

@@ -91,18 +91,22 @@ def mount_status(prefix: str, check: MountCheck, sensor_names: list[str], settin
 
 class ProcessClock:
     """The node process's CPU time: its share of one core since the last status, and the running
-    totals, so a tool can take the share over any stretch (make hil)."""
+    totals (of the process, and of the executor's thread that runs every callback), so a tool can
+    take the share over any stretch and split it (make hil)."""
 
     def __init__(self) -> None:
         self.last = (time.process_time(), time.monotonic())  # (CPU, clock) at the last status
 
-    def status(self, prefix: str, now: float) -> DiagnosticStatus:
+    def status(self, prefix: str, now: float, callbacks_s: float) -> DiagnosticStatus:
+        """``callbacks_s``: the cloud callbacks' running total of time."""
         cpu = time.process_time()
         last_cpu, last_now = self.last
         share = 100.0 * (cpu - last_cpu) / (now - last_now) if now > last_now else float('nan')
         self.last = (cpu, now)
         return diagnostic_status(f'{prefix}: process', 'process', 0, f'{share:.1f} % of one core',
-                                 {'cpu_percent': f'{share:.1f}', 'cpu_s': f'{cpu:.4f}', 'clock_s': f'{now:.4f}'})
+                                 {'cpu_percent': f'{share:.1f}', 'cpu_s': f'{cpu:.4f}', 'clock_s': f'{now:.4f}',
+                                  'executor_thread_cpu_s': f'{time.thread_time():.4f}',
+                                  'cloud_callbacks_s': f'{callbacks_s:.4f}'})
 
 
 def sensor_status(prefix: str, sensor: str, monitor: SensorMonitor, now: float) -> DiagnosticStatus:

@@ -20,6 +20,7 @@ class SensorMonitor:
     stale_after: float = 2.0
     arrivals: deque = field(default_factory=deque)
     processing_ms: deque = field(default_factory=deque)
+    processing_total_ms: float = 0.0  # every processed cloud's callback, summed
     received: int = 0
     processed: int = 0
     rejected: Counter = field(default_factory=Counter)
@@ -101,6 +102,7 @@ class SensorMonitor:
         self.filtered = filtered
         self.row_sigma = tuple(row_sigma)
         self._push(self.processing_ms, elapsed_ms)
+        self.processing_total_ms += elapsed_ms
         for stage, ms in (stages or {}).items():
             self._push(self.stage_ms.setdefault(stage, deque()), ms)
         self.points_in_grid = points_in_grid

@@ -127,7 +127,7 @@ class WindrowCenterlineNode(Node):
         nothing of it is published or kept."""
         detection = detect(warm_up_cloud(self.settings.detector), RigidTransform.identity(), self.settings.detector)
         header = messages.output_header(self.get_clock().now().to_msg(), self.target_frame)
-        messages.serialized_centerline_path(detection.centerline, header)
+        messages.serialized_centerline_path(detection.centerline, header.stamp, header.frame_id)
         messages.centerline_pose_array(detection.centerline, header)
         messages.xyz_cloud(detection.ridge_points, header)
         messages.centerline_markers('warmup', 0, detection.centerline, header, 1.0)
@@ -168,7 +168,7 @@ class WindrowCenterlineNode(Node):
 
     def on_cloud(self, sensor: str, raw: bytes, info: dict | None = None) -> None:
         """One serialized PointCloud2 of ``sensor`` (``info``: rclpy's message info): decode ->
-        pipeline -> publish."""
+        detect -> publish its line (the answer) -> the follower's update and guidance -> the mount check."""
         started = time.perf_counter()
         called_ns = time.time_ns()  # the clock of the message info's timestamps
         self.parameters.apply_pending()
@@ -184,9 +184,15 @@ class WindrowCenterlineNode(Node):
             alpha = alpha_view(cloud.layout, cloud.data) if settings.cloud_filter is not None else None
             stages['decode'] = (time.perf_counter() - started) * 1e3
             with_ridge = self.outputs.wants_ridge(sensor)
-            result = self.pipeline.process(sensor, points, transform, cloud.stamp, time.monotonic(),
-                                           timings=stages, with_ridge=with_ridge, alpha=alpha)
+            received = time.monotonic()
+            detection = self.pipeline.detect(sensor, points, transform, cloud.stamp, received, timings=stages,
+                                             with_ridge=with_ridge, alpha=alpha)
             monitor.ground = self._ground_note(settings)
+            lap = time.perf_counter()
+            stamp = Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec)
+            row_sigma = self.outputs.publish_line(sensor, stamp, cloud.stamp, detection, with_ridge)
+            stages['publish_line'] = (time.perf_counter() - lap) * 1e3
+            follow = self.pipeline.follow(sensor, detection, cloud.stamp, received, timings=stages)
         except WindrowError as err:
             reason = ('waiting_for_robot_description' if isinstance(err, WaitingForRig) else 'frame'
                       if isinstance(err, UrdfError) else 'format' if isinstance(err, CloudFormatError) else 'other')
@@ -196,23 +202,21 @@ class WindrowCenterlineNode(Node):
             self._reject(sensor, 'internal', f'{type(err).__name__}: {err}')
             self.get_logger().error(traceback.format_exc(), throttle_duration_sec=_LOG_THROTTLE_S)
             return
-        core_done = time.perf_counter()
-        self.last_result = result.follow
-        row_sigma = self.outputs.publish_cloud(sensor, Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec),
-                                               cloud.stamp, result, self.pipeline.follower.tracked_centerline(),
-                                               with_ridge)
-        stages['publish'] = (time.perf_counter() - core_done) * 1e3
-        centerline = result.detection.centerline
+        lap = time.perf_counter()
+        self.last_result = follow
+        self.outputs.publish_guidance(follow, self.pipeline.follower.tracked_centerline, stamp)
+        stages['publish_guidance'] = (time.perf_counter() - lap) * 1e3
+        centerline = detection.centerline
         # once a period a ground fit of this cloud for the mount check (a few ms): after the
-        # outputs, so the line never waits for it
+        # outputs, so neither the line nor the guidance waits for it
         try:
             self.mount_check.on_cloud(sensor, cloud.stamp, points, transform, centerline, settings)
         except Exception as err:  # noqa: BLE001 - a diagnostic's failure must not cost a cloud already answered
             self.get_logger().error(f'{sensor}: mount check skipped: {type(err).__name__}: {err}',
                                     throttle_duration_sec=_LOG_THROTTLE_S)
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
-        monitor.on_processed((time.perf_counter() - started) * 1e3, result.detection.points_in_grid, len(centerline),
-                             stages, shadowed, row_sigma, result.detection.filtered)
+        monitor.on_processed((time.perf_counter() - started) * 1e3, detection.points_in_grid, len(centerline),
+                             stages, shadowed, row_sigma, detection.filtered)
 
     def _ground_note(self, settings: DetectorSettings) -> str:
         """The ground model the cloud was detected with, and whether a LiDAR lent it."""
@@ -240,7 +244,7 @@ class WindrowCenterlineNode(Node):
             diagnostics.extrinsics_status(prefix, self.rig),
             diagnostics.guidance_status(prefix, state, self.pipeline.follower, self.last_result, self.settings,
                                         self.odometry_topic, now),
-            self.process_clock.status(prefix, now),
+            self.process_clock.status(prefix, now, sum(m.processing_total_ms for m in self.monitors.values()) * 1e-3),
             diagnostics.mount_status(prefix, self.mount_check, self.sensor_names, self.settings),
             *(diagnostics.sensor_status(prefix, sensor, monitor, now) for sensor, monitor in self.monitors.items()),
         ]

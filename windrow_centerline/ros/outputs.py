@@ -1,20 +1,23 @@
-"""The node's publishers, and one call that publishes a cloud's result (``Outputs.publish_cloud``).
+"""The node's publishers, and the two calls that publish a cloud's result: its own line first
+(``Outputs.publish_line``, the cloud's answer), then the guidance after it (``publish_guidance``).
+Only what someone subscribes to is built; the small messages and the Paths are built as bytes.
 
-Per sensor: its centerline Path, the rows' sigma, its ridge points (when someone listens). Of the
-guidance: the fused and tracked Paths, the look-ahead pose and errors (not while lost), the state
-(latched). The paper's agreement score between the first two sensors. In the reference node's
-mode (input_topic set) also its PoseArray, ridge points and markers, on its topic parameters.
+Per sensor: its centerline Path, the rows' sigma, its ridge points. Of the guidance: the fused
+and tracked Paths, the look-ahead pose and errors (not while lost), the state (latched). The
+paper's agreement score between the first two sensors. In the reference node's mode (input_topic
+set) also its PoseArray, ridge points and markers, on its topic parameters.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray, PoseStamped
 from nav_msgs.msg import Path
+import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2
@@ -24,9 +27,11 @@ from visualization_msgs.msg import MarkerArray
 from windrow_centerline import topics
 from windrow_centerline.detection.agreement import paper_score
 from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.detection.detector import Detection
 from windrow_centerline.guidance.follower import FollowResult
-from windrow_centerline.guidance.pipeline import CloudResult
+from windrow_centerline.io.cdr import serialized_float64, serialized_float64_array
 from windrow_centerline.io.message_builders import REFERENCE_MARKER_NAMESPACES
+from windrow_centerline.ros import compat
 from windrow_centerline.ros import rclpy_messages as messages
 from windrow_centerline.ros.node_parameters import NodeSettings
 
@@ -56,6 +61,11 @@ class ReferenceOutputs:
     markers: Any
 
 
+def _listened(publisher: Any) -> bool:
+    """Whether anyone subscribes: nothing is built for a topic nobody listens to."""
+    return publisher.get_subscription_count() > 0
+
+
 class Outputs:
     """Every publisher of the node; what is costly to build is built only when someone listens."""
 
@@ -63,34 +73,36 @@ class Outputs:
                  reference_topics: dict[str, str] | None) -> None:
         self.node, self.sensor_names, self.target_frame = node, sensor_names, target_frame
         self.settings = settings
+        events = compat.quiet_publisher_events()
+        self._publisher = lambda kind, topic, qos: node.create_publisher(kind, topic, qos, event_callbacks=events)
         self.sensors = {sensor: SensorOutputs(
             sensor, index,
-            node.create_publisher(Path, topics.centerline(sensor), 10),
-            node.create_publisher(PointCloud2, topics.ridge_points(sensor), 5),
-            node.create_publisher(Float64MultiArray, topics.row_sigma(sensor), 10),
+            self._publisher(Path, topics.centerline(sensor), 10),
+            self._publisher(PointCloud2, topics.ridge_points(sensor), 5),
+            self._publisher(Float64MultiArray, topics.row_sigma(sensor), 10),
         ) for index, sensor in enumerate(sensor_names)}
         self.reference = self._reference_outputs(reference_topics) if reference_topics is not None else None
-        self.markers = node.create_publisher(MarkerArray, topics.MARKERS, 10)
-        self.fused = node.create_publisher(Path, topics.FUSED, 10)
-        self.tracked = node.create_publisher(Path, topics.TRACKED, 10)
-        self.guidance = node.create_publisher(PoseStamped, topics.GUIDANCE, 10)
-        self.lateral_error = node.create_publisher(Float64, topics.LATERAL_ERROR, 10)
-        self.heading_error = node.create_publisher(Float64, topics.HEADING_ERROR, 10)
-        self.curvature = node.create_publisher(Float64, topics.CURVATURE, 10)
+        self.markers = self._publisher(MarkerArray, topics.MARKERS, 10)
+        self.fused = self._publisher(Path, topics.FUSED, 10)
+        self.tracked = self._publisher(Path, topics.TRACKED, 10)
+        self.guidance = self._publisher(PoseStamped, topics.GUIDANCE, 10)
+        self.lateral_error = self._publisher(Float64, topics.LATERAL_ERROR, 10)
+        self.heading_error = self._publisher(Float64, topics.HEADING_ERROR, 10)
+        self.curvature = self._publisher(Float64, topics.CURVATURE, 10)
         # latched: a controller that starts later still learns the state at once
         latched = QoSProfile(depth=1, durability=QoSDurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=QoSReliabilityPolicy.RELIABLE)
-        self.state = node.create_publisher(String, topics.STATE, latched)
+        self.state = self._publisher(String, topics.STATE, latched)
         self.published_state = ''
-        self.agreement = node.create_publisher(Float64, topics.AGREEMENT, 10)
-        self.diagnostics = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
+        self.agreement = self._publisher(Float64, topics.AGREEMENT, 10)
+        self.diagnostics = self._publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
 
     def _reference_outputs(self, names: dict[str, str]) -> ReferenceOutputs:
         """The reference's publishers, on its topic parameters with its QoS, and what the log says of them."""
         outputs = ReferenceOutputs(
-            self.node.create_publisher(PoseArray, names['output_centerline_topic'], 10),
-            self.node.create_publisher(PointCloud2, names['output_ridge_points_topic'], qos_profile_sensor_data),
-            self.node.create_publisher(MarkerArray, names['output_markers_topic'], 10))
+            self._publisher(PoseArray, names['output_centerline_topic'], 10),
+            self._publisher(PointCloud2, names['output_ridge_points_topic'], qos_profile_sensor_data),
+            self._publisher(MarkerArray, names['output_markers_topic'], 10))
         made = [getattr(p, 'topic_name', '') for p in (outputs.poses, outputs.ridge_points, outputs.markers)]
         self.node.get_logger().info(
             f"reference node interface, one sensor ({self.sensor_names[0]}) on {names['input_topic']}: PoseArray on "
@@ -106,28 +118,32 @@ class Outputs:
         return self.settings.publish_ridge and (self.sensors[sensor].ridge.get_subscription_count() > 0 or (
             reference is not None and reference.ridge_points.get_subscription_count() > 0))
 
-    def publish_cloud(self, sensor: str, stamp: Time, stamp_seconds: float, result: CloudResult,
-                      tracked: Centerline, with_ridge: bool) -> list[float]:
-        """Everything one cloud of ``sensor`` stamped ``stamp`` gives, the followed line ``tracked``
-        after it; returns its rows' sigma (as published)."""
-        header = messages.output_header(stamp, self.target_frame)
+    def publish_line(self, sensor: str, stamp: Time, stamp_seconds: float, detection: Detection,
+                     with_ridge: bool) -> list[float]:
+        """What one cloud of ``sensor`` stamped ``stamp`` gives of itself, to the topics someone
+        listens to: its line first (the cloud's answer), its rows' sigma, ridge points, markers,
+        the agreement score; returns its rows' sigma."""
         outputs = self.sensors[sensor]
-        centerline = result.detection.centerline
-        outputs.centerline.publish(messages.serialized_centerline_path(centerline, header))
+        centerline = detection.centerline
+        if _listened(outputs.centerline):
+            outputs.centerline.publish(messages.serialized_centerline_path(centerline, stamp, self.target_frame))
         # a Path has no covariance: how far each of its poses may be off, in the same order
         row_sigma = [] if centerline.sigma is None else centerline.sigma.tolist()
-        outputs.row_sigma.publish(Float64MultiArray(data=row_sigma))
-        ridge = messages.xyz_cloud(result.detection.ridge_points, header) if with_ridge else None
-        if ridge is not None:
-            outputs.ridge.publish(ridge)
-        if self.markers.get_subscription_count() > 0:
-            self.markers.publish(MarkerArray(markers=messages.centerline_markers(
-                sensor, outputs.colour, centerline, header, self.settings.marker_lifetime)))
-        if self.reference is not None:
-            self._publish_reference(self.reference, centerline, ridge, header)
+        if _listened(outputs.row_sigma):
+            outputs.row_sigma.publish(serialized_float64_array(np.asarray(row_sigma)))
+        if with_ridge or _listened(self.markers) or self.reference is not None:
+            header = messages.output_header(stamp, self.target_frame)
+            ridge = messages.xyz_cloud(detection.ridge_points, header) if with_ridge else None
+            if ridge is not None:
+                outputs.ridge.publish(ridge)
+            if _listened(self.markers):
+                self.markers.publish(MarkerArray(markers=messages.centerline_markers(
+                    sensor, outputs.colour, centerline, header, self.settings.marker_lifetime)))
+            if self.reference is not None:
+                self._publish_reference(self.reference, centerline, ridge, header)
         outputs.latest, outputs.latest_stamp = centerline, stamp_seconds
-        self._publish_agreement()
-        self._publish_guidance(result.follow, tracked, header)
+        if _listened(self.agreement):
+            self._publish_agreement()
         return row_sigma
 
     def _publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
@@ -142,17 +158,22 @@ class Outputs:
                 self.sensor_names[0], 0, centerline, header, self.settings.marker_lifetime,
                 REFERENCE_MARKER_NAMESPACES)))
 
-    def _publish_guidance(self, result: FollowResult, tracked: Centerline, header: Header) -> None:
-        """Fused and tracked lines, the look-ahead target and errors (not while lost), the state."""
-        axis = self.settings.detector.forward_axis
-        self.fused.publish(messages.serialized_centerline_path(result.fused.as_centerline(axis), header))
+    def publish_guidance(self, result: FollowResult, tracked: Callable[[], Centerline], stamp: Time) -> None:
+        """After a cloud's line, to the topics someone listens to: the fused and tracked lines
+        (``tracked``: made only if asked for), the look-ahead target and errors (not while lost); the state."""
+        axis, frame = self.settings.detector.forward_axis, self.target_frame
+        if _listened(self.fused):
+            self.fused.publish(messages.serialized_centerline_path(result.fused.as_centerline(axis), stamp, frame))
         if result.guidance is not None:
             g = result.guidance
-            self.guidance.publish(messages.guidance_pose(g, header, axis))
-            self.lateral_error.publish(Float64(data=g.lateral))
-            self.heading_error.publish(Float64(data=g.heading))
-            self.curvature.publish(Float64(data=g.curvature))
-        self.tracked.publish(messages.serialized_centerline_path(tracked, header))
+            if _listened(self.guidance):
+                self.guidance.publish(messages.serialized_guidance_pose(g, stamp, frame, axis))
+            for publisher, value in ((self.lateral_error, g.lateral), (self.heading_error, g.heading),
+                                     (self.curvature, g.curvature)):
+                if _listened(publisher):
+                    publisher.publish(serialized_float64(value))
+        if _listened(self.tracked):
+            self.tracked.publish(messages.serialized_centerline_path(tracked(), stamp, frame))
         self.publish_state(result.state)
 
     def _publish_agreement(self) -> None:

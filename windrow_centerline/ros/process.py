@@ -14,13 +14,15 @@ import ctypes
 import ctypes.util
 
 _M_TRIM_THRESHOLD = -1
+_M_TOP_PAD = -2
 _M_MMAP_THRESHOLD = -3
 _MMAP_THRESHOLD = 32 * 1024 * 1024  # glibc's upper limit on 64-bit
 _TRIM_THRESHOLD = 256 * 1024 * 1024
+_TOP_PAD = 64 * 1024 * 1024  # the heap grows by this much at once: a cloud's buffers rarely grow it
 
 
 def keep_large_buffers() -> bool:
-    """Raise the mmap and trim thresholds (glibc only); False where that is not possible."""
+    """Raise the mmap and trim thresholds and the top pad (glibc only); False where that is not possible."""
     name = ctypes.util.find_library('c')
     if name is None:
         return False
@@ -30,7 +32,8 @@ def keep_large_buffers() -> bool:
     except (OSError, AttributeError):
         return False
     mallopt.argtypes = (ctypes.c_int, ctypes.c_int)
-    return bool(mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD)) and bool(mallopt(_M_TRIM_THRESHOLD, _TRIM_THRESHOLD))
+    return all(bool(mallopt(option, value)) for option, value in (
+        (_M_MMAP_THRESHOLD, _MMAP_THRESHOLD), (_M_TRIM_THRESHOLD, _TRIM_THRESHOLD), (_M_TOP_PAD, _TOP_PAD)))
 
 
 def single_threaded_blas() -> bool:

@@ -8,16 +8,17 @@ from typing import Mapping
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseArray, PoseStamped
+from geometry_msgs.msg import PoseArray
 import numpy as np
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
 from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.geometry import yaw_quaternion
 from windrow_centerline.guidance.follower import Guidance
 from windrow_centerline.io import message_builders as build
-from windrow_centerline.io.cdr import serialized_path
+from windrow_centerline.io.cdr import serialized_path, serialized_pose_stamped
 from windrow_centerline.io.cloud import CloudLayout
 
 
@@ -36,12 +37,12 @@ def output_header(stamp: Time, frame_id: str) -> Header:
     return build.header(RCLPY, stamp, frame_id)
 
 
-def serialized_centerline_path(centerline: Centerline, header: Header) -> bytes:
+def serialized_centerline_path(centerline: Centerline, stamp: Time, frame_id: str) -> bytes:
     """nav_msgs/Path, one pose per centerline point, oriented along the line, serialized for a
     publisher to send as it is (io.message_builders.path's message): made as bytes, it costs about a
     tenth of building a PoseStamped per point and having rclpy serialize them."""
     points = centerline.xyz()
-    return serialized_path(header.stamp.sec, header.stamp.nanosec, header.frame_id, points,
+    return serialized_path(stamp.sec, stamp.nanosec, frame_id, points,
                            build.path_orientations(points, centerline.forward_axis))
 
 
@@ -50,11 +51,19 @@ def centerline_pose_array(centerline: Centerline, header: Header) -> PoseArray:
     return build.pose_array(RCLPY, centerline.xyz(), header)
 
 
-def guidance_pose(guidance: Guidance, header: Header, forward_axis: str) -> PoseStamped:
-    """The look-ahead target, oriented along the windrow there."""
+def serialized_guidance_pose(guidance: Guidance, stamp: Time, frame_id: str, forward_axis: str) -> bytes:
+    """The look-ahead target, oriented along the windrow there: geometry_msgs/PoseStamped, made as
+    bytes for the publisher to send as they are."""
+    xyz, yaw = _guidance_place(guidance, forward_axis)
+    quaternion = yaw_quaternion(np.array([yaw]))[0].tolist()
+    return serialized_pose_stamped(stamp.sec, stamp.nanosec, frame_id, xyz, tuple(quaternion))
+
+
+def _guidance_place(guidance: Guidance, forward_axis: str) -> tuple[tuple[float, float, float], float]:
+    """The look-ahead target's position and yaw in the target frame."""
     if forward_axis == 'y':
-        return build.pose_at(RCLPY, header, (guidance.lateral, guidance.forward, 0.0), np.pi / 2 + guidance.heading)
-    return build.pose_at(RCLPY, header, (guidance.forward, guidance.lateral, 0.0), guidance.heading)
+        return (guidance.lateral, guidance.forward, 0.0), np.pi / 2 + guidance.heading
+    return (guidance.forward, guidance.lateral, 0.0), guidance.heading
 
 
 def xyz_cloud(points: np.ndarray, header: Header) -> PointCloud2:

@@ -21,7 +21,7 @@ import numpy as np
 
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.hil import SensorTimes, summarize
+from windrow_centerline.evaluation.hil import ProcessSample, SensorTimes, cpu_split, summarize
 from windrow_centerline.io.bagread import (
     CLOUD_TYPE,
     BagReadError,
@@ -136,7 +136,7 @@ class Recorder:
                              reliability=QoSReliabilityPolicy.RELIABLE)
         self.node.create_subscription(String, topics.of_node(topics.STATE, node_name), self._on_state, latched)
         self.guidance_diagnostics: dict[str, str] = {}
-        self.process_times: list[tuple[float, float, float]] = []  # (received, node CPU s, node clock s)
+        self.process_times: list[ProcessSample] = []
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -174,30 +174,34 @@ class Recorder:
             self.fused[_stamp_of(message)] = line.reshape(-1, 3)
 
     def _on_diagnostics(self, message: RosMessage) -> None:
+        prefix = f'{self.node_name}: '
+        process, clouds = None, 0
         for status in message.status:
-            prefix = f'{self.node_name}: '
             sensor = status.name[len(prefix):] if status.name.startswith(prefix) else None
+            values = {kv.key: kv.value for kv in status.values}
             if sensor == 'process':
-                values = {kv.key: kv.value for kv in status.values}
-                try:
-                    cpu, clock = float(values['cpu_s']), float(values['clock_s'])
-                except (KeyError, ValueError):  # a node before these figures
-                    continue
-                with self.lock:
-                    self.process_times.append((time.monotonic(), cpu, clock))
+                process = values
             if sensor == 'guidance':
                 with self.lock:
-                    self.guidance_diagnostics = {'level': str(status.level[0]), 'message': status.message,
-                                                 **{kv.key: kv.value for kv in status.values}}
+                    self.guidance_diagnostics = {'level': str(status.level[0]), 'message': status.message, **values}
             if sensor in self.times:
-                values = {kv.key: kv.value for kv in status.values}
+                processed = values.get('messages_processed', '')
+                clouds += int(processed) if processed.isdigit() else 0
                 with self.lock:
                     self.times[sensor].node_ms_mean = _figure(values.get('processing_ms_mean', 'nan'))
                     self.times[sensor].node_ms_max = _figure(values.get('processing_ms_max', 'nan'))
+                    self.times[sensor].stage_ms = {key.removeprefix('stage_ms_'): _figure(value)
+                                                   for key, value in values.items() if key.startswith('stage_ms_')}
                     self.times[sensor].transport_ms_mean = _figure(values.get('transport_ms_mean', 'nan'))
                     self.times[sensor].wait_ms_mean = _figure(values.get('wait_ms_mean', 'nan'))
                     lost = values.get('messages_lost', '')
                     self.times[sensor].node_lost = int(lost) if lost.isdigit() else None
+        if process is not None and 'cpu_s' in process and 'clock_s' in process:  # a node before these figures: none
+            sample = ProcessSample(time.monotonic(), _figure(process['cpu_s']), _figure(process['clock_s']),
+                                   _figure(process.get('executor_thread_cpu_s', 'nan')),
+                                   _figure(process.get('cloud_callbacks_s', 'nan')), clouds)
+            with self.lock:
+                self.process_times.append(sample)
 
     def sent(self, sensor: str, stamp: float, at: float) -> None:
         with self.lock:
@@ -403,16 +407,7 @@ def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_nam
     # the node publishes diagnostics periodically: wait for one that covers the last clouds
     time.sleep(1.1)
     report = summarize(used, result['seconds'])
-    share = cpu_share(recorder.process_times, started, ended)
+    split = cpu_split(recorder.process_times, started, ended)
     for row in report.values():
-        row['node_cpu_percent'] = share
+        row.update(split)
     return report, recorder
-
-
-def cpu_share(process_times: list[tuple[float, float, float]], started: float, ended: float) -> float:
-    """Percent of one core the node process used between its first and last diagnostics received
-    while the replay ran (its own CPU time over its own clock); NaN with fewer than two."""
-    during = [(cpu, clock) for received, cpu, clock in process_times if started <= received <= ended]
-    if len(during) < 2 or during[-1][1] <= during[0][1]:
-        return float('nan')
-    return 100.0 * (during[-1][0] - during[0][0]) / (during[-1][1] - during[0][1])
