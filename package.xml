@@ -26,6 +26,7 @@
   <exec_depend version_gte="1.21">python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-rosbags-pip</exec_depend>
+  <exec_depend>python3-pymap3d-pip</exec_depend>
   <exec_depend>python3-threadpoolctl</exec_depend>
   <exec_depend version_gte="3.5">python3-matplotlib</exec_depend>
 

@@ -16,7 +16,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.launch.py') + glob('launch/*.launch.xml')),
     ],
     # the oldest the tests ran with: numpy 1.21.5, matplotlib 3.5.1 (Ubuntu 22.04's)
-    install_requires=['setuptools', 'numpy>=1.21', 'pyyaml', 'rosbags>=0.11'],
+    install_requires=['setuptools', 'numpy>=1.21', 'pyyaml', 'rosbags>=0.11', 'pymap3d>=3.0'],
     extras_require={'plots': ['matplotlib>=3.5'], 'cluster': ['dask[distributed]>=2024.1'], 'test': ['pytest']},
     zip_safe=True,
     maintainer='windrow_centerline developers',
@@ -26,6 +26,8 @@ setup(
     entry_points={
         'console_scripts': [
             'windrow_centerline_node = windrow_centerline.cli.run_node:main',
+            'windrow_centerline_map = windrow_centerline.cli.windrow_map:main',
+            'windrow_centerline_map_check = windrow_centerline.cli.map_check:main',
             'windrow_centerline_demo = windrow_centerline.cli.demo:main',
             'windrow_centerline_params = windrow_centerline.cli.params_files:main',
             'windrow_centerline_benchmark = windrow_centerline.cli.benchmark:main',

@@ -25,6 +25,12 @@ CLOCK = '/clock'  # the replay's recording time, for use_sim_time
 # The simulator's ground truth in the bag slices: one Path per cloud, stamped like that cloud.
 TRUTH = '/ground_truth/centerline'
 TRUTH_EDGES = ('/ground_truth/left_edge', '/ground_truth/right_edge')
+TRUTH_POSE = '/ground_truth/odom'  # the simulated drives' true base_link pose (nav_msgs/Odometry)
+
+# The simulated drives' GNSS/INS, on the topics the Novatel OEM7 driver publishes.
+GNSS_ODOMETRY = '/novatel/oem7/odom'
+GNSS_FIX = '/novatel/oem7/fix'
+GNSS_IMU = '/novatel/oem7/imu/data'
 
 # The node's outputs (relative to its name).
 MARKERS = '~/markers'

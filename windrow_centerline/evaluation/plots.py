@@ -106,3 +106,33 @@ def _save(figure: Figure, path: Path, plt: ModuleType) -> None:
     figure.savefig(partial, dpi=100)
     plt.close(figure)
     partial.replace(path)
+
+
+def map_figure(path: Path, windrow: np.ndarray, vehicle: np.ndarray, consistency: Mapping[str, Mapping[str, Mapping]],
+               frame: str) -> None:
+    """Left: the windrow map over the vehicle's path (``windrow``, ``vehicle``: (N, 2+) in the
+    pose's local frame). Right: each sensor's consistency (RMSE and p95 to the map) by range band."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    figure, (top, bars) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={'width_ratios': [1.3, 1]})
+    top.plot(vehicle[:, 0], vehicle[:, 1], '-', color='#888888', lw=1.2, label='vehicle path (base_link)')
+    if len(windrow):
+        top.plot(windrow[:, 0], windrow[:, 1], '-', color='#2a9d3a', lw=2.0, label='windrow map')
+    top.set(xlabel=f'{frame} x (east) [m]', ylabel=f'{frame} y (north) [m]', aspect='equal', title='the map over the path')
+    top.legend(loc='best')
+    sensors = list(consistency)
+    bands = [band for band in next(iter(consistency.values()), {}) if band != 'all']
+    width = 0.8 / max(1, len(sensors))
+    for index, sensor in enumerate(sensors):
+        rmse = [consistency[sensor][band]['rmse_m'] * 100 for band in bands]
+        p95 = [consistency[sensor][band]['p95_m'] * 100 for band in bands]
+        at = np.arange(len(bands)) + (index - (len(sensors) - 1) / 2) * width
+        bars.bar(at, rmse, width, color=SENSOR_COLOURS.get(sensor), label=f'{sensor} RMSE')
+        bars.plot(at, p95, 'v', color='black', ms=6, label='p95' if index == 0 else None)
+    bars.set(xticks=np.arange(len(bands)), xticklabels=bands, xlabel='range ahead', ylabel='lateral distance to the map [cm]',
+             title='consistency by range')
+    bars.legend(loc='upper left')
+    _save(figure, path, plt)

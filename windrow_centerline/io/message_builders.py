@@ -63,6 +63,47 @@ def _pose(types: MessageTypes, xyz: Sequence[float], quaternion: Sequence[float]
                                            orientation=types('geometry_msgs/msg/Quaternion')(x=qx, y=qy, z=qz, w=qw))
 
 
+def odometry(types: MessageTypes, stamped: Message, child_frame_id: str, xyz: Sequence[float], yaw: float,
+             position_sigma: float, yaw_sigma: float) -> Message:
+    """nav_msgs/Odometry: ``child_frame_id``'s pose turned by ``yaw`` about z (no twist), with a
+    diagonal covariance of those sigmas (roll and pitch not known: a large variance)."""
+    pose_covariance = np.diag([position_sigma ** 2] * 3 + [1e6, 1e6, yaw_sigma ** 2]).ravel()
+    return types('nav_msgs/msg/Odometry')(
+        header=stamped, child_frame_id=child_frame_id,
+        pose=types('geometry_msgs/msg/PoseWithCovariance')(
+            pose=_pose(types, xyz, yaw_quaternion(np.array([yaw]))[0].tolist()), covariance=pose_covariance),
+        twist=types('geometry_msgs/msg/TwistWithCovariance')(
+            twist=types('geometry_msgs/msg/Twist')(linear=types('geometry_msgs/msg/Vector3')(x=0.0, y=0.0, z=0.0),
+                                                   angular=types('geometry_msgs/msg/Vector3')(x=0.0, y=0.0, z=0.0)),
+            covariance=np.zeros(36)))
+
+
+# sensor_msgs/NavSatStatus: a fix with differential (RTK) corrections; GPS; a diagonal covariance
+NAV_SAT_GBAS_FIX, NAV_SAT_NO_FIX, NAV_SAT_SERVICE_GPS, NAV_SAT_COVARIANCE_DIAGONAL = 2, -1, 1, 2
+
+
+def nav_sat_fix(types: MessageTypes, stamped: Message, latitude: float, longitude: float, altitude: float,
+                sigma: float, status: int = NAV_SAT_GBAS_FIX) -> Message:
+    """sensor_msgs/NavSatFix (degrees, metres above the ellipsoid), each axis ``sigma`` [m]."""
+    return types('sensor_msgs/msg/NavSatFix')(
+        header=stamped, status=types('sensor_msgs/msg/NavSatStatus')(status=status, service=NAV_SAT_SERVICE_GPS),
+        latitude=latitude, longitude=longitude, altitude=altitude,
+        position_covariance=np.diag([sigma ** 2] * 3).ravel(), position_covariance_type=NAV_SAT_COVARIANCE_DIAGONAL)
+
+
+def imu_heading(types: MessageTypes, stamped: Message, yaw: float, yaw_sigma: float) -> Message:
+    """sensor_msgs/Imu with its orientation only (turned by ``yaw`` about z); the rates and
+    accelerations not given (covariance -1, as REP-145 says)."""
+    unknown = np.array([-1.0] + [0.0] * 8)
+    vector = types('geometry_msgs/msg/Vector3')
+    return types('sensor_msgs/msg/Imu')(
+        header=stamped,
+        orientation=types('geometry_msgs/msg/Quaternion')(**dict(zip('xyzw', yaw_quaternion(np.array([yaw]))[0].tolist()))),
+        orientation_covariance=np.diag([1e6, 1e6, yaw_sigma ** 2]).ravel(),
+        angular_velocity=vector(x=0.0, y=0.0, z=0.0), angular_velocity_covariance=unknown,
+        linear_acceleration=vector(x=0.0, y=0.0, z=0.0), linear_acceleration_covariance=unknown)
+
+
 def line_yaw(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
     """Heading of a line at each of its points in the ground plane (from the neighbours); a
     single point faces forward."""

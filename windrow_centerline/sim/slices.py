@@ -15,12 +15,15 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import pymap3d
 
 from windrow_centerline import topics
 from windrow_centerline.io import bagwrite
+from windrow_centerline.io import message_builders as messages
 from windrow_centerline.io.urdf import UrdfTree, parse_urdf
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
 from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.sim.gnss import DATUM, GNSS_MODEL, GnssModel, measured_track, sample_times, true_track
 from windrow_centerline.sim.render import RenderedFrame, Renderer, ScheduledFrame, frame_schedule
 from windrow_centerline.sim.scenarios import Scenario
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
@@ -31,6 +34,8 @@ FRAMES = DEFAULT_SENSOR_FRAMES
 TOPICS = {'ouster': topics.OUSTER_TOPIC, 'zed': topics.ZED_TOPIC}
 # Driver to recorder delay [s] (mean, spread): recording time = stamp + this.
 LATENCY = {'ouster': (0.012, 0.002), 'zed': (0.040, 0.005)}
+GNSS_LATENCY = 0.005
+GNSS_FRAME = 'odom'  # the driver's: east-north-up at the datum (DATUM here)
 
 
 @dataclass(frozen=True)
@@ -95,8 +100,37 @@ def write_scenario_slice(destination: Path, scenario: Scenario, seed: int = 0, f
                 counts[job.sensor] += 1
                 if progress is not None:
                     progress(done + 1, len(jobs))
+        counts['gnss'] = write_gnss(bag, scenario, seed)
     return {'path': str(destination), 'scenario': scenario.name, 'seconds': scenario.seconds, 'seed': seed,
             'format': fmt, 'frames': counts}
+
+
+def write_gnss(bag: bagwrite.BagOutput, scenario: Scenario, seed: int, model: GnssModel = GNSS_MODEL) -> int:
+    """The drive's GNSS/INS (sim/gnss.py) as the Novatel driver records it: Odometry of base_link in
+    the datum's east-north-up frame, NavSatFix and Imu; and the true pose. Returns the samples."""
+    truth = true_track(lambda t: scenario.drive.vehicle_to_world(t, scenario.surface), sample_times(scenario.seconds, model))
+    measured = measured_track(truth, model, np.random.default_rng([seed, 77]))
+    latitude, longitude, altitude = pymap3d.enu2geodetic(*measured.position.T, DATUM.latitude, DATUM.longitude, DATUM.altitude)
+    types = bagwrite.TYPES
+    for topic, msgtype in ((topics.GNSS_ODOMETRY, 'nav_msgs/msg/Odometry'), (topics.GNSS_FIX, 'sensor_msgs/msg/NavSatFix'),
+                           (topics.GNSS_IMU, 'sensor_msgs/msg/Imu'), (topics.TRUTH_POSE, 'nav_msgs/msg/Odometry')):
+        bag.add(topic, msgtype, bagwrite.qos(True, 10))
+    for index, t in enumerate(truth.times):
+        stamp = EPOCH + float(t)
+        recorded = int(round((stamp + GNSS_LATENCY) * 1e9))
+        xyz, yaw = measured.position[index].tolist(), float(measured.yaw[index])
+        bag.write(topics.GNSS_ODOMETRY, recorded, messages.odometry(
+            types, messages.header_at(types, stamp, GNSS_FRAME), 'base_link', xyz, yaw, model.position_sigma,
+            model.heading_sigma))
+        bag.write(topics.GNSS_FIX, recorded, messages.nav_sat_fix(
+            types, messages.header_at(types, stamp, 'gps'), float(latitude[index]), float(longitude[index]),
+            float(altitude[index]), model.position_sigma))
+        bag.write(topics.GNSS_IMU, recorded, messages.imu_heading(types, messages.header_at(types, stamp, 'imu'), yaw,
+                                                                  model.heading_sigma))
+        bag.write(topics.TRUTH_POSE, recorded, messages.odometry(
+            types, messages.header_at(types, stamp, GNSS_FRAME), 'base_link', truth.position[index].tolist(),
+            float(truth.yaw[index]), 0.0, 0.0))
+    return int(truth.times.size)
 
 
 def _statics(bag: bagwrite.BagOutput, tree: UrdfTree, urdf_text: str) -> None:

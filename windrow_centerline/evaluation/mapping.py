@@ -1,0 +1,288 @@
+"""A drive's windrow mapped from the vehicle's pose, and how well the frames agree on it: accuracy
+on any recorded drive, without ground truth.
+
+Each frame's centerline (base_link) is placed in the pose's local frame. The same stretch of
+windrow is seen from 10 m ahead down to 4 m ahead, so where the frames' lines fall there is the
+windrow: the map is the median of every row placed, per 0.25 m along the drive. Each row's lateral
+distance to the map, per sensor and range band, is the consistency figure. Positions along the
+drive and across it are a station and an offset on the vehicle's path, smoothed over 2 m (any
+smooth reference curve would do; this one follows the windrow where the tractor does).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Iterable
+
+import numpy as np
+
+from windrow_centerline.evaluation.metrics import DISTANCE_BANDS
+from windrow_centerline.poses import PoseTrack, to_world
+
+REFERENCE_SPACING = 0.1  # [m] between the reference curve's vertices
+REFERENCE_SMOOTHING = 2.0  # [m] of path averaged into each vertex
+REFERENCE_EXTENSION = 12.0  # [m] the reference goes on beyond the path's ends (rows are seen up to 10 m ahead)
+MAP_BIN = 0.25  # [m] along the drive per map point
+MAP_MIN_ROWS = 5  # rows a bin needs to give a map point
+MAP_MAX_GAP = 1.0  # [m] between map points the map is interpolated over
+SEARCH = 3.0  # [m] around a row's expected station that its projection is looked for in
+MAX_POSE_GAP = 0.5  # [s] default: a frame whose stamp falls in a longer gap of the pose is skipped
+
+
+@dataclass(frozen=True)
+class FrameLine:
+    """One frame's centerline: (K, 3) points in base_link, near to far."""
+
+    sensor: str
+    stamp: float
+    line: np.ndarray
+
+
+@dataclass
+class PlacedRows:
+    """Every row placed, as columns: which sensor, its frame's stamp, how far ahead it was, where it lies."""
+
+    sensors: list[str]
+    sensor: np.ndarray  # (M,) index into sensors
+    stamp: np.ndarray
+    forward: np.ndarray  # [m] ahead of base_link when seen
+    world: np.ndarray  # (M, 3) in the track's frame
+    frames: dict[str, int] = field(default_factory=dict)  # frames placed, per sensor
+    skipped: dict[str, int] = field(default_factory=dict)  # frames not placed, by why
+
+
+def place_frames(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str = 'y',
+                 max_gap: float = MAX_POSE_GAP) -> PlacedRows:
+    """Each frame's rows in the track's frame at the pose of its stamp; frames outside the track or
+    in a gap of it longer than ``max_gap`` are skipped and counted. Streams: only rows are kept."""
+    forward_index = 1 if forward_axis == 'y' else 0
+    sensors: list[str] = []
+    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    placed: dict[str, int] = {}
+    skipped: dict[str, int] = {}
+    for frame in frames:
+        line = np.asarray(frame.line, dtype=np.float64).reshape(-1, 3)
+        if line.shape[0] == 0:
+            skipped['no line'] = skipped.get('no line', 0) + 1
+            continue
+        position, yaw, known = track.at(np.array([frame.stamp]), max_gap)
+        if not known[0]:
+            why = ('outside the pose' if frame.stamp < track.times[0] or frame.stamp > track.times[-1]
+                   else f'in a pose gap over {max_gap:g} s')
+            skipped[why] = skipped.get(why, 0) + 1
+            continue
+        if frame.sensor not in sensors:
+            sensors.append(frame.sensor)
+        placed[frame.sensor] = placed.get(frame.sensor, 0) + 1
+        parts.append((np.full(line.shape[0], sensors.index(frame.sensor), dtype=np.int16),
+                      np.full(line.shape[0], frame.stamp), line[:, forward_index], to_world(line, position[0], float(yaw[0]))))
+    if not parts:
+        return PlacedRows(sensors, np.empty(0, np.int16), np.empty(0), np.empty(0), np.empty((0, 3)), placed, skipped)
+    sensor, stamp, forward, world = (np.concatenate(column) for column in zip(*parts))
+    return PlacedRows(sensors, sensor, stamp, forward, world, placed, skipped)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A smooth curve along the vehicle's path: vertices REFERENCE_SPACING apart, unit tangents;
+    vertex 0 at station ``origin`` (the path runs from station 0; the curve goes on straight
+    REFERENCE_EXTENSION beyond either end, for the rows seen ahead of the last pose)."""
+
+    xy: np.ndarray  # (V, 2)
+    tangent: np.ndarray  # (V, 2)
+    origin: float = 0.0
+
+    @property
+    def end(self) -> float:
+        return self.origin + (self.xy.shape[0] - 1) * REFERENCE_SPACING
+
+    def _vertex(self, station: np.ndarray) -> np.ndarray:
+        return np.clip(np.rint((station - self.origin) / REFERENCE_SPACING).astype(np.int64), 0, self.xy.shape[0] - 1)
+
+    def point(self, station: np.ndarray, offset: np.ndarray) -> np.ndarray:
+        """(M, 2) at ``station`` along the curve and ``offset`` to its left."""
+        index = self._vertex(station)
+        along = station - (self.origin + index * REFERENCE_SPACING)
+        t = self.tangent[index]
+        normal = np.column_stack([-t[:, 1], t[:, 0]])
+        return self.xy[index] + along[:, None] * t + offset[:, None] * normal
+
+    def project(self, xy: np.ndarray, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(station, offset to the left) of points, each searched within SEARCH of its ``guess``."""
+        window = int(round(SEARCH / REFERENCE_SPACING))
+        steps = np.arange(-window, window + 1)
+        station, offset = np.empty(xy.shape[0]), np.empty(xy.shape[0])
+        last = self.xy.shape[0] - 1
+        for start in range(0, xy.shape[0], 20_000):  # bounded memory on long drives
+            chunk = slice(start, start + 20_000)
+            candidates = np.clip(self._vertex(guess[chunk])[:, None] + steps, 0, last)
+            distance = np.sum((self.xy[candidates] - xy[chunk, None, :]) ** 2, axis=2)
+            nearest = candidates[np.arange(candidates.shape[0]), np.argmin(distance, axis=1)]
+            v, t = xy[chunk] - self.xy[nearest], self.tangent[nearest]
+            station[chunk] = self.origin + nearest * REFERENCE_SPACING + np.sum(v * t, axis=1)
+            offset[chunk] = t[:, 0] * v[:, 1] - t[:, 1] * v[:, 0]
+        return station, offset
+
+
+def travelled(track: PoseTrack) -> np.ndarray:
+    """The distance along the track at each of its poses [m]."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(track.position[:, :2], axis=0).T))])
+
+
+def reference_of(track: PoseTrack) -> Reference:
+    """The track's path resampled every REFERENCE_SPACING, averaged over REFERENCE_SMOOTHING and
+    carried on straight REFERENCE_EXTENSION beyond either end."""
+    distance = travelled(track)
+    stations = np.arange(0.0, distance[-1] + 1e-9, REFERENCE_SPACING)
+    xy = np.column_stack([np.interp(stations, distance, track.position[:, axis]) for axis in (0, 1)])
+    half = max(1, int(round(REFERENCE_SMOOTHING / REFERENCE_SPACING / 2)))
+    kernel = np.ones(2 * half + 1)
+    padded = np.pad(xy, ((half, half), (0, 0)), mode='reflect', reflect_type='odd')
+    smooth = np.column_stack([np.convolve(padded[:, axis], kernel, mode='valid') / kernel.size for axis in (0, 1)])
+    step = np.gradient(smooth, axis=0) if smooth.shape[0] > 1 else np.array([[1.0, 0.0]])
+    tangent = step / np.maximum(np.linalg.norm(step, axis=1, keepdims=True), 1e-12)
+    steps = np.arange(1, int(round(REFERENCE_EXTENSION / REFERENCE_SPACING)) + 1)[:, None] * REFERENCE_SPACING
+    before = smooth[0] - steps[::-1] * tangent[0]
+    after = smooth[-1] + steps * tangent[-1]
+    return Reference(np.vstack([before, smooth, after]),
+                     np.vstack([np.repeat(tangent[:1], len(steps), 0), tangent, np.repeat(tangent[-1:], len(steps), 0)]),
+                     -float(steps[-1, 0]))
+
+
+@dataclass(frozen=True)
+class WindrowMap:
+    """The consensus line: offsets from the reference at stations MAP_BIN apart (NaN: too few rows)."""
+
+    reference: Reference
+    station: np.ndarray
+    offset: np.ndarray
+    up: np.ndarray  # the median height of the rows there
+    rows: np.ndarray  # how many rows each point is the median of
+
+    def offset_at(self, station: np.ndarray) -> np.ndarray:
+        """The map's offset at ``station``, linear between its points; NaN beyond it and over gaps
+        longer than MAP_MAX_GAP."""
+        valid = np.isfinite(self.offset)
+        s, d = self.station[valid], self.offset[valid]
+        out = np.full(np.shape(station), np.nan)
+        if s.size < 2:
+            return out
+        after = np.clip(np.searchsorted(s, station), 1, s.size - 1)
+        inside = (station >= s[0]) & (station <= s[-1]) & (s[after] - s[after - 1] <= MAP_MAX_GAP)
+        out[inside] = np.interp(station[inside], s, d)
+        return out
+
+    def world(self) -> np.ndarray:
+        """(P, 3) the map's points in the track's frame (where known)."""
+        valid = np.isfinite(self.offset)
+        return np.column_stack([self.reference.point(self.station[valid], self.offset[valid]), self.up[valid]])
+
+
+def _bin_medians(bins: np.ndarray, values: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """The median of ``values`` per bin 0..count-1 (NaN for an empty bin), and the counts."""
+    order = np.lexsort((values, bins))
+    sorted_values, sorted_bins = values[order], bins[order]
+    counts = np.bincount(sorted_bins, minlength=count)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    medians = np.full(count, np.nan)
+    filled = counts > 0
+    low = starts[filled] + (counts[filled] - 1) // 2
+    high = starts[filled] + counts[filled] // 2
+    medians[filled] = 0.5 * (sorted_values[low] + sorted_values[high])
+    return medians, counts
+
+
+@dataclass(frozen=True)
+class Projected:
+    """The placed rows as station and offset on the reference (beyond its ends: dropped)."""
+
+    rows: PlacedRows
+    keep: np.ndarray  # (M,) bool: on the reference
+    station: np.ndarray  # of the kept rows
+    offset: np.ndarray
+
+
+def project_rows(track: PoseTrack, reference: Reference, rows: PlacedRows, max_gap: float) -> Projected:
+    """Each row's station and offset; its projection is looked for around its frame's station plus
+    how far ahead it was."""
+    distance = travelled(track)
+    guess = np.interp(rows.stamp, track.times, distance) + rows.forward
+    station, offset = reference.project(rows.world[:, :2], guess)
+    keep = (station >= reference.origin) & (station <= reference.end)
+    return Projected(rows, keep, station[keep], offset[keep])
+
+
+def consensus(projected: Projected, reference: Reference) -> WindrowMap:
+    """The map: per MAP_BIN along the drive, the median offset of every row there (of MAP_MIN_ROWS or more)."""
+    count = int(np.ceil((reference.end - reference.origin) / MAP_BIN)) + 1
+    bins = np.clip(((projected.station - reference.origin) / MAP_BIN).astype(np.int64), 0, count - 1)
+    offset, counts = _bin_medians(bins, projected.offset, count)
+    up, _ = _bin_medians(bins, projected.rows.world[projected.keep, 2], count)
+    offset[counts < MAP_MIN_ROWS] = np.nan
+    return WindrowMap(reference, reference.origin + (np.arange(count) + 0.5) * MAP_BIN, offset, up, counts)
+
+
+def _figures(residuals: np.ndarray) -> dict[str, float | int]:
+    finite = residuals[np.isfinite(residuals)]
+    if finite.size == 0:
+        return {'rmse_m': float('nan'), 'p95_m': float('nan'), 'max_m': float('nan'), 'rows': 0}
+    size = np.abs(finite)
+    return {'rmse_m': float(np.sqrt(np.mean(finite ** 2))), 'p95_m': float(np.percentile(size, 95)),
+            'max_m': float(size.max()), 'rows': int(finite.size)}
+
+
+def consistency(projected: Projected, windrow: WindrowMap, bands: tuple[tuple[float, float], ...] = DISTANCE_BANDS
+                ) -> dict[str, dict[str, dict[str, float | int]]]:
+    """Per sensor and range band ('4-6 m', ...; 'all'): each row's lateral distance to the map."""
+    residual = projected.offset - windrow.offset_at(projected.station)
+    rows = projected.rows
+    sensor, forward = rows.sensor[projected.keep], rows.forward[projected.keep]
+    out: dict[str, dict[str, dict[str, float | int]]] = {}
+    for index, name in enumerate(rows.sensors):
+        mine = sensor == index
+        out[name] = {f'{low:g}-{high:g} m': _figures(residual[mine & (forward >= low) & (forward < high)])
+                     for low, high in bands}
+        out[name]['all'] = _figures(residual[mine])
+    return out
+
+
+def vehicle_offset(track: PoseTrack, windrow: WindrowMap) -> tuple[np.ndarray, np.ndarray]:
+    """(stations, the vehicle's lateral offset from the map: positive to its left) at each pose."""
+    station, offset = windrow.reference.project(track.position[:, :2], travelled(track))
+    return station, offset - windrow.offset_at(station)
+
+
+@dataclass(frozen=True)
+class DriveMap:
+    """A drive mapped: the map, every row's projection, and the figures."""
+
+    windrow: WindrowMap
+    projected: Projected
+    consistency: dict
+    vehicle: dict
+
+
+def map_drive(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str = 'y',
+              max_gap: float = MAX_POSE_GAP) -> DriveMap:
+    """The map and its figures for ``frames`` seen from ``track``."""
+    rows = place_frames(track, frames, forward_axis, max_gap)
+    reference = reference_of(track)
+    projected = project_rows(track, reference, rows, max_gap)
+    windrow = consensus(projected, reference)
+    _, vehicle = vehicle_offset(track, windrow)
+    known = vehicle[np.isfinite(vehicle)]
+    driven = ({'rmse_m': float(np.sqrt(np.mean(known ** 2))), 'max_m': float(np.abs(known).max()), 'poses': int(known.size)}
+              if known.size else {'rmse_m': float('nan'), 'max_m': float('nan'), 'poses': 0})
+    return DriveMap(windrow, projected, consistency(projected, windrow), driven)
+
+
+def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[FrameLine], max_gap: float = MAX_POSE_GAP
+              ) -> dict[str, float | int]:
+    """The map against the true centreline: the truth's lines placed with the true pose, each
+    point's offset against the map's at its station (a simulated drive)."""
+    rows = place_frames(truth_track, truth, max_gap=max_gap)
+    if rows.stamp.size == 0:
+        return _figures(np.empty(0))
+    guess = np.interp(rows.stamp, truth_track.times, travelled(truth_track)) + rows.forward
+    station, offset = windrow.reference.project(rows.world[:, :2], guess)
+    return _figures(windrow.offset_at(station) - offset)
