@@ -70,6 +70,9 @@ def test_a_results_bag_gives_the_lines(slices, tmp_path):
     from_clouds = map_command(bag, '--out', tmp_path / 'clouds', '--cluster', 'none')
     first, second = (json.loads((tmp_path / name / 'map.json').read_text()) for name in ('map', 'clouds'))
     assert first['frames']['placed'] == second['frames']['placed']
+    # the results bag carries the drive's pose too: it maps on its own
+    alone = map_command(tmp_path / 'results', '--results', tmp_path / 'results', '--out', tmp_path / 'alone')
+    assert alone.returncode == 0 and 'pose: /novatel/oem7/odom' in alone.stdout, alone.stderr
     assert from_clouds.returncode == 0, from_clouds.stderr
     # the same lines (stamps through the Path headers' nanoseconds)
     assert first['consistency']['zed']['all']['rmse_m'] == pytest.approx(second['consistency']['zed']['all']['rmse_m'], rel=1e-6)

@@ -25,7 +25,7 @@ from windrow_centerline import topics
 from windrow_centerline.cli.arguments import values_from
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.mapping import MAX_POSE_GAP, DriveMap, FrameLine, map_drive, map_error
+from windrow_centerline.evaluation.mapping import MAX_POSE_GAP, DriveMap, FrameLine, map_drive, map_error, travelled
 from windrow_centerline.evaluation.sweep import evaluate_chunk, plan_chunks
 from windrow_centerline.io.bag_poses import PoseError, read_pose_track
 from windrow_centerline.io.bagread import BagReadError, open_reader, read_paths
@@ -225,7 +225,11 @@ def main(argv: list[str] | None = None) -> int:
     write_atomically(args.out / 'map.json', json.dumps(summary, indent=2, default=float) + '\n')
     from windrow_centerline.evaluation.plots import map_figure  # noqa: PLC0415
 
-    map_figure(args.out / 'map.png', mapped.windrow.world(), track.position, mapped.consistency, track.frame)
+    windrow = mapped.windrow
+    known = np.isfinite(windrow.offset)
+    stations, offsets = windrow.reference.project(track.position[:, :2], travelled(track))
+    along = {'windrow map': (windrow.station[known], windrow.offset[known]), 'vehicle path': (stations, offsets)}
+    map_figure(args.out / 'map.png', windrow.world(), track.position, along, mapped.consistency, track.frame)
     print(f"\nwrote {', '.join(OUTPUTS)} in {args.out}")
     return 0
 

@@ -273,17 +273,22 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
                 out.write(topics.of_node(topics.AGREEMENT, node_name), int(max(ouster.recorded, zed.recorded) * 1e9),
                           messages.float64(types, value))
                 written += 1
-        _copy_truth(bag, out)
+        _copy_truth_and_pose(bag, out)
     return written
 
 
-def _copy_truth(bag: Path, out: bagwrite.BagOutput) -> None:
-    """The simulator's ground-truth Paths of the input, as they are (to see the lines against them)."""
+def _copy_truth_and_pose(bag: Path, out: bagwrite.BagOutput) -> None:
+    """The simulator's ground-truth Paths of the input and the vehicle's pose (any pose topic:
+    windrow_centerline_map reads it), as they are (to see the lines against them, and to map them)."""
+    from windrow_centerline.io.bag_poses import POSE_TYPES, TF_TOPIC  # noqa: PLC0415 - its geodesy only where a results bag is written
+
     with open_reader(bag) as reader:
-        truth = [c for c in reader.connections if c.topic in (topics.TRUTH, *topics.TRUTH_EDGES)]
-        for connection in truth:
+        kept = [c for c in reader.connections if c.topic in (topics.TRUTH, *topics.TRUTH_EDGES)
+                or (c.msgtype in (*POSE_TYPES, 'sensor_msgs/msg/Imu') and (c.msgtype != 'tf2_msgs/msg/TFMessage'
+                                                                           or c.topic == TF_TOPIC))]
+        for connection in kept:
             out.add(connection.topic, connection.msgtype, bagwrite.qos(True, 10))
-        for topic, recorded, raw in raw_messages(reader, truth):
+        for topic, recorded, raw in raw_messages(reader, kept):
             out.write_raw(topic, recorded, raw)
 
 

@@ -108,21 +108,27 @@ def _save(figure: Figure, path: Path, plt: ModuleType) -> None:
     partial.replace(path)
 
 
-def map_figure(path: Path, windrow: np.ndarray, vehicle: np.ndarray, consistency: Mapping[str, Mapping[str, Mapping]],
-               frame: str) -> None:
-    """Left: the windrow map over the vehicle's path (``windrow``, ``vehicle``: (N, 2+) in the
-    pose's local frame). Right: each sensor's consistency (RMSE and p95 to the map) by range band."""
+def map_figure(path: Path, windrow: np.ndarray, vehicle: np.ndarray, along: Mapping[str, tuple[np.ndarray, np.ndarray]],
+               consistency: Mapping[str, Mapping[str, Mapping]], frame: str) -> None:
+    """Left: the windrow map over the vehicle's path from above (``windrow``, ``vehicle``: (N, 2+) in
+    the pose's local frame). Middle: both along the drive, as offsets from the path's smoothed
+    curve (``along``: name -> (stations, offsets) [m]). Right: each sensor's consistency (RMSE and
+    p95 to the map) by range band."""
     import matplotlib  # noqa: PLC0415
 
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt  # noqa: PLC0415
 
-    figure, (top, bars) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={'width_ratios': [1.3, 1]})
+    figure, (top, side, bars) = plt.subplots(1, 3, figsize=(16, 6.5), gridspec_kw={'width_ratios': [0.7, 1.4, 1]})
     top.plot(vehicle[:, 0], vehicle[:, 1], '-', color='#888888', lw=1.2, label='vehicle path (base_link)')
     if len(windrow):
         top.plot(windrow[:, 0], windrow[:, 1], '-', color='#2a9d3a', lw=2.0, label='windrow map')
-    top.set(xlabel=f'{frame} x (east) [m]', ylabel=f'{frame} y (north) [m]', aspect='equal', title='the map over the path')
-    top.legend(loc='best')
+    top.set(xlabel=f'{frame} x (east) [m]', ylabel=f'{frame} y (north) [m]', aspect='equal', title='from above')
+    top.legend(loc='best', fontsize='small')
+    for (name, (stations, offsets)), colour in zip(along.items(), ('#2a9d3a', '#888888')):
+        side.plot(stations, offsets * 100, '-', color=colour, lw=1.5, label=name)
+    side.set(xlabel='along the drive [m]', ylabel='left of the smoothed path [cm]', title='the map and the path along the drive')
+    side.legend(loc='best')
     sensors = list(consistency)
     bands = [band for band in next(iter(consistency.values()), {}) if band != 'all']
     width = 0.8 / max(1, len(sensors))
