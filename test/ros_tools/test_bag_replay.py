@@ -227,18 +227,20 @@ def test_the_floor_listener_takes_every_cloud_of_a_replay(slices):
     listener = subprocess.Popen([sys.executable, '-m', 'windrow_centerline.cli.listen_floor', '--timeout', '60'],
                                 env=loopback_environment(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(2.0)  # discovery before the first cloud
-        played = subprocess.run(replay_command(slices['real']['path'], '--no-progress'), env=loopback_environment(),
-                                capture_output=True, text=True, timeout=120)
+        assert listener.stdout is not None and 'listening' in listener.stdout.readline()
+        # three passes: the replay starts as soon as any subscriber (this module's node) is there,
+        # and the listener, just discovered, may miss the first clouds
+        played = subprocess.run(replay_command(slices['real']['path'], '--no-progress', '--passes', '3'),
+                                env=loopback_environment(), capture_output=True, text=True, timeout=120)
         out, err = listener.communicate(timeout=60)
     finally:
         listener.kill()
     assert played.returncode == 0, played.stderr
     assert listener.returncode == 0, err
-    # counted from the first cloud taken: at most the slice's 43 less that one (best effort: a busy
-    # machine may lose some on the way, which this does not judge)
+    # counted from the first cloud taken: at most the passes' 3 x 43 less that one (best effort: a
+    # busy machine may lose some on the way, which this does not judge)
     found = re.search(r'a node that only takes the clouds: (\d+) clouds, [\d.]+ ms a cloud .* % of one core', out)
-    assert found is not None and 0 < int(found.group(1)) <= 42, out
+    assert found is not None and 0 < int(found.group(1)) <= 3 * 43 - 1, out
 
 
 def test_a_floor_listener_without_clouds_says_so():

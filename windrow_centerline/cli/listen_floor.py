@@ -43,6 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         node.create_subscription(PointCloud2, topic, callback, qos_profile_sensor_data, raw=True)
     executor = SingleThreadedExecutor()
     executor.add_node(node)
+    print(f'listening on {len(topics.DEFAULT_SENSOR_TOPICS)} cloud topics', flush=True)
     started = time.monotonic()
     first: tuple[float, float, float, int] | None = None  # (clock, process CPU, thread CPU, clouds)
     try:
