@@ -114,22 +114,16 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
     from visualization_msgs.msg import MarkerArray  # noqa: PLC0415
 
     from windrow_centerline.detection.mount_correction import cloud_ground  # noqa: PLC0415
-    from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
-    from windrow_centerline.io.cloud import alpha_view, xyz_view  # noqa: PLC0415
+    from windrow_centerline.evaluation.core_time import run_core  # noqa: PLC0415
     from windrow_centerline.ros import rclpy_messages as messages  # noqa: PLC0415
 
-    filtered = pipeline.detector_settings.for_sensor(sensor).cloud_filter is not None
     for _ in range(repeats):
         timings: dict[str, float] = {}
         started = time.perf_counter()
-        cloud = parse_pointcloud2(raw)
-        points = xyz_view(cloud.layout, cloud.data)
-        alpha = alpha_view(cloud.layout, cloud.data) if filtered else None  # as the node reads it
-        timings['decode'] = (time.perf_counter() - started) * 1e3
         # stamped as the scene's LiDAR frame: a stereo frame is lent its ground (a LiDAR's own
         # frame only replaces what it keeps to lend)
-        detection = pipeline.process(sensor, points, transform, 1.0, time.monotonic(), timings=timings,
-                                     alpha=alpha).detection
+        result, points = run_core(pipeline, sensor, raw, transform, 1.0, timings)
+        detection = result.detection
         core_done = time.perf_counter()
         messages.serialized_centerline_path(detection.centerline, header.stamp, header.frame_id)
         messages.xyz_cloud(detection.ridge_points, header)

@@ -17,10 +17,10 @@ import sys
 from typing import Any
 
 from windrow_centerline.cli.arguments import sweep_combinations, values_from
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
+from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli.windrow_map import chunked_lines
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.map_validation import combine, drive_figures, picks
-from windrow_centerline.evaluation.sweep import evaluate_chunk, plan_chunks
 from windrow_centerline.io.bag_poses import read_pose_track
 from windrow_centerline.io.files import write_atomically
 
@@ -42,21 +42,11 @@ def main(argv: list[str] | None = None) -> int:
         tracks = {str(bag): read_pose_track(bag, args.pose_topic) for bag in args.bags}
         with Runner(args.cluster) as runner:
             runner.announce()
-            chunks = [chunk for bag in args.bags for chunk in plan_chunks(bag, None, runner.workers)]
-            jobs = {runner.submit(evaluate_chunk, chunk, combos, None, 'paper', True): chunk for chunk in chunks}
-            lines: dict[str, list[list]] = {str(bag): [[] for _ in combos] for bag in args.bags}
-            progress = Progress(sum(chunk.clouds for chunk in chunks), 'clouds')
-            for future in runner.as_completed(jobs):
-                result = future.result()
-                for index, setting_lines in enumerate(result.lines or []):
-                    lines[result.chunk.bag][index].extend(setting_lines)
-                progress.advance(result.clouds)
-            progress.finish()
+            lines = chunked_lines(runner, args.bags, combos)
     except WindrowError as err:
         print(f'{PROG}: {err}', file=sys.stderr)
         return 2
-    per_drive = {bag: [drive_figures(tracks[bag], sorted(setting, key=lambda f: f.stamp)) for setting in settings]
-                 for bag, settings in lines.items()}
+    per_drive = {bag: [drive_figures(tracks[bag], setting) for setting in settings] for bag, settings in lines.items()}
     if not all(truth for drive in per_drive.values() for _, truth in drive):
         print(f'{PROG}: a bag has no truth (/ground_truth/centerline): this check needs simulated drives', file=sys.stderr)
         return 2

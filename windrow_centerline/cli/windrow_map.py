@@ -25,7 +25,8 @@ from windrow_centerline import topics
 from windrow_centerline.cli.arguments import values_from
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.mapping import MAX_POSE_GAP, DriveMap, FrameLine, map_drive, map_error, travelled
+from windrow_centerline.evaluation.bags import FrameLine as BagFrameLine
+from windrow_centerline.evaluation.mapping import MAX_POSE_GAP, DriveMap, FrameLine, map_drive, map_error, on_reference
 from windrow_centerline.evaluation.sweep import evaluate_chunk, plan_chunks
 from windrow_centerline.io.bag_poses import PoseError, read_pose_track
 from windrow_centerline.io.bagread import BagReadError, open_reader, read_paths
@@ -88,26 +89,31 @@ def results_lines(results: Path, node_name: str) -> tuple[list[FrameLine], list[
     return sorted(lines, key=lambda f: f.stamp), truth
 
 
+def chunked_lines(runner: Runner, bags: list[Path], combos: list[dict[str, Any]], urdf: str | None = None
+                  ) -> dict[str, list[list[BagFrameLine]]]:
+    """Per bag and setting, each cloud's line (with its truth), in recording order: the bags in
+    chunks through the detector on ``runner`` (evaluation/sweep.py)."""
+    chunks = [chunk for bag in bags for chunk in runner.submit(plan_chunks, str(bag), None, runner.workers).result()]
+    jobs = {runner.submit(evaluate_chunk, chunk, combos, urdf, 'paper', True): chunk for chunk in chunks}
+    lines: dict[str, list[list[BagFrameLine]]] = {str(bag): [[] for _ in combos] for bag in bags}
+    progress = Progress(sum(chunk.clouds for chunk in chunks), 'clouds')
+    for future in runner.as_completed(jobs):
+        result = future.result()
+        for index, setting_lines in enumerate(result.lines or []):
+            lines[result.chunk.bag][index].extend(setting_lines)
+        progress.advance(result.clouds)
+    progress.finish()
+    return {bag: [sorted(setting, key=lambda f: f.stamp) for setting in settings] for bag, settings in lines.items()}
+
+
 def cloud_lines(args: argparse.Namespace) -> tuple[list[FrameLine], list[FrameLine]]:
     """Each cloud's line through the detector, in chunks on the runner; and the bag's truth per cloud."""
-    values = values_from(args.params, args.set)
-    urdf = str(args.urdf) if args.urdf else None
-    lines: list[FrameLine] = []
-    truth: list[FrameLine] = []
     with Runner(args.cluster) as runner:
         runner.announce()
-        chunks = runner.submit(plan_chunks, str(args.bag), None, runner.workers).result()
-        jobs = {runner.submit(evaluate_chunk, chunk, [values], urdf, 'paper', True): chunk for chunk in chunks}
-        progress = Progress(sum(chunk.clouds for chunk in chunks), 'clouds')
-        for future in runner.as_completed(jobs):
-            result = future.result()
-            for frame in (result.lines or [[]])[0]:
-                lines.append(FrameLine(frame.sensor, frame.stamp, frame.line))
-                if frame.truth is not None:
-                    truth.append(FrameLine('truth', frame.stamp, frame.truth))
-            progress.advance(result.clouds)
-        progress.finish()
-    return sorted(lines, key=lambda f: f.stamp), sorted(truth, key=lambda f: f.stamp)
+        frames = chunked_lines(runner, [args.bag], [values_from(args.params, args.set)],
+                               str(args.urdf) if args.urdf else None)[str(args.bag)][0]
+    return ([FrameLine(f.sensor, f.stamp, f.line) for f in frames],
+            [FrameLine('truth', f.stamp, f.truth) for f in frames if f.truth is not None])
 
 
 def truth_track(bag: Path, track: PoseTrack) -> PoseTrack | None:
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
 
     windrow = mapped.windrow
     known = np.isfinite(windrow.offset)
-    stations, offsets = windrow.reference.project(track.position[:, :2], travelled(track))
+    stations, offsets = on_reference(track, windrow.reference)
     along = {'windrow map': (windrow.station[known], windrow.offset[known]), 'vehicle path': (stations, offsets)}
     map_figure(args.out / 'map.png', windrow.world(), track.position, along, mapped.consistency, track.frame)
     print(f"\nwrote {', '.join(OUTPUTS)} in {args.out}")

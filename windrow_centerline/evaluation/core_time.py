@@ -15,7 +15,8 @@ import time
 
 import numpy as np
 
-from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance.pipeline import CloudPipeline, CloudResult
 from windrow_centerline.io.bagread import BagClouds
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.cloud import alpha_view, xyz_view
@@ -30,6 +31,21 @@ class CoreTimes:
     paced_ms: dict[str, float]
 
 
+def run_core(pipeline: CloudPipeline, sensor: str, raw: bytes, mount: RigidTransform, stamp: float,
+             timings: dict[str, float], with_ridge: bool = True) -> tuple[CloudResult, np.ndarray]:
+    """One serialized cloud decoded as the node decodes it (a points view, its alpha where the
+    sensor filters) and through the pipeline: (the result, the points). ``timings`` gets 'decode',
+    the detector's stages and 'guidance'."""
+    started = time.perf_counter()
+    cloud = parse_pointcloud2(raw)
+    points = xyz_view(cloud.layout, cloud.data)
+    filtered = pipeline.detector_settings.for_sensor(sensor).cloud_filter is not None
+    alpha = alpha_view(cloud.layout, cloud.data) if filtered else None
+    timings['decode'] = (time.perf_counter() - started) * 1e3
+    return pipeline.process(sensor, points, mount, stamp, time.monotonic(), timings=timings, with_ridge=with_ridge,
+                            alpha=alpha), points
+
+
 def _core_ms(bag: Path, urdf: Path | None, settings: DetectorSettings, sensors: list[str],
              paced: bool) -> dict[str, float]:
     pipeline = CloudPipeline(sensors, settings, GuidanceSettings())
@@ -41,16 +57,10 @@ def _core_ms(bag: Path, urdf: Path | None, settings: DetectorSettings, sensors: 
         if paced:
             first = first or (cloud.recorded, time.monotonic())
             time.sleep(max(0.0, first[1] + (cloud.recorded - first[0]) * 1e-9 - time.monotonic()))
-        sensor_settings = settings.for_sensor(cloud.sensor)
         timings: dict[str, float] = {}
         started = time.perf_counter()
-        parsed = parse_pointcloud2(cloud.raw)
-        points = xyz_view(parsed.layout, parsed.data)
-        alpha = alpha_view(parsed.layout, parsed.data) if sensor_settings.cloud_filter is not None else None
-        pipeline.process(cloud.sensor, points, cloud.mount, parsed.stamp, time.monotonic(), timings=timings,
-                         with_ridge=False, alpha=alpha)
-        elapsed = (time.perf_counter() - started) * 1e3 - timings['guidance']
-        times.setdefault(cloud.sensor, []).append(elapsed)
+        run_core(pipeline, cloud.sensor, cloud.raw, cloud.mount, cloud.stamp, timings, with_ridge=False)
+        times.setdefault(cloud.sensor, []).append((time.perf_counter() - started) * 1e3 - timings['guidance'])
     return {sensor: float(np.mean(values)) for sensor, values in times.items()}
 
 

@@ -202,7 +202,7 @@ class Projected:
     offset: np.ndarray
 
 
-def project_rows(track: PoseTrack, reference: Reference, rows: PlacedRows, max_gap: float) -> Projected:
+def project_rows(track: PoseTrack, reference: Reference, rows: PlacedRows) -> Projected:
     """Each row's station and offset; its projection is looked for around its frame's station plus
     how far ahead it was."""
     distance = travelled(track)
@@ -246,10 +246,16 @@ def consistency(projected: Projected, windrow: WindrowMap, bands: tuple[tuple[fl
     return out
 
 
-def vehicle_offset(track: PoseTrack, windrow: WindrowMap) -> tuple[np.ndarray, np.ndarray]:
-    """(stations, the vehicle's lateral offset from the map: positive to its left) at each pose."""
-    station, offset = windrow.reference.project(track.position[:, :2], travelled(track))
-    return station, offset - windrow.offset_at(station)
+def on_reference(track: PoseTrack, reference: Reference) -> tuple[np.ndarray, np.ndarray]:
+    """(station, offset to the left) of the vehicle at each pose, on the reference."""
+    return reference.project(track.position[:, :2], travelled(track))
+
+
+def vehicle_offset(track: PoseTrack, windrow: WindrowMap) -> np.ndarray:
+    """The vehicle's lateral offset from the map at each pose (positive: to its left; NaN where
+    the map is not known)."""
+    station, offset = on_reference(track, windrow.reference)
+    return offset - windrow.offset_at(station)
 
 
 @dataclass(frozen=True)
@@ -267,12 +273,10 @@ def map_drive(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str =
     """The map and its figures for ``frames`` seen from ``track``."""
     rows = place_frames(track, frames, forward_axis, max_gap)
     reference = reference_of(track)
-    projected = project_rows(track, reference, rows, max_gap)
+    projected = project_rows(track, reference, rows)
     windrow = consensus(projected, reference)
-    _, vehicle = vehicle_offset(track, windrow)
-    known = vehicle[np.isfinite(vehicle)]
-    driven = ({'rmse_m': float(np.sqrt(np.mean(known ** 2))), 'max_m': float(np.abs(known).max()), 'poses': int(known.size)}
-              if known.size else {'rmse_m': float('nan'), 'max_m': float('nan'), 'poses': 0})
+    driven = _figures(vehicle_offset(track, windrow))
+    driven['poses'] = driven.pop('rows')
     return DriveMap(windrow, projected, consistency(projected, windrow), driven)
 
 
@@ -280,9 +284,5 @@ def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[Frame
               ) -> dict[str, float | int]:
     """The map against the true centreline: the truth's lines placed with the true pose, each
     point's offset against the map's at its station (a simulated drive)."""
-    rows = place_frames(truth_track, truth, max_gap=max_gap)
-    if rows.stamp.size == 0:
-        return _figures(np.empty(0))
-    guess = np.interp(rows.stamp, truth_track.times, travelled(truth_track)) + rows.forward
-    station, offset = windrow.reference.project(rows.world[:, :2], guess)
-    return _figures(windrow.offset_at(station) - offset)
+    projected = project_rows(truth_track, windrow.reference, place_frames(truth_track, truth, max_gap=max_gap))
+    return _figures(windrow.offset_at(projected.station) - projected.offset)

@@ -115,8 +115,8 @@ class Outputs:
     def wants_ridge(self, sensor: str) -> bool:
         """Ridge points cost a few ms a cloud: only made when someone listens."""
         reference = self.reference
-        return self.settings.publish_ridge and (self.sensors[sensor].ridge.get_subscription_count() > 0 or (
-            reference is not None and reference.ridge_points.get_subscription_count() > 0))
+        return self.settings.publish_ridge and (_listened(self.sensors[sensor].ridge) or (
+            reference is not None and _listened(reference.ridge_points)))
 
     def publish_line(self, sensor: str, stamp: Time, stamp_seconds: float, detection: Detection,
                      with_ridge: bool) -> list[float]:
@@ -128,9 +128,9 @@ class Outputs:
         if _listened(outputs.centerline):
             outputs.centerline.publish(messages.serialized_centerline_path(centerline, stamp, self.target_frame))
         # a Path has no covariance: how far each of its poses may be off, in the same order
-        row_sigma = [] if centerline.sigma is None else centerline.sigma.tolist()
+        sigma = np.empty(0) if centerline.sigma is None else centerline.sigma
         if _listened(outputs.row_sigma):
-            outputs.row_sigma.publish(serialized_float64_array(np.asarray(row_sigma)))
+            outputs.row_sigma.publish(serialized_float64_array(sigma))
         if with_ridge or _listened(self.markers) or self.reference is not None:
             header = messages.output_header(stamp, self.target_frame)
             ridge = messages.xyz_cloud(detection.ridge_points, header) if with_ridge else None
@@ -144,13 +144,14 @@ class Outputs:
         outputs.latest, outputs.latest_stamp = centerline, stamp_seconds
         if _listened(self.agreement):
             self._publish_agreement()
-        return row_sigma
+        return sigma.tolist()
 
     def _publish_reference(self, reference: ReferenceOutputs, centerline: Centerline, ridge: PointCloud2 | None,
                            header: Header) -> None:
-        """The reference node's outputs of one cloud: its PoseArray always, ridge points when there
-        are any, markers (its ns names, cyan) when someone listens."""
-        reference.poses.publish(messages.centerline_pose_array(centerline, header))
+        """The reference node's outputs of one cloud, each while someone listens: its PoseArray, ridge
+        points when there are any, markers (its ns names, cyan)."""
+        if _listened(reference.poses):
+            reference.poses.publish(messages.centerline_pose_array(centerline, header))
         if ridge is not None and ridge.width > 0:
             reference.ridge_points.publish(ridge)
         if reference.markers.get_subscription_count() > 0:
