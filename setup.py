@@ -40,6 +40,7 @@ setup(
             'windrow_centerline_soak = windrow_centerline.cli.soak:main',
             'windrow_centerline_calibrate = windrow_centerline.cli.calibrate:main',
             'windrow_centerline_drives = windrow_centerline.cli.drives:main',
+            'windrow_centerline_steering = windrow_centerline.cli.steering_laws:main',
         ],
     },
 )

@@ -109,6 +109,23 @@
     follow: nearest
     # Look-ahead lateral standard deviation [m] above which the state is uncertain.
     uncertain_sigma: 0.1
+    # --- steering ---
+    # How ~/cmd_vel steers: vehicle (onto the windrow under the tractor, seen ahead and kept by odometry) or pure_pursuit (to the look-ahead target).
+    steering_law: vehicle
+    # The steering actuator's lag [s]: the vehicle law steers for where the tractor is this much later.
+    steering_lag: 0.25
+    # Travel [m] over which the vehicle law closes an offset, about a fifth of the distance to settle (shorter: firmer).
+    steering_distance: 2.0
+    # Largest curvature [1/m] ~/cmd_vel commands, either way (0.2: a 5 m turning radius).
+    max_curvature: 0.2
+    # Largest change of the commanded curvature [1/m per s of stamps].
+    max_curvature_rate: 0.1
+    # Below this forward speed [m/s] no steering command is sent.
+    min_steering_speed: 0.3
+    # Above this forward speed [m/s] no steering command is sent (6: 21.6 km/h).
+    max_steering_speed: 6.0
+    # Odometry older than this [s, ROS clock] is stale: not used to predict, and with odometry_topic set no command is sent.
+    odometry_timeout: 0.5
     # --- outputs ---
     # Publish ~/<sensor>/ridge_points (the ridge_keep_percent highest points per row).
     publish_ridge_points: true

@@ -301,6 +301,55 @@ guidance:
     description: "Look-ahead lateral standard deviation [m] above which the state is uncertain."
     range: [0.0, 10.0]
     applies: [guidance]
+steering:
+  steering_law:
+    type: string
+    default: "vehicle"
+    description: "How ~/cmd_vel steers: vehicle (onto the windrow under the tractor, seen ahead and kept by odometry) or pure_pursuit (to the look-ahead target)."
+    choices: ["vehicle", "pure_pursuit"]
+    applies: [guidance]
+  steering_lag:
+    type: double
+    default: 0.25
+    description: "The steering actuator's lag [s]: the vehicle law steers for where the tractor is this much later."
+    range: [0.0, 2.0]
+    applies: [guidance]
+  steering_distance:
+    type: double
+    default: 2.0
+    description: "Travel [m] over which the vehicle law closes an offset, about a fifth of the distance to settle (shorter: firmer)."
+    range: [0.5, 50.0]
+    applies: [guidance]
+  max_curvature:
+    type: double
+    default: 0.2
+    description: "Largest curvature [1/m] ~/cmd_vel commands, either way (0.2: a 5 m turning radius)."
+    range: [0.001, 2.0]
+    applies: [guidance]
+  max_curvature_rate:
+    type: double
+    default: 0.1
+    description: "Largest change of the commanded curvature [1/m per s of stamps]."
+    range: [0.001, 10.0]
+    applies: [guidance]
+  min_steering_speed:
+    type: double
+    default: 0.3
+    description: "Below this forward speed [m/s] no steering command is sent."
+    range: [0.0, 20.0]
+    applies: [guidance]
+  max_steering_speed:
+    type: double
+    default: 6.0
+    description: "Above this forward speed [m/s] no steering command is sent (6: 21.6 km/h)."
+    range: [0.1, 30.0]
+    applies: [guidance]
+  odometry_timeout:
+    type: double
+    default: 0.5
+    description: "Odometry older than this [s, ROS clock] is stale: not used to predict, and with odometry_topic set no command is sent."
+    range: [0.01, 10.0]
+    applies: [guidance]
 outputs:
   publish_ridge_points:
     type: bool

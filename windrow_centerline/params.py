@@ -39,7 +39,7 @@ class ParamSpec:
 
 
 # What the parameters belong to, in the order the table and the params file give them.
-GROUPS = ('input and frames', 'per sensor', 'grid', 'detector', 'guidance', 'outputs', 'reference node')
+GROUPS = ('input and frames', 'per sensor', 'grid', 'detector', 'guidance', 'steering', 'outputs', 'reference node')
 # Declared once per sensor, as <sensor>.<name> (SENSOR_SPECS), not as the name itself.
 SENSOR_GROUP = 'per sensor'
 # The reference node's interface (its one-sensor mode), left out of the generated params files.

@@ -182,7 +182,11 @@ def _sensor_settings(settings: DetectorSettings, sensor: str) -> DetectorSetting
 
 @dataclass(frozen=True)
 class GuidanceSettings(GuidanceFields, _Settings):
-    """Fusion, tracking, look-ahead and windrow-state parameters, validated as a whole."""
+    """Fusion, tracking, look-ahead, windrow-state and steering parameters, validated as a whole."""
 
     def __post_init__(self) -> None:
         self._check_each()
+        if self.min_steering_speed >= self.max_steering_speed:
+            msg = (f'min_steering_speed ({self.min_steering_speed}) must be less than max_steering_speed '
+                   f'({self.max_steering_speed})')
+            raise SettingsError(msg)

@@ -111,3 +111,22 @@ class GuidanceFields:
     to left / right: switch to that neighbour. One of: nearest, left, right."""
     uncertain_sigma: float = 0.1
     """Look-ahead lateral standard deviation [m] above which the state is uncertain."""
+    steering_law: str = 'vehicle'
+    """How ~/cmd_vel steers: vehicle (onto the windrow under the tractor, seen ahead and kept by odometry) or
+    pure_pursuit (to the look-ahead target). One of: vehicle, pure_pursuit."""
+    steering_lag: float = 0.25
+    """The steering actuator's lag [s]: the vehicle law steers for where the tractor is this much later."""
+    steering_distance: float = 2.0
+    """Travel [m] over which the vehicle law closes an offset, about a fifth of the distance to settle (shorter:
+    firmer)."""
+    max_curvature: float = 0.2
+    """Largest curvature [1/m] ~/cmd_vel commands, either way (0.2: a 5 m turning radius)."""
+    max_curvature_rate: float = 0.1
+    """Largest change of the commanded curvature [1/m per s of stamps]."""
+    min_steering_speed: float = 0.3
+    """Below this forward speed [m/s] no steering command is sent."""
+    max_steering_speed: float = 6.0
+    """Above this forward speed [m/s] no steering command is sent (6: 21.6 km/h)."""
+    odometry_timeout: float = 0.5
+    """Odometry older than this [s, ROS clock] is stale: not used to predict, and with odometry_topic set no command
+    is sent."""

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import math
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
@@ -25,6 +25,9 @@ from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.params import SPECS
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
+if TYPE_CHECKING:  # steering.py builds on this module
+    from windrow_centerline.guidance.steering import SteeringCommand
+
 DETECTED, UNCERTAIN, LOST, SWITCHING = 'detected', 'uncertain', 'lost', 'switching'
 STATES = (DETECTED, UNCERTAIN, LOST, SWITCHING)
 NO_GUIDANCE = (LOST, SWITCHING)  # the states in which no look-ahead target is given
@@ -33,8 +36,6 @@ SIDES = SPECS['follow'].choices  # the follow parameter's: these three
 # A windrow whose centre lies within this [m] of the vehicle's forward axis is ahead: it counts as
 # on either side (windrows are 1-2 m wide and lie 4-8 m apart).
 AHEAD = 1.0
-# Odometry older than this [s] is not used for prediction (vehicle_speed is, again).
-ODOMETRY_MAX_AGE = 1.0
 # Frames stamped further than lost_timeout, and at least this [s], from the last one (either way)
 # start anew: see Follower.jumped.
 MIN_STAMP_JUMP = 0.5
@@ -153,6 +154,7 @@ class FollowResult:
     fused_sensors: tuple[str, ...]
     state: str
     guidance: Guidance | None  # None while lost
+    steering: SteeringCommand | None = None  # the steering law's curvature, set by the pipeline
 
 
 @dataclass
@@ -202,16 +204,24 @@ class Follower:
             self.windrow.on_silence('settings changed')
             self.latest.clear()
 
+    def restart(self, reason: str) -> None:
+        """Lost, and the stamps of another time forgotten: the track, the latest lines (stamped
+        ahead, they would make every new one stale), the newest stamp."""
+        self.windrow.on_silence(reason)
+        self.tracker.reset()
+        self.latest.clear()
+        self.stamp = None
+
     def on_odometry(self, speed: float, yaw_rate: float, received: float) -> None:
         self.odometry = (speed, yaw_rate, received)
 
     def odometry_fresh(self, now: float) -> bool:
-        return self.odometry is not None and now - self.odometry[2] <= ODOMETRY_MAX_AGE
+        return self.odometry is not None and now - self.odometry[2] <= self.settings.odometry_timeout
 
     def motion(self, received: float) -> tuple[float, float]:
         """(forward speed, yaw rate) to predict with: fresh odometry, else the assumed speed."""
         odometry = self.odometry
-        if odometry is not None and received - odometry[2] <= ODOMETRY_MAX_AGE:  # odometry_fresh
+        if odometry is not None and self.odometry_fresh(received):
             return odometry[0], odometry[1]
         return self.settings.vehicle_speed, 0.0
 
@@ -381,10 +391,7 @@ class Follower:
         """
         s = self.settings
         if self.stamp is not None and self.jumped(stamp, sensor):  # a new start: found again, the track begun anew
-            self.windrow.on_silence(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
-            self.tracker.reset()
-            self.latest.clear()  # lines of another time: stamped ahead, they would make every new one stale
-            self.stamp = None
+            self.restart(f'{sensor} stamps jumped {stamp - self.stamp:+.2f} s: track restarted')
         # the detector's (fit_line); a line made elsewhere gets them from the same model
         sigma = line.sigma if line.sigma is not None else row_sigmas(line, s.row_sigma, sensor in s.stereo_sensors)
         speed, yaw_rate = self.motion(received)

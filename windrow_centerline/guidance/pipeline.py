@@ -4,7 +4,7 @@ evaluation and the benchmark all run a cloud through this, and nothing else."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 import time
 from typing import MutableMapping, Sequence
 
@@ -14,6 +14,7 @@ from windrow_centerline.detection.detector import Detection
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.follower import Follower, FollowResult, GridRows
+from windrow_centerline.guidance.steering import Steering, SteeringCommand
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 
@@ -21,6 +22,10 @@ from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 class CloudResult:
     detection: Detection  # the cloud's centerline and ridge points
     follow: FollowResult  # the fused line, the windrow state and the guidance after it
+
+    @property
+    def steering(self) -> SteeringCommand | None:
+        return self.follow.steering
 
 
 class CloudPipeline:
@@ -31,11 +36,20 @@ class CloudPipeline:
         self.detector_settings = detector_settings  # the one owner: every cloud is detected with these
         self.follower = Follower(sensors, GridRows.of(detector_settings), guidance_settings)
         self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
+        self.steering = Steering(guidance_settings)
 
     def configure(self, detector_settings: DetectorSettings, guidance_settings: GuidanceSettings) -> None:
         """New settings from the next cloud on (see Follower.configure)."""
         self.detector_settings = detector_settings
         self.follower.configure(GridRows.of(detector_settings), guidance_settings)
+        self.steering.configure(guidance_settings)
+
+    def restart(self, reason: str) -> None:
+        """Everything of another time forgotten (the node's clock jumped back): the follower's
+        track, lines and odometry (received on the old clock), the steering's trail and limits."""
+        self.follower.restart(reason)
+        self.follower.odometry = None
+        self.steering.reset()
 
     def process(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
                 timings: MutableMapping[str, float] | None = None, with_ridge: bool = True,
@@ -58,9 +72,14 @@ class CloudPipeline:
 
     def follow(self, sensor: str, detection: Detection, stamp: float, received: float,
                timings: MutableMapping[str, float] | None = None) -> FollowResult:
-        """process's second step: the follower's update with the cloud's line."""
+        """process's second step: the follower's update with the cloud's line, and the steering
+        law's curvature after it (``FollowResult.steering``; the caller decides whether it is sent)."""
         started = time.perf_counter()
         follow = self.follower.on_line(sensor, detection.centerline, stamp, received)
+        speed, yaw_rate = self.follower.motion(received)
+        command = self.steering.on_frame(follow, self.follower.tracker, stamp, speed, yaw_rate,
+                                         self.follower.odometry_fresh(received))
+        follow = replace(follow, steering=command)
         if timings is not None:
             timings['guidance'] = (time.perf_counter() - started) * 1e3
         return follow

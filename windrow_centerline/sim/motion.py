@@ -3,6 +3,7 @@ from a time on, steered by a controller's commands (closed loop)."""
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 import math
 
@@ -72,45 +73,88 @@ def vehicle_pose(x: float, y: float, heading: float, roll: float, pitch: float, 
     return RigidTransform(rotation, np.array([x, y, z]))
 
 
+@dataclass(frozen=True)
+class SteeringActuator:
+    """How the tractor's steering answers a commanded curvature: a first-order lag of ``lag`` [s],
+    at most ``rate`` [1/m/s] of change, at most ``maximum`` [1/m] (a 5 m turning radius)."""
+
+    lag: float = 0.25
+    rate: float = 0.15  # about 25 deg/s of wheel angle on a 2.9 m wheelbase
+    maximum: float = 0.2
+
+    def answer(self, actual: float, commanded: float, dt: float) -> float:
+        """The curvature driven ``dt`` [s] after ``actual``, steering to ``commanded``."""
+        commanded = max(-self.maximum, min(self.maximum, commanded))
+        change = (commanded - actual) * (1.0 - math.exp(-dt / self.lag)) if self.lag > 0 else commanded - actual
+        step = self.rate * dt
+        return actual + max(-step, min(step, change))
+
+
+# The steered drive is integrated in steps of this [s] (the actuator's answer within 0.1 mm).
+STEP = 0.005
+
+
 class SteeredDrive:
-    """``base``'s drive until ``start`` [s], then steered: each steer() sets the curvature it
-    drives on (a controller's command, CCW positive), at ``base``'s speed, until the next. Times
-    asked for must not go back before the last steer()."""
+    """``base``'s drive until ``start`` [s], then steered: each steer() sets the curvature a
+    controller commands (CCW positive), which the tractor drives through ``actuator`` (lag, rate
+    limit) at ``base``'s speed, until the next. Times asked for must not go back before the last
+    steer()."""
 
-    def __init__(self, base: Drive, start: float, max_curvature: float = 0.2) -> None:
-        self.base, self.start, self.max_curvature = base, start, max_curvature
+    def __init__(self, base: Drive, start: float, actuator: SteeringActuator | None = None) -> None:
+        self.base, self.start = base, start
+        self.actuator = actuator if actuator is not None else SteeringActuator()
         self.windrow, self.speed, self.start_y, self.turn_start = base.windrow, base.speed, base.start_y, base.turn_start
-        self._segment: tuple[float, float, float, float, float] | None = None  # (t, x, y, heading, curvature)
+        self.commanded = 0.0
+        # the integrated states (t, x, y, heading, curvature driven), from ``start`` on
+        self._states: list[tuple[float, float, float, float, float]] = []
 
-    def _from_base(self, surface: Field) -> tuple[float, float, float, float, float]:
+    def _first(self, surface: Field) -> tuple[float, float, float, float, float]:
         pose = self.base.vehicle_to_world(self.start, surface)
         heading = math.atan2(-pose.rotation[0, 1], pose.rotation[1, 1])  # forward is (-sin h, cos h)
         return self.start, float(pose.translation[0]), float(pose.translation[1]), heading, 0.0
 
-    def _pose(self, t: float, surface: Field) -> tuple[float, float, float]:
-        t0, x, y, heading, curvature = self._segment or self._from_base(surface)
-        travelled = self.speed * (t - t0)
-        if abs(curvature) < 1e-9:
-            return x - math.sin(heading) * travelled, y + math.cos(heading) * travelled, heading
-        turned = heading + curvature * travelled
-        return (x + (math.cos(turned) - math.cos(heading)) / curvature,
-                y + (math.sin(turned) - math.sin(heading)) / curvature, turned)
+    def _advance(self, t: float, surface: Field) -> None:
+        """Integrate the steered tractor up to ``t`` with the command standing."""
+        if not self._states:
+            self._states.append(self._first(surface))
+        now, x, y, heading, curvature = self._states[-1]
+        while now < t - 1e-12:
+            dt = min(STEP, t - now)
+            driven = self.actuator.answer(curvature, self.commanded, dt)
+            turned = heading + 0.5 * (curvature + driven) * self.speed * dt
+            middle = 0.5 * (heading + turned)
+            x, y = x - math.sin(middle) * self.speed * dt, y + math.cos(middle) * self.speed * dt
+            now, heading, curvature = now + dt, turned, driven
+            self._states.append((now, x, y, heading, curvature))
+
+    def _state(self, t: float, surface: Field) -> tuple[float, float, float, float, float]:
+        self._advance(t, surface)
+        if t >= self._states[-1][0] - 1e-9:
+            return self._states[-1]
+        index = bisect.bisect_left(self._states, t, key=lambda state: state[0])  # an earlier time: the step at it
+        return self._states[min(index, len(self._states) - 1)]
 
     def steer(self, t: float, curvature: float, surface: Field) -> None:
-        """From ``t`` on (at least ``start``), drive on ``curvature`` [1/m] (limited to max_curvature)."""
+        """From ``t`` on (at least ``start``), the controller commands ``curvature`` [1/m]."""
         if t < self.start:
             return
-        x, y, heading = self._pose(t, surface)
-        self._segment = (t, x, y, heading, max(-self.max_curvature, min(self.max_curvature, curvature)))
+        self._advance(t, surface)
+        self.commanded = curvature
 
-    def yaw_rate(self, t: float) -> float:
+    def curvature(self, t: float, surface: Field) -> float:
+        """The curvature [1/m] the tractor drives on at ``t`` (its steering's answer)."""
+        return self._state(t, surface)[4] if t > self.start else 0.0
+
+    def yaw_rate(self, t: float, surface: Field | None = None) -> float:
         """The yaw rate [rad/s] at ``t`` (odometry's): the curvature driven times the speed."""
         if t < self.start:
             return self.base.turn_rate if self.base.turn_start < t < self.start else 0.0
-        return self.speed * (self._segment[4] if self._segment else 0.0)
+        if surface is None:
+            return self.speed * (self._states[-1][4] if self._states else 0.0)
+        return self.speed * self.curvature(t, surface)
 
     def vehicle_to_world(self, t: float, surface: Field) -> RigidTransform:
         if t <= self.start:
             return self.base.vehicle_to_world(t, surface)
-        x, y, heading = self._pose(t, surface)
+        _, x, y, heading, _ = self._state(t, surface)
         return vehicle_pose(x, y, heading, self.base.roll(t), self.base.pitch(t), surface)

@@ -14,6 +14,7 @@ from windrow_centerline.sim.motion import Drive, Oscillation, SteeredDrive
 DESCRIPTIONS = {
     'straight': 'a straight windrow, the tractor wandering +-10 cm and +-1.5 degrees about it',
     'curve': 'a gently curving windrow (2 m over 60 m, radius down to about 45 m)',
+    's_curves': 'S-curves: the windrow bends 3 m one way and back over every 60 m, radius down to 30 m',
     'offset': 'the tractor 0.5 m right of the windrow and turned 4 degrees to it',
     'end': 'the windrow ends halfway through the slice',
     'gaps': 'the windrow has gaps of 2-3 m',
@@ -28,6 +29,8 @@ DESCRIPTIONS = {
                      'headland and comes back between the second and the third'),
 }
 NAMES = tuple(DESCRIPTIONS)
+# The S-curves' smallest radius [m] and the length of one bend and back [m].
+S_CURVE_RADIUS, S_CURVE_LENGTH = 30.0, 60.0
 # The lumpy windrows' section variation (RMS share of width and height): a real windrow's, and a stress.
 IRREGULAR_SECTION = {'irregular': 0.10, 'irregular_stress': 0.25}
 
@@ -134,6 +137,10 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
     if name == 'curve':
         windrow = replace(windrow, bend=2.0, bend_length=60.0)
         drive['speed'] = 8 / 3.6
+    elif name == 's_curves':
+        # the course bends as bend * (1 - cos(2 pi Y / length)): its curvature peaks at bend (2 pi / length)^2
+        bend = S_CURVE_LENGTH**2 / (4 * math.pi**2 * S_CURVE_RADIUS)
+        windrow = replace(windrow, bend=bend, bend_length=S_CURVE_LENGTH)
     elif name == 'offset':
         drive['offset'] = Oscillation(0.5, 0.05, 8.0)
         drive['yaw'] = Oscillation(math.radians(4.0), math.radians(0.5), 7.0)

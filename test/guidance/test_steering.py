@@ -1,0 +1,94 @@
+"""The steering law (guidance/steering.py): the trail of rows carried by odometry, the law's
+curvature on a line, the limits, and no curvature while there is no guidance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from windrow_centerline.detection.centerline import Centerline
+from windrow_centerline.guidance.follower import LOST, SWITCHING, Follower, FollowResult, GridRows
+from windrow_centerline.guidance.fusion import fuse
+from windrow_centerline.guidance.steering import (
+    CurvatureLimits,
+    LineAhead,
+    Steering,
+    WindrowTrail,
+    vehicle_curvature,
+)
+from windrow_centerline.settings import DetectorSettings, GuidanceSettings
+
+
+def test_the_trail_keeps_rows_where_they_lie_as_the_tractor_drives_onto_them():
+    trail = WindrowTrail()
+    trail.advance(0.0, 0.0, 0.0)
+    forward = np.linspace(4.0, 10.0, 13)
+    trail.add(forward, np.full(forward.shape, 0.3), np.full(forward.shape, 0.01), 0.0)
+    assert trail.line_at(1.0) is None  # nothing seen within 2 m behind to 3 m beyond 1 m ahead yet
+    trail.advance(2.0, 2.5, 0.0)  # 5 m on, straight
+    line = trail.line_at(1.0)
+    assert line is not None and line.source == 'trail'
+    assert line.left == pytest.approx(0.3, abs=1e-9) and line.slope == pytest.approx(0.0, abs=1e-9)
+    trail.advance(2.1, 0.0, 1.0)  # turned 0.1 rad left on the spot: the line now runs to the right
+    turned = trail.line_at(1.0)
+    assert turned is not None and turned.slope == pytest.approx(-math.tan(0.1), abs=1e-6)
+
+
+def test_the_trail_fits_a_bend_by_its_curvature():
+    trail = WindrowTrail()
+    trail.advance(0.0, 0.0, 0.0)
+    forward = np.linspace(-2.0, 6.0, 33)
+    trail.add(forward, 0.5 * 0.02 * forward**2, np.full(forward.shape, 0.01), 0.0)
+    line = trail.line_at(1.0)
+    assert line is not None
+    assert line.curvature == pytest.approx(0.02, rel=1e-6) and line.slope == pytest.approx(0.02, rel=1e-6)
+
+
+@pytest.mark.parametrize('current', [0.0, 0.01])
+def test_on_the_line_the_law_drives_the_line_s_own_curvature(current):
+    at = 0.7  # the tractor turning at ``current`` is on a line of that curvature through it
+    line = LineAhead(at, 0.5 * current * at * at, current * at, current, 'trail')
+    assert vehicle_curvature(line, 2.0, current) == pytest.approx(current, abs=1e-6)  # a 1000 km radius
+
+
+def test_off_the_line_the_law_turns_towards_it():
+    left_of = LineAhead(0.7, 0.2, 0.0, 0.0, 'trail')  # the windrow 20 cm to the left
+    assert vehicle_curvature(left_of, 2.0, 0.0) == pytest.approx(0.2 / 4.0)
+    heading_away = LineAhead(0.7, 0.0, -0.05, 0.0, 'trail')  # the tractor turned left of it
+    assert vehicle_curvature(heading_away, 2.0, 0.0) < 0.0
+
+
+def test_the_limits_keep_the_maximum_and_the_rate():
+    limits = CurvatureLimits(maximum=0.2, rate=0.1)
+    assert limits.limited(0.5, 0.0) == 0.2  # the first command: only the maximum
+    limits.commanded(0.0, 0.0)
+    assert limits.limited(0.5, 0.5) == pytest.approx(0.05)  # 0.1 /m/s for 0.5 s
+    assert limits.limited(-0.5, 0.5) == pytest.approx(-0.05)
+    assert limits.limited(0.5, -1.0) == 0.0  # a stamp before the last: no change
+    limits.reset()
+    assert limits.limited(0.1, 9.0) == pytest.approx(0.1)
+
+
+def _line(lateral: float, rows: GridRows) -> Centerline:
+    forward = rows.centres
+    return Centerline(np.arange(forward.size), forward, np.full(forward.size, lateral), np.zeros(forward.size),
+                      np.full(forward.size, lateral), 'y', sigma=np.full(forward.size, 0.01))
+
+
+def test_no_curvature_while_lost_or_switching_and_the_trail_starts_anew():
+    settings = GuidanceSettings()
+    rows = GridRows.of(DetectorSettings())
+    follower = Follower(('lidar',), rows, settings)
+    steering = Steering(settings)
+    command = None
+    for k in range(20):
+        result = follower.on_line('lidar', _line(0.1, rows), 0.05 * k, 0.05 * k)
+        command = steering.on_frame(result, follower.tracker, 0.05 * k, 2.78, 0.0, odometry=False)
+    assert command is not None and command.source in ('trail', 'tracked')
+    assert steering.trail.points.size
+    for state in (LOST, SWITCHING):
+        none = FollowResult(fuse([]), (), state, None)
+        assert steering.on_frame(none, follower.tracker, 1.1, 2.78, 0.0, odometry=False) is None
+        assert not steering.trail.points.size
