@@ -47,7 +47,8 @@ OLDEST := .venv-oldest
 	touch $@
 
 test-kilted: $(KILTED)/.installed
-	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py test/ros/test_reference_node.py
+	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py test/ros/test_reference_node.py \
+	    test/ros/test_steering_node.py
 
 # no ROS there: the layers below ros/ and the tests that need nothing of ROS
 test-oldest: $(OLDEST)/.installed

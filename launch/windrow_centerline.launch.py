@@ -2,6 +2,7 @@
 
   ros2 launch windrow_centerline windrow_centerline.launch.py urdf_file:=/path/to/rig.urdf
       [params_file:=...] [robot_description:=<URDF text>] [robot_state_publisher:=true] [rviz:=true]
+      [cmd_vel:=/ackermann_steering_controller/reference]
 
 The Fast DDS profile for large clouds is set for the processes this file starts; the driver and
 any other process on the clouds' path need it too (README). The XML twin: windrow_centerline.launch.xml.
@@ -30,6 +31,8 @@ def generate_launch_description() -> LaunchDescription:
                               description='URDF text, used when urdf_file is empty'),
         DeclareLaunchArgument('robot_state_publisher', default_value='false',
                               description='also publish the rig of urdf_file (robot_state_publisher, /tf_static)'),
+        DeclareLaunchArgument('cmd_vel', default_value='/windrow_centerline/cmd_vel',
+                              description="where the steering command goes (the tractor controller's TwistStamped input)"),
         DeclareLaunchArgument('rviz', default_value='false', description='also start RViz2 with the shipped view'),
         SetEnvironmentVariable('FASTRTPS_DEFAULT_PROFILES_FILE',
                                PathJoinSubstitution([share, 'config', 'fastdds_large_clouds.xml'])),
@@ -38,7 +41,7 @@ def generate_launch_description() -> LaunchDescription:
         Node(package=PACKAGE, executable='windrow_centerline_node', name='windrow_centerline', output='screen',
              parameters=[params_file, {'urdf_file': urdf_file,
                                        'robot_description': LaunchConfiguration('robot_description')}],
-             on_exit=Shutdown()),
+             remappings=[('~/cmd_vel', LaunchConfiguration('cmd_vel'))], on_exit=Shutdown()),
         Node(package='robot_state_publisher', executable='robot_state_publisher', output='screen',
              parameters=[{'robot_description': Command(['cat ', urdf_file])}],
              condition=IfCondition(LaunchConfiguration('robot_state_publisher'))),

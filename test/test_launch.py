@@ -43,7 +43,7 @@ def test_the_xml_launch_file_starts_the_node_as_the_python_one_does():
         'windrow_centerline', 'windrow_centerline_node', 'windrow_centerline')
     assert node.get('exec') in entry_points() and node.get('on_exit') == 'shutdown'
     assert {p.get('name') for p in node.findall('param') if p.get('name')} <= set(params.SPECS)
-    assert {a.get('name') for a in root.findall('arg')} == {'params_file', 'urdf_file', 'robot_description'}
+    assert {a.get('name') for a in root.findall('arg')} == {'params_file', 'urdf_file', 'robot_description', 'cmd_vel'}
     assert {e.get('name') for e in root.findall('set_env')} == {'FASTRTPS_DEFAULT_PROFILES_FILE', 'OPENBLAS_NUM_THREADS'}
 
 

@@ -41,6 +41,11 @@ LATERAL_ERROR = '~/lateral_error'
 HEADING_ERROR = '~/heading_error'
 CURVATURE = '~/curvature'
 STATE = '~/state'
+# The steering command (geometry_msgs/TwistStamped), the engage service (std_srvs/SetBool) and the
+# steering's status (latched String: commanding / holding / disengaged, and why).
+CMD_VEL = '~/cmd_vel'
+ENGAGE = '~/engage'
+STEERING_STATE = '~/steering_state'
 SELECT = '~/select'  # input: std_msgs/String nearest / left / right, a switch of windrow
 AGREEMENT = '~/agreement'
 DIAGNOSTICS = '/diagnostics'

@@ -1,5 +1,5 @@
 """The command line as a ROS user types it: ros2 run, ros2 param set / describe, ros2 topic echo
---once and ros2 topic hz, against the node built with colcon. Run in the colcon workspace
+--once, ros2 topic hz and ros2 service call, against the node built with colcon. Run in the colcon workspace
 (make test-ros2; colcon test); skipped where the ros2 command is absent."""
 
 from __future__ import annotations
@@ -72,6 +72,15 @@ def test_ros2_topic_echo_once_of_the_state_says_lost(node):
     assert result.stdout.startswith('data: lost'), result
 
 
+def test_ros2_service_call_engages_and_disengages_the_steering(node):
+    engaged = ros2('service', 'call', f'{NODE}/engage', 'std_srvs/srv/SetBool', '{data: true}')
+    assert 'success=True' in engaged.stdout and 'engaged: commanding from the next detected cloud' in engaged.stdout, engaged
+    state = ros2('topic', 'echo', '--once', f'{NODE}/steering_state', timeout=30)
+    assert state.stdout.startswith('data: holding: '), state  # engaged, but no cloud yet to steer by
+    disengaged = ros2('service', 'call', f'{NODE}/engage', 'std_srvs/srv/SetBool', '{data: false}')
+    assert 'success=True' in disengaged.stdout and "message='disengaged'" in disengaged.stdout, disengaged
+
+
 def replay_command(bag: Path) -> list[str]:
     return ['ros2', 'run', 'windrow_centerline', 'windrow_centerline_replay', str(bag), '--rate', '1', '--no-progress']
 
@@ -112,6 +121,7 @@ def test_the_readme_gives_these_commands():
                     'ros2 topic echo --once /windrow_centerline/state',
                     'ros2 topic echo --once /windrow_centerline/lateral_error',
                     'ros2 topic hz /windrow_centerline/ouster/centerline',
+                    'ros2 service call /windrow_centerline/engage std_srvs/srv/SetBool "{data: true}"',
                     'ros2 launch windrow_centerline windrow_centerline.launch.py urdf_file:='):
         assert command in readme, command
 

@@ -208,3 +208,12 @@ def serialized_pose_stamped(sec: int, nanosec: int, frame_id: str, position: tup
     stamped = struct.pack('<iII', sec, nanosec, len(name)) + name  # std_msgs/Header
     padding = bytes(_aligned(len(stamped), 8) - len(stamped))
     return _LITTLE_ENDIAN_CDR + stamped + padding + struct.pack('<7d', *position, *quaternion)
+
+
+def serialized_twist_stamped(sec: int, nanosec: int, frame_id: str, linear: tuple[float, float, float],
+                             angular: tuple[float, float, float]) -> bytes:
+    """A CDR-serialized geometry_msgs/TwistStamped."""
+    name = frame_id.encode('utf-8') + b'\x00'
+    stamped = struct.pack('<iII', sec, nanosec, len(name)) + name  # std_msgs/Header
+    padding = bytes(_aligned(len(stamped), 8) - len(stamped))
+    return _LITTLE_ENDIAN_CDR + stamped + padding + struct.pack('<6d', *linear, *angular)

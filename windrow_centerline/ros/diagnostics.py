@@ -11,7 +11,9 @@ import numpy as np
 
 from windrow_centerline.detection.mount_correction import MountCheck, mount_problems
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance.contract import HOLDING, SteeringContract
 from windrow_centerline.guidance.follower import DETECTED, NO_GUIDANCE, Follower, FollowResult
+from windrow_centerline.guidance.steering import Steering
 from windrow_centerline.ros.monitor import SensorMonitor
 from windrow_centerline.ros.node_parameters import NodeSettings
 from windrow_centerline.ros.rclpy_messages import diagnostic_status
@@ -51,6 +53,22 @@ def guidance_status(prefix: str, state: str, follower: Follower, last: FollowRes
                       curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
     level = 0 if state == DETECTED else 1
     return diagnostic_status(f'{prefix}: guidance', 'guidance', level, f'{state}: {windrow.reason}', values)
+
+
+def steering_status(prefix: str, contract: SteeringContract, steering: Steering, rig: Rig,
+                    settings: NodeSettings) -> DiagnosticStatus:
+    """Whether the steering command goes out and why not (the contract's row); WARN while engaged
+    and holding, as a controller then sees no commands."""
+    g = settings.guidance
+    values = {'status': contract.status, 'reason': contract.reason, 'engaged': str(contract.engaged).lower(),
+              'law': g.steering_law, 'commands': str(contract.commands), 'held_back': str(contract.refused),
+              'rig_changes_refused': str(rig.refused),
+              'limits': f'|curvature| <= {g.max_curvature:g} 1/m, {g.max_curvature_rate:g} 1/m/s, '
+                        f'speed [{g.min_steering_speed:g}, {g.max_steering_speed:g}] m/s'}
+    if contract.last_stamp is not None:
+        values.update(last_command_stamp=f'{contract.last_stamp:.3f}', last_curvature_per_m=f'{steering.limits.last:.5f}')
+    level = 1 if contract.engaged and contract.status == HOLDING else 0
+    return diagnostic_status(f'{prefix}: steering', 'steering', level, f'{contract.status}: {contract.reason}', values)
 
 
 def mount_status(prefix: str, check: MountCheck, sensor_names: list[str], settings: NodeSettings) -> DiagnosticStatus:

@@ -3,7 +3,10 @@ through the one per-cloud pipeline and its result published.
 
 Its parts: parameters (node_parameters.py: declared from the table, validated as a whole, applied
 as one frozen NodeSettings), the rig (rig.py: one way to a sensor's extrinsics), the outputs
-(outputs.py: every publisher, one call per cloud) and the diagnostics (diagnostics.py).
+(outputs.py: every publisher, one call per cloud) and the diagnostics (diagnostics.py). The
+steering command goes out only as the contract (guidance/contract.py) lets it: engaged through
+``~/engage``, and never from stale, uncertain or switching guidance. Every time the node checks
+(staleness, odometry, the clock jumping back) is its ROS clock's, so sim time works.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
+from std_srvs.srv import SetBool
 
 from windrow_centerline import params, topics
 from windrow_centerline.detection.detector import detect
@@ -28,6 +32,7 @@ from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance.contract import RigStatus, SteeringContract
 from windrow_centerline.guidance.follower import FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cdr import parse_pointcloud2
@@ -65,6 +70,8 @@ class WindrowCenterlineNode(Node):
         self.rig = Rig(self, self.target_frame, values['urdf_file'], values['robot_description'],
                        values['robot_description_timeout'])
         self.pipeline = CloudPipeline(self.sensor_names, settings.detector, settings.guidance)
+        self.contract = SteeringContract(settings.guidance)
+        self.rig.locked = lambda: self.contract.engaged
         self.mount_check = MountCheck(settings.detector.stereo_sensors, settings.mount_check_period,
                                       settings.mount_check_pairs)
         reference = self.parameters.input_topic != ''
@@ -81,6 +88,8 @@ class WindrowCenterlineNode(Node):
         if not reference and unused:
             self.get_logger().info(f"{', '.join(unused)}: used only in the reference node's mode (input_topic set)")
         self.outputs.publish_state(self.pipeline.follower.windrow.state)
+        self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
+        self.create_service(SetBool, topics.ENGAGE, self.on_engage)
         self.odometry_topic: str = values['odometry_topic']
         if self.odometry_topic:
             self.create_subscription(Odometry, self.odometry_topic, self.on_odometry, 10)
@@ -98,6 +107,37 @@ class WindrowCenterlineNode(Node):
     @property
     def settings(self) -> NodeSettings:
         return self.parameters.settings
+
+    def now(self) -> float:
+        """The node's clock [s] (sim time under use_sim_time): the one every time check reads."""
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def watch_clock(self) -> None:
+        """A clock stepped back (a bag looping, a sim reset): the tracker reset and disengaged."""
+        jumped = self.contract.on_clock(self.now())
+        if jumped is not None:
+            self.pipeline.restart(jumped)
+            self.get_logger().warning(jumped)
+            self._publish_status()
+
+    def _publish_status(self) -> None:
+        self.outputs.publish_state(self.pipeline.follower.windrow.state)
+        self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
+
+    def on_engage(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        """~/engage: true engages the steering command (refused on the packaged rig), false disengages."""
+        was = self.contract.engaged
+        response.success, response.message = self.contract.engage(
+            request.data, RigStatus(self.rig.tree is not None, self.rig.fallback))
+        if self.contract.engaged and not was:
+            self.pipeline.steering.reset()  # its limits start from straight ahead, its trail anew
+        said = f'{topics.ENGAGE} {request.data}: {response.message}'
+        if response.success:  # rclpy refuses two severities from one call site
+            self.get_logger().info(said)
+        else:
+            self.get_logger().warning(said)
+        self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
+        return response
 
     def _subscribe_clouds(self, values: dict[str, Any]) -> None:
         qos = QoSProfile(
@@ -145,6 +185,7 @@ class WindrowCenterlineNode(Node):
     def apply_settings(self, settings: NodeSettings, changes: list[Parameter]) -> None:
         """A validated set of parameters, from the next cloud on."""
         self.pipeline.configure(settings.detector, settings.guidance)
+        self.contract.configure(settings.guidance)
         self.outputs.settings = settings
         self.mount_check.configure(settings.detector.stereo_sensors, settings.mount_check_period,
                                    settings.mount_check_pairs)
@@ -162,7 +203,7 @@ class WindrowCenterlineNode(Node):
             self.get_logger().warning(self.pipeline.follower.stats.selection)
 
     def on_odometry(self, message: Odometry) -> None:
-        self.pipeline.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, time.monotonic())
+        self.pipeline.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, self.now())
 
     # ----- clouds ------------------------------------------------------------------------
 
@@ -172,6 +213,7 @@ class WindrowCenterlineNode(Node):
         started = time.perf_counter()
         called_ns = time.time_ns()  # the clock of the message info's timestamps
         self.parameters.apply_pending()
+        self.watch_clock()
         monitor = self.monitors[sensor]
         monitor.on_arrival(time.monotonic(), info, called_ns)
         settings = self.pipeline.detector_settings.for_sensor(sensor)  # one frozen snapshot for the whole cloud
@@ -184,7 +226,7 @@ class WindrowCenterlineNode(Node):
             alpha = alpha_view(cloud.layout, cloud.data) if settings.cloud_filter is not None else None
             stages['decode'] = (time.perf_counter() - started) * 1e3
             with_ridge = self.outputs.wants_ridge(sensor)
-            received = time.monotonic()
+            received = self.now()
             detection = self.pipeline.detect(sensor, points, transform, cloud.stamp, received, timings=stages,
                                              with_ridge=with_ridge, alpha=alpha)
             monitor.ground = self._ground_note(settings)
@@ -204,6 +246,7 @@ class WindrowCenterlineNode(Node):
             return
         lap = time.perf_counter()
         self.last_result = follow
+        self._steer(follow, stamp, received)
         self.outputs.publish_guidance(follow, self.pipeline.follower.tracked_centerline, stamp)
         stages['publish_guidance'] = (time.perf_counter() - lap) * 1e3
         centerline = detection.centerline
@@ -217,6 +260,16 @@ class WindrowCenterlineNode(Node):
         shadowed = 0 if centerline.shadowed is None else int(np.count_nonzero(centerline.shadowed))
         monitor.on_processed((time.perf_counter() - started) * 1e3, detection.points_in_grid, len(centerline),
                              stages, shadowed, row_sigma, detection.filtered)
+
+    def _steer(self, follow: FollowResult, stamp: Time, received: float) -> None:
+        """The cloud's steering command, sent if the contract lets it through; the steering's status."""
+        follower = self.pipeline.follower
+        command = self.contract.decide(follow.steering, follow.state, follower.stamp or 0.0,
+                                       bool(self.odometry_topic), follower.odometry_fresh(received))
+        if command is not None:
+            self.outputs.publish_command(command, stamp)
+            self.pipeline.steering.commanded(command)
+        self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
 
     def _ground_note(self, settings: DetectorSettings) -> str:
         """The ground model the cloud was detected with, and whether a LiDAR lent it."""
@@ -234,18 +287,23 @@ class WindrowCenterlineNode(Node):
     def publish_diagnostics(self) -> None:
         self.parameters.apply_pending()
         self.rig.check_file()
-        now = time.monotonic()
+        self.watch_clock()
+        now = self.now()
         state = self.pipeline.follower.check_inputs(now)
-        self.outputs.publish_state(state)
-        prefix = self.status_prefix
+        follower = self.pipeline.follower
+        if not follower.fresh_sensors(now):
+            self.contract.hold('every sensor stale: ' + '; '.join(f'{k}: {v}' for k, v in follower.stats.stale.items()))
+        self._publish_status()
+        prefix, wall = self.status_prefix, time.monotonic()  # the monitors' rates and the CPU share: wall time
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [
             diagnostics.extrinsics_status(prefix, self.rig),
             diagnostics.guidance_status(prefix, state, self.pipeline.follower, self.last_result, self.settings,
                                         self.odometry_topic, now),
-            self.process_clock.status(prefix, now, sum(m.processing_total_ms for m in self.monitors.values()) * 1e-3),
+            diagnostics.steering_status(prefix, self.contract, self.pipeline.steering, self.rig, self.settings),
+            self.process_clock.status(prefix, wall, sum(m.processing_total_ms for m in self.monitors.values()) * 1e-3),
             diagnostics.mount_status(prefix, self.mount_check, self.sensor_names, self.settings),
-            *(diagnostics.sensor_status(prefix, sensor, monitor, now) for sensor, monitor in self.monitors.items()),
+            *(diagnostics.sensor_status(prefix, sensor, monitor, wall) for sensor, monitor in self.monitors.items()),
         ]
         self.outputs.diagnostics.publish(array)

@@ -4,6 +4,7 @@ Only what someone subscribes to is built; the small messages and the Paths are b
 
 Per sensor: its centerline Path, the rows' sigma, its ridge points. Of the guidance: the fused
 and tracked Paths, the look-ahead pose and errors (not while lost), the state (latched). The
+steering command (only what the contract lets through) and the steering's status (latched). The
 paper's agreement score between the first two sensors. In the reference node's mode (input_topic
 set) also its PoseArray, ridge points and markers, on its topic parameters.
 """
@@ -15,7 +16,7 @@ from typing import Any, Callable
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseArray, PoseStamped
+from geometry_msgs.msg import PoseArray, PoseStamped, TwistStamped
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.node import Node
@@ -29,7 +30,8 @@ from windrow_centerline.detection.agreement import paper_score
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.detector import Detection
 from windrow_centerline.guidance.follower import FollowResult
-from windrow_centerline.io.cdr import serialized_float64, serialized_float64_array
+from windrow_centerline.guidance.steering import SteeringCommand
+from windrow_centerline.io.cdr import serialized_float64, serialized_float64_array, serialized_twist_stamped
 from windrow_centerline.io.message_builders import REFERENCE_MARKER_NAMESPACES
 from windrow_centerline.ros import compat
 from windrow_centerline.ros import rclpy_messages as messages
@@ -94,6 +96,10 @@ class Outputs:
                              reliability=QoSReliabilityPolicy.RELIABLE)
         self.state = self._publisher(String, topics.STATE, latched)
         self.published_state = ''
+        # always built: a controller's command must not wait for discovery to see a subscriber
+        self.command = self._publisher(TwistStamped, topics.CMD_VEL, 10)
+        self.steering_state = self._publisher(String, topics.STEERING_STATE, latched)
+        self.published_steering_state = ''
         self.agreement = self._publisher(Float64, topics.AGREEMENT, 10)
         self.diagnostics = self._publisher(DiagnosticArray, topics.DIAGNOSTICS, 10)
 
@@ -189,6 +195,20 @@ class Outputs:
         score = paper_score(first.latest, second.latest)
         if score is not None:
             self.agreement.publish(Float64(data=score))
+
+    def publish_command(self, command: SteeringCommand, stamp: Time) -> None:
+        """The steering command, stamped with its cloud's stamp in the target frame: linear.x the
+        forward speed, angular.z the speed times the curvature (a bicycle's yaw rate)."""
+        self.command.publish(serialized_twist_stamped(stamp.sec, stamp.nanosec, self.target_frame,
+                                                      (command.speed, 0.0, 0.0),
+                                                      (0.0, 0.0, command.speed * command.curvature)))
+
+    def publish_steering_state(self, status: str, reason: str) -> None:
+        """The steering's status and why ('holding: windrow uncertain'), when it changed (latched)."""
+        text = f'{status}: {reason}'
+        if text != self.published_steering_state:
+            self.steering_state.publish(String(data=text))
+            self.published_steering_state = text
 
     def publish_state(self, state: str) -> None:
         """The windrow state, when it changed (latched: late subscribers get the last)."""

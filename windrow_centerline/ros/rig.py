@@ -2,12 +2,15 @@
 
 In order: ``urdf_file`` (watched: a changed file is reloaded, a missing or broken one keeps the
 last good), else the ``robot_description`` parameter, else the ``/robot_description`` topic, and
-the packaged rig when none came within ``robot_description_timeout``.
+the packaged rig when none came within ``robot_description_timeout``. While ``locked`` (the
+steering engaged) the rig does not change: a new /robot_description or a changed urdf_file is
+refused and reported, and a changed file is loaded once unlocked.
 """
 
 from __future__ import annotations
 
 import os
+from typing import Callable
 
 from rclpy.node import Node
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
@@ -53,6 +56,10 @@ class Rig:
         self.note = ''  # what the extrinsics diagnostics warn of
         self.problem = ''  # what is wrong with urdf_file now (the last good extrinsics still hold)
         self.reloads = 0
+        self.fallback = False  # the packaged rig, no other came
+        self.locked: Callable[[], bool] = lambda: False  # the node's: whether the rig may change now
+        self.refused = 0  # rigs refused while locked
+        self.description = ''  # the /robot_description text in use
         self.extrinsics: dict[str, RigidTransform | UrdfError] = {}
         try:
             if urdf_file:
@@ -108,7 +115,12 @@ class Rig:
             self.note = f'{err}; ' + ('still using the extrinsics before' if self.tree else 'still waiting')
             self.node.get_logger().error(self.note)
             return
+        if message.data == self.description:
+            return  # the same rig again (robot_state_publisher restarted): nothing changes
+        if self._refused_while_locked(f'a new {topics.ROBOT_DESCRIPTION}'):
+            return
         self.timer.cancel()
+        self.fallback, self.problem, self.description = False, '', message.data
         self._use(tree)
         self.node.get_logger().info(f'rig from {topics.ROBOT_DESCRIPTION}: {len(tree.frames())} frames')
 
@@ -117,6 +129,7 @@ class Rig:
         if self.tree is None:
             self._use(load_urdf(config_file(DEFAULT_URDF)), f'no {topics.ROBOT_DESCRIPTION} came: '
                       + PACKAGED_RIG_WARNING)
+            self.fallback = True
             self.node.get_logger().warning(self.note)
 
     def check_file(self) -> None:
@@ -132,6 +145,8 @@ class Rig:
             if self.problem.startswith(missing):
                 self.problem = ''
             return
+        if self._refused_while_locked(f'urdf_file {self.urdf_file} changed', count=self.problem == ''):
+            return  # the stamp is kept: the file is loaded once the steering is disengaged
         self.stamp = stamp
         try:
             tree = checked_rig(load_urdf(self.urdf_file), self.target_frame)
@@ -142,3 +157,13 @@ class Rig:
         self._use(tree)
         self.problem = ''
         self.node.get_logger().info(f'urdf_file {self.urdf_file} changed: extrinsics reloaded')
+
+    def _refused_while_locked(self, what: str, count: bool = True) -> bool:
+        """Whether ``what`` is refused because the rig is locked (the steering engaged); reported."""
+        if not self.locked():
+            return False
+        self.problem = f'{what} while the steering is engaged: refused (disengage to change the rig)'
+        if count:
+            self.refused += 1
+            self.node.get_logger().error(self.problem)
+        return True
