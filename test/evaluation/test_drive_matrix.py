@@ -3,6 +3,7 @@ closed loop (all of them: `make drives`)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 import math
 
 import pytest
@@ -24,9 +25,11 @@ from windrow_centerline.guidance.follower import DETECTED, LOST
 CASE = CASE_BY_NAME
 
 
-def frames_on(errors: list[float], state: str = DETECTED) -> list[DriveFrame]:
-    """Frames whose guidance lies ``error`` off a windrow straight ahead (windrow 0 at 0 m)."""
-    return [DriveFrame('ouster', 0.05 * k, state, error, 0.0, (0.0,), True, 0.14 * k) for k, error in enumerate(errors)]
+def frames_on(errors: list[float], state: str = DETECTED, cross_track: float = 0.005) -> list[DriveFrame]:
+    """Frames whose guidance lies ``error`` off a windrow straight ahead (windrow 0 at 0 m), the
+    tractor ``cross_track`` off it, steered after each."""
+    return [DriveFrame('ouster', 0.05 * k, state, error, 0.0, (0.0,), True, 0.14 * k, cross_track, cross_track,
+                       state == DETECTED) for k, error in enumerate(errors)]
 
 
 def scored(case_name: str, frames: list[DriveFrame]) -> CellResult:
@@ -36,9 +39,9 @@ def scored(case_name: str, frames: list[DriveFrame]) -> CellResult:
 
 
 def test_a_cell_fails_on_each_missed_target_with_its_figure():
-    assert scored('straight', frames_on([0.01, -0.01] * 10)).passed
-    off = scored('straight', frames_on([0.03, -0.03] * 10))
-    assert off.failed == ['settled look-ahead RMSE 3.00 cm > 1.5 cm (20 frames)']
+    assert scored('straight', frames_on([0.01, -0.01] * 25)).passed  # 2.5 s: the tractor settled for 2 s
+    off = scored('straight', frames_on([0.03, -0.03] * 25))
+    assert off.failed == ['settled look-ahead RMSE 3.00 cm > 1.5 cm (50 frames)']
     lost_with_guidance = scored('straight', frames_on([0.0] * 10) + frames_on([0.0] * 2, LOST))
     assert any('while lost or switching' in why for why in lost_with_guidance.failed)
     empty = scored('100 m of empty field', [DriveFrame('ouster', 0.0, DETECTED, 0.4, 0.0, (math.nan,), False, 0.0)])
@@ -48,6 +51,19 @@ def test_a_cell_fails_on_each_missed_target_with_its_figure():
     assert any(why.startswith('lost inf m after the windrow left the grid') for why in never_lost.failed)
     no_switch = scored('select left mid-row', frames_on([0.0] * 5))
     assert any(why.startswith('switch confirmed after nan s') for why in no_switch.failed)
+
+
+def test_a_cell_is_held_to_where_the_tractor_goes():
+    assert scored('straight', frames_on([0.0] * 50, cross_track=0.01)).tractor_rmse_m == pytest.approx(0.01)
+    off = scored('straight', frames_on([0.0] * 50, cross_track=0.02))  # the guidance on it, the tractor 2 cm off
+    assert off.failed == ['tractor cross-track RMSE 2.00 cm / max 2.00 cm > 1.5 / 5 cm']
+    never_settled = scored('0.5 m off', frames_on([0.0] * 50, cross_track=0.3))
+    assert 'settled after inf s > 5 s' in never_settled.failed
+    commanding_while_lost = frames_on([0.0] * 50) + [replace(f, commanded=True, guidance=math.nan)
+                                                     for f in frames_on([0.0] * 3, LOST)]
+    lost = scored('straight', commanding_while_lost)
+    assert lost.commands_while_lost_or_switching == 3
+    assert '3 steering commands while lost or switching' in lost.failed
 
 
 def test_every_rig_drives_every_case_it_applies_to():

@@ -1,7 +1,8 @@
 """windrow_centerline_drives: the drive matrix, every feature with every rig in closed loop.
 
-Each cell is a simulated drive steered by the pipeline's guidance, the sensors at their recorded
-rates (Ouster 18.3 Hz, ZED 23.5 Hz, each with its own stamps), held to the guidance targets
+Each cell is a simulated drive steered by the pipeline's steering command through a lagging,
+rate-limited steering actuator, the sensors at their recorded rates (Ouster 18.3 Hz, ZED 23.5 Hz,
+each with its own stamps), held to the guidance targets and to the tractor's cross-track
 (docs/guidance.md, "The drive matrix"). ``--replay DIR``: the matrix's scenarios also written as
 slices and replayed through the running node (open loop), each rig's node, every cloud answered.
 Exit status 1 when a cell or a replay fails.
@@ -36,16 +37,20 @@ def _cm(value: float) -> str:
 
 def table(results: list[CellResult]) -> str:
     """The matrix as a markdown table: one row per case and rig, its figures and verdict."""
-    lines = ['| case | rig | settled look-ahead RMSE cm (frames) | switch s | lost after m | mount check | verdict |',
-             '|---|---|---|---|---|---|---|']
+    lines = ['| case | rig | settled look-ahead RMSE cm (frames) | tractor RMSE / p95 / max cm | from the hay cm | settle s '
+             '| commands | switch s | lost after m | mount check | verdict |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in results:
         verdict = 'pass' if r.passed else 'FAIL: ' + '; '.join(r.failed)
         if r.passed and CASE_BY_NAME[r.case].no_target:
             verdict = 'pass (RMSE reported, no target)'
         switch = f'{r.switch_s:.2f}' if math.isfinite(r.switch_s) else '-'
         lost = f'{r.lost_after_m:.2f}' if math.isfinite(r.lost_after_m) else '-'
-        lines.append(f'| {r.case} | {r.rig} | {_cm(r.settled_rmse_m)} ({r.settled_frames}) | {switch} | {lost} | '
-                     f'{r.mount_warning or "-"} | {verdict} |')
+        tractor = ' / '.join(_cm(v) for v in (r.tractor_rmse_m, r.tractor_p95_m, r.tractor_max_m))
+        settle = f'{r.settle_s:.1f}' if math.isfinite(r.settle_s) else '-'
+        lines.append(f'| {r.case} | {r.rig} | {_cm(r.settled_rmse_m)} ({r.settled_frames}) | {tractor} | '
+                     f'{_cm(r.tractor_hay_rmse_m)} | {settle} | '
+                     f'{r.commands} | {switch} | {lost} | {r.mount_warning or "-"} | {verdict} |')
     shown = dict.fromkeys(r.case for r in results if CASE_BY_NAME[r.case].no_target)
     lines += [f'\n{case}: no target, {CASE_BY_NAME[case].no_target}.' for case in shown]
     return '\n'.join(lines)

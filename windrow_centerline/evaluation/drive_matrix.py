@@ -1,9 +1,14 @@
 """The drive matrix: every feature with every rig, in closed loop. Each cell is a simulated drive
-whose tractor is steered by the pipeline's guidance (pure pursuit on its look-ahead target), the
-sensors at their recorded rates with their own stamps, and is held to the guidance targets.
+whose tractor is steered by the pipeline's steering command (guidance/steering.py) through its
+steering actuator (a 0.25 s lag, a rate limit), the sensors at their recorded rates with their own
+stamps, and is held to the guidance targets and to where the tractor goes.
 
 A cell's checks:
 - ``settled``: the look-ahead RMSE on the windrow, once the tractor is on it, at most 1.5 cm;
+- ``tractor``: the tractor's base_link cross-track from the windrow's course, once settled, at most
+  the case's ``tractor_rmse`` (RMSE) and TRACTOR_MAX (max);
+- ``settle``: settled within the case's ``settle_within`` [s] (of a switch asked for, or of the first
+  command on the windrow);
 - ``no guidance while lost or switching``, always;
 - ``switch``: a switch asked for is confirmed within 1 s of stamps;
 - ``lost``: lost within lost_distance of the windrow's end (the last hay leaving the grid);
@@ -21,12 +26,18 @@ import numpy as np
 
 from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection, mount_problems
 from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET, windrow_in_grid
+from windrow_centerline.evaluation.steering_truth import (
+    S_CURVE_SETTLE_AFTER,
+    TractorFigures,
+    cross_track,
+    tractor_figures,
+)
 from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.params import SPECS
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
-from windrow_centerline.sim.motion import Drive, SteeredDrive
+from windrow_centerline.sim.motion import Drive, SteeredDrive, SteeringActuator
 from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
@@ -46,6 +57,8 @@ SETTLE_LATERAL, SETTLE_HEADING = 0.3, 0.03
 # The mount check compares the clouds' grounds this often [s] in the drives (the node: once a second,
 # over mount_check_pairs), so a drive of seconds has pairs enough.
 MOUNT_CHECK_PERIOD = 0.25
+# The tractor's cross-track targets once settled [m]: RMSE on straight windrows, on curves, and the max.
+TRACTOR_STRAIGHT_RMSE, TRACTOR_CURVE_RMSE, TRACTOR_MAX = 0.015, 0.02, 0.05
 
 
 @dataclass(frozen=True)
@@ -71,12 +84,27 @@ class Case:
     speed_kmh: float | None = None
     rigs: tuple[str, ...] = tuple(RIGS)
     no_target: str = ''  # why the settled RMSE is reported, not held to the target
+    tractor_rmse: float = TRACTOR_STRAIGHT_RMSE  # with the 'tractor' check [m]
+    settle_within: float = math.inf  # with the 'settle' check [s]
+    settle_after: float = 0.0  # [s] of the drive before the tractor's figures count
+    lag: float = 0.25  # [s] the steering actuator's lag
 
 
 CASES: tuple[Case, ...] = (
-    *(Case(name, name, 6.0, ('settled',)) for name in ('straight', 'curve', 'yawed', 'slope')),
+    Case('straight', 'straight', 6.0, ('settled', 'tractor')),
+    *(Case(name, name, 6.0, ('settled', 'tractor'), tractor_rmse=TRACTOR_CURVE_RMSE) for name in ('curve', 'slope')),
+    Case('yawed', 'yawed', 6.0, ('settled',)),
     Case('irregular', 'irregular', 6.0, (), no_target='the centre meanders 6 cm over 2 m, and the tracked line, '
          'smooth over 1 m rows 4-10 m ahead, does not follow it'),
+    # S-curves to a 30 m radius at 10 km/h, with odometry as a tractor steering itself has it, and without
+    Case('S-curves', 's_curves', 25.0, ('settled', 'tractor'), odometry=True, tractor_rmse=TRACTOR_CURVE_RMSE,
+         settle_after=S_CURVE_SETTLE_AFTER),
+    Case('S-curves without odometry', 's_curves', 25.0, ('tractor',), tractor_rmse=TRACTOR_CURVE_RMSE,
+         settle_after=S_CURVE_SETTLE_AFTER),
+    # at 5 km/h 30 s (42 m, most of a bend and back), at 15 km/h the same 70 m as at 10 km/h
+    *(Case(f'S-curves {kmh} km/h', 's_curves', seconds, ('tractor',), odometry=True, speed_kmh=float(kmh),
+           tractor_rmse=TRACTOR_CURVE_RMSE, settle_after=S_CURVE_SETTLE_AFTER) for kmh, seconds in ((5, 30.0), (15, 50 / 3))),
+    Case('0.5 m off', 'offset', 10.0, ('settle', 'tractor'), odometry=True, settle_within=5.0),
     Case('headland', 'headland', 8.0, ('settled', 'lost'), odometry=True),
     # from the first windrow's last metres (lost at about 4.5 s), through the headland turn (9-14 s),
     # to 13 s past it: the controller takes 10 s to steer the tractor, across the next windrow as
@@ -86,12 +114,13 @@ CASES: tuple[Case, ...] = (
     Case('next_windrow right', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=3.0, windrow=2, seed=0,
          follow='right', steer_from=None),
     # the windrows run 40 m: long enough to close in on the neighbour (4.4 m left) and settle on it
-    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled'), field_seconds=60.0, windrow=1, seed=0,
-         selects=((1.0, 'right'), (1.5, 'left'))),
-    Case('sensor stops and comes back', 'straight', 8.0, ('settled',), outage=(2.5, 4.5)),
+    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled', 'settle', 'tractor'), field_seconds=60.0,
+         windrow=1, seed=0, selects=((1.0, 'right'), (1.5, 'left')), settle_within=8.0),
+    Case('sensor stops and comes back', 'straight', 8.0, ('settled', 'tractor'), outage=(2.5, 4.5)),
     Case('ZED mounted 2 deg off', 'straight', 6.0, ('mount', 'settled'),
          zed_mount_off=MountCorrection(0.0, math.radians(2.0), 0.0, 0.0, 0.0), rigs=('both',)),
-    Case('raw ZED, filtered', 'curve', 6.0, ('settled',), raw_zed=True, rigs=('both', 'zed')),
+    Case('raw ZED, filtered', 'curve', 6.0, ('settled', 'tractor'), raw_zed=True, rigs=('both', 'zed'),
+         tractor_rmse=TRACTOR_CURVE_RMSE),
     Case('100 m of empty field', 'empty', 100.0 / (15 / 3.6), ('empty',), speed_kmh=15.0),
 )
 CASE_BY_NAME = {case.name: case for case in CASES}
@@ -108,6 +137,9 @@ class DriveFrame:
     truths: tuple[float, ...]  # each windrow's true lateral at the look-ahead [m]; NaN: not there
     in_view: bool  # the followed windrow (``Case.windrow``) crosses the grid
     odometer: float  # [m] driven
+    cross_track: float = math.nan  # the followed windrow's course across from the tractor's base_link [m]; NaN: no hay
+    hay_cross_track: float = math.nan  # the hay's centre there (the course and the hay's meander) [m]
+    commanded: bool = False  # a steering command was sent after this frame
 
     @property
     def on(self) -> int | None:
@@ -130,6 +162,14 @@ class CellResult:
     lost_after_m: float = math.nan  # from the windrow's last hay leaving the grid to lost
     guidance_frames: int = 0
     mount_warning: str = ''
+    tractor_rmse_m: float = math.nan  # the tractor's cross-track once settled
+    tractor_p95_m: float = math.nan
+    tractor_max_m: float = math.nan
+    tractor_hay_rmse_m: float = math.nan  # the same samples from the hay's centre (reported, not held to a target)
+    settle_s: float = math.nan  # from the switch asked for, or the first command on the windrow, to settled
+    switch_asked_s: float = math.nan  # [s] when the switch was asked for
+    commands: int = 0
+    commands_while_lost_or_switching: int = 0
     selections: list[str] = field(default_factory=list)
     failed: list[str] = field(default_factory=list)  # the checks missed, each with its figure
 
@@ -162,7 +202,7 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
     steer_from = case.steer_from
     if steer_from is None:
         steer_from = base.turn_start + abs(base.turn_angle / base.turn_rate) if base.turn_rate else 0.0
-    steered = SteeredDrive(base, min(steer_from, case.seconds))
+    steered = SteeredDrive(base, min(steer_from, case.seconds), SteeringActuator(lag=case.lag))
     scenario = replace(scenario, drive=steered)
     sensors = RIGS[rig]
     models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=512), 'zed': ZedModel(raw=case.raw_zed)}
@@ -194,7 +234,7 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
                 switch_asked = scheduled.time
         frame = renderer.render(scheduled.sensor, scheduled.time, rng)
         if case.odometry:
-            pipeline.follower.on_odometry(steered.speed, steered.yaw_rate(frame.time), frame.time)
+            pipeline.follower.on_odometry(steered.speed, steered.yaw_rate(frame.time, scenario.surface), frame.time)
         points = xyz_view(frame.layout, frame.data)
         mount = given_mount[frame.sensor]
         processed = pipeline.process(frame.sensor, points, mount, frame.time, frame.time, with_ridge=False,
@@ -202,19 +242,23 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
         follow = processed.follow
         mount_check.on_cloud(frame.sensor, frame.time, points, mount, processed.detection.centerline,
                              detector.for_sensor(frame.sensor))
-        guidance = follow.guidance
-        curvature = _controller_curvature(base, frame.time, guidance.curvature if guidance else None) \
-            if driver_turns else (guidance.curvature if guidance is not None else 0.0)
+        guidance, command = follow.guidance, processed.steering
+        if command is not None:  # the controller engaged: every command is sent
+            pipeline.steering.commanded(command)
+        commanded = command.curvature if command is not None else None
+        curvature = _controller_curvature(base, frame.time, commanded) if driver_turns else (commanded or 0.0)
         steered.steer(frame.time, curvature, scenario.surface)
         windrows = scenario.surface.windrows
         truths = tuple(float(truth_in_vehicle(w, scenario.surface, frame.vehicle).lateral_at(np.array([distance]))[0])
                        for w in windrows)
         followed = truth_in_vehicle(windrows[case.windrow], scenario.surface, frame.vehicle).centre
+        course, hay = cross_track(windrows[case.windrow], scenario.surface, frame.vehicle)
         frames.append(DriveFrame(frame.sensor, frame.time, follow.state,
                                  guidance.lateral if guidance is not None else math.nan,
                                  guidance.heading if guidance is not None else math.nan, truths,
                                  followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
-                                 steered.speed * frame.time))
+                                 steered.speed * frame.time, course, hay, command is not None))
+        result.switch_asked_s = switch_asked if switch_asked is not None else math.nan
         if switch_asked is not None and math.isnan(result.switch_s) and follow.state == DETECTED:
             result.switch_s = frame.time - switch_asked
     score_cell(case, frames, result, mount_check)
@@ -232,6 +276,12 @@ def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mou
                and abs(f.guidance) <= SETTLE_LATERAL and abs(f.heading) <= SETTLE_HEADING]
     result.settled_frames = len(settled)
     result.settled_rmse_m = float(np.sqrt(np.mean(np.square(settled)))) if settled else math.nan
+    tractor = tractor_on_windrow(case, frames, result.switch_asked_s)
+    result.tractor_rmse_m, result.tractor_p95_m, result.tractor_max_m = tractor.rmse, tractor.p95, tractor.max
+    result.settle_s = tractor.settle_s
+    result.tractor_hay_rmse_m = tractor.hay_rmse
+    result.commands = sum(f.commanded for f in frames)
+    result.commands_while_lost_or_switching = sum(1 for f in frames if f.commanded and f.state in NO_GUIDANCE)
     in_view = np.array([f.in_view for f in frames])
     if in_view.any() and not in_view[-1]:
         last_in_view = int(np.flatnonzero(in_view)[-1])
@@ -243,6 +293,13 @@ def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mou
             result.mount_warning = '; '.join(mount_problems(offset, SPECS['mount_warn_height'].default,
                                                             SPECS['mount_warn_angle'].default))
     failed = result.failed
+    if result.commands_while_lost_or_switching:
+        failed.append(f'{result.commands_while_lost_or_switching} steering commands while lost or switching')
+    if 'tractor' in case.checks and not (result.tractor_rmse_m <= case.tractor_rmse and result.tractor_max_m <= TRACTOR_MAX):
+        failed.append(f'tractor cross-track RMSE {result.tractor_rmse_m * 100:.2f} cm / max {result.tractor_max_m * 100:.2f} '
+                      f'cm > {case.tractor_rmse * 100:g} / {TRACTOR_MAX * 100:g} cm')
+    if 'settle' in case.checks and not result.settle_s <= case.settle_within:
+        failed.append(f'settled after {result.settle_s:.1f} s > {case.settle_within:g} s')
     if result.guidance_while_lost_or_switching:
         failed.append(f'guidance in {result.guidance_while_lost_or_switching} frames while lost or switching')
     if 'settled' in case.checks and not result.settled_rmse_m <= LOOKAHEAD_RMSE_TARGET:
@@ -256,6 +313,19 @@ def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mou
         failed.append(f'guidance in {result.guidance_frames} frames without a windrow')
     if 'mount' in case.checks and 'zed' in RIGS[result.rig] and not result.mount_warning:
         failed.append('the mount check did not warn')
+
+
+def tractor_on_windrow(case: Case, frames: Sequence[DriveFrame], switch_asked: float) -> TractorFigures:
+    """The tractor's cross-track from the case's windrow: from the switch asked for, else from the
+    first command while the guidance was on that windrow (and not before ``case.settle_after``)."""
+    commanded_on = [f.stamp for f in frames if f.commanded and f.on == case.windrow]
+    if not commanded_on:
+        return TractorFigures(math.nan, math.nan, math.nan, math.inf, 0)
+    since = switch_asked if math.isfinite(switch_asked) else commanded_on[0]
+    times = np.array([f.stamp for f in frames])
+    offsets = np.array([f.cross_track for f in frames])
+    figures = tractor_figures(times, offsets, max(since, case.settle_after), np.array([f.hay_cross_track for f in frames]))
+    return replace(figures, settle_s=figures.settle_s + max(case.settle_after - since, 0.0))
 
 
 def followed_windrows(frames: Sequence[DriveFrame]) -> list[tuple[int, float, float]]:
