@@ -34,6 +34,7 @@ class Row:
     commands: bool = False  # whether the command goes out
     reason: str = ''  # what the reason says (a part of it)
     status: str = HOLDING
+    skipped: bool = False  # not newer than a command: none goes out, and the status stands
 
 
 ROWS = (
@@ -44,10 +45,12 @@ ROWS = (
     Row('uncertain', state=UNCERTAIN, reason='uncertain'),
     Row('switching without a target yet', command=None, state=SWITCHING, reason='switching'),
     Row('switching (a command given anyway)', state=SWITCHING, reason='switching'),
-    Row('lost', command=None, state=LOST, reason='lost'),
+    Row('lost before the first command (engaged, waiting for a windrow)', command=None, state=LOST,
+        reason='waiting for a windrow'),
     Row('a stale sensor\'s cloud (no guidance from it)', command=None, reason='stale'),
     Row('odometry configured and stale', odometry_configured=True, odometry_fresh=False, reason='odometry stale'),
-    Row('guidance older than the newest cloud', command=command(stamp=9.95), newest_stamp=10.0, reason='older'),
+    Row('guidance older than the newest cloud', command=command(stamp=9.95), newest_stamp=10.0, skipped=True,
+        reason='waiting for the next cloud'),
     Row('speed below min_steering_speed', command=command(speed=0.1), reason='min_steering_speed'),
     Row('speed above max_steering_speed', command=command(speed=8.0), reason='max_steering_speed'),
     Row('no finite curvature', command=command(curvature=float('nan')), reason='finite'),
@@ -71,12 +74,13 @@ def test_contract_row(row: Row) -> None:
     assert contract.status == row.status
     assert row.reason in contract.reason
     assert contract.commands == int(row.commands)
+    assert contract.skipped == int(row.skipped)
 
 
 def test_every_forbidding_row_holds_back_even_after_commands() -> None:
     """A forbidding row after commanding: nothing goes out, and commanding resumes after it."""
     for row in ROWS:
-        if row.commands or not row.engaged:
+        if row.commands or not row.engaged or row.skipped or row.state == LOST:
             continue
         contract = contract_for(row)
         assert contract.decide(command(stamp=9.0), DETECTED, 9.0, row.odometry_configured, True) is not None
@@ -87,13 +91,25 @@ def test_every_forbidding_row_holds_back_even_after_commands() -> None:
         assert contract.decide(command(stamp=11.0), DETECTED, 11.0, row.odometry_configured, True) is not None, row.name
 
 
-def test_never_the_same_command_twice() -> None:
+def test_never_the_same_command_twice_nor_an_older_one() -> None:
     contract = contract_for(Row('x'))
     first = command(stamp=10.0)
     assert contract.decide(first, DETECTED, 10.0, False, False) is first
     assert contract.decide(first, DETECTED, 10.0, False, False) is None
-    assert 'sent already' in contract.reason
-    assert contract.commands == 1
+    # the ZED's cloud stamped 30 ms behind the Ouster's, arriving after it
+    assert contract.decide(command(stamp=9.97), DETECTED, 10.0, False, False) is None
+    assert contract.commands == 1 and contract.skipped == 2
+    assert contract.status == COMMANDING  # the command sent stands: no flapping of the status
+
+
+def test_lost_after_steering_disengages_and_the_next_windrow_needs_engaging() -> None:
+    contract = contract_for(Row('x'))
+    assert contract.decide(command(stamp=10.0), DETECTED, 10.0, False, False) is not None
+    assert contract.decide(None, LOST, 10.05, False, False) is None
+    assert not contract.engaged and contract.status == DISENGAGED and 'engage again' in contract.reason
+    assert contract.decide(command(stamp=12.0), DETECTED, 12.0, False, False) is None  # the next windrow
+    assert contract.engage(True, RIG)[0]
+    assert contract.decide(command(stamp=12.1), DETECTED, 12.1, False, False) is not None
 
 
 def test_the_packaged_rig_never_engages() -> None:
@@ -137,11 +153,15 @@ def test_the_stamps_going_back_disengages() -> None:
     assert not contract.engaged and 'went back' in contract.reason
 
 
-def test_hold_while_every_sensor_is_stale() -> None:
+def test_every_sensor_stale_holds_and_with_the_windrow_lost_disengages() -> None:
     contract = contract_for(Row('x'))
+    contract.hold('every sensor stale (no cloud yet)', lost=True)  # engaged before the clouds come
+    assert contract.engaged and contract.status == HOLDING and 'waiting for a windrow' in contract.reason
     assert contract.decide(command(), DETECTED, 10.0, False, False) is not None
-    contract.hold('every sensor stale: ouster: last cloud 0.60 s ago')
-    assert contract.status == HOLDING and 'stale' in contract.reason
+    contract.hold('every sensor stale (ouster: last cloud 0.60 s ago)')
+    assert contract.engaged and contract.status == HOLDING and 'stale' in contract.reason
+    contract.hold('every sensor stale (ouster: last cloud 1.10 s ago)', lost=True)
+    assert not contract.engaged and contract.status == DISENGAGED and 'engage again' in contract.reason
     disengaged = SteeringContract(SETTINGS)
     disengaged.hold('every sensor stale')
     assert disengaged.status == DISENGAGED

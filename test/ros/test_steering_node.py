@@ -170,15 +170,42 @@ def test_disengaged_on_request_and_uncertain_holds(steered, clouds):
     assert len(tractor.commands) == count and tractor.state.startswith('disengaged')
 
 
-def test_every_sensor_stale_holds(steered, clouds):
+def test_the_windrow_lost_ends_the_engagement(steered, clouds):
     tractor = steered()
     tractor.engage()
     for _ in range(8):
         tractor.cloud(clouds['ridge'])
+    count = len(tractor.commands)
+    for _ in range(40):  # bare ground: uncertain, then lost after lost_distance of travel
+        tractor.cloud(clouds['flat'])
+        if tractor.node.last_result.state == 'lost':
+            break
+    assert tractor.node.last_result.state == 'lost'
+    assert tractor.state == 'disengaged: windrow lost: engage again on the next windrow'
+    for _ in range(8):  # the next windrow: found, not steered onto until engaged again
+        tractor.cloud(clouds['ridge'])
+    assert tractor.node.last_result.state == 'detected' and len(tractor.commands) == count
+
+
+def test_every_sensor_stale_ends_the_engagement(steered, clouds):
+    tractor = steered()
+    tractor.engage()
+    tractor.node.publish_diagnostics()  # engaged before any cloud: waiting for the windrow
+    assert tractor.state.startswith('holding: every sensor stale (no cloud yet)'), tractor.state
+    for _ in range(8):
+        tractor.cloud(clouds['ridge'])
+    count = len(tractor.commands)
+    assert count
     tractor.set_clock(tractor.now + 2 * tractor.node.settings.guidance.stale_after)
     tractor.node.publish_diagnostics()
-    assert tractor.state.startswith('holding: every sensor stale'), tractor.state
     assert tractor.node.pipeline.follower.windrow.state == 'lost'
+    assert tractor.state.startswith('disengaged: every sensor stale (ouster: last cloud'), tractor.state
+    for _ in range(8):  # the clouds come back: nothing is steered until engaged again
+        tractor.cloud(clouds['ridge'])
+    assert len(tractor.commands) == count
+    tractor.engage()
+    tractor.cloud(clouds['ridge'])
+    assert len(tractor.commands) == count + 1
 
 
 def test_odometry_configured_and_stale_holds(steered, clouds):

@@ -22,6 +22,9 @@ from windrow_centerline.settings import GuidanceSettings
 COMMANDING, HOLDING, DISENGAGED = 'commanding', 'holding', 'disengaged'
 # The node's clock may step back this little [s] without it counting as a jump (a clock's jitter).
 CLOCK_BACK_TOLERANCE = 1e-3
+# Lost ends an engagement that has steered: the next windrow (after a headland, a gap too long,
+# every sensor silent) is steered onto only when the driver engages again, as autosteer resumes a pass.
+LOST_REASON = 'engage again on the next windrow'
 
 
 @dataclass(frozen=True)
@@ -46,6 +49,7 @@ class SteeringContract:
         self.clock: float | None = None  # the node's clock at the last look
         self.commands = 0
         self.refused = 0  # commands a row of the contract held back while engaged
+        self.skipped = 0  # clouds whose command was not newer than one sent (no change of status)
 
     def configure(self, settings: GuidanceSettings) -> None:
         self.settings = settings
@@ -105,22 +109,29 @@ class SteeringContract:
                            'command: tracker reset, disengaged')
             self.last_stamp = None
             return None
-        why = self._forbidden(command, state, newest_stamp, odometry_configured, odometry_fresh)
+        if state == LOST:
+            self.refused += 1
+            self._lost('windrow lost')
+            return None
+        why = self._forbidden(command, state, odometry_configured, odometry_fresh)
         if why is not None or command is None:  # _forbidden says why when there is no command
             self.refused += 1
             self._set(HOLDING, why or 'no command')
+            return None
+        if command.stamp < newest_stamp or (self.last_stamp is not None and command.stamp <= self.last_stamp):
+            # a cloud stamped behind the newest (the sensors' stamps interleave) or one already
+            # answered: the newer command stands, so the status does not change
+            self.skipped += 1
             return None
         self.last_stamp = command.stamp
         self.commands += 1
         self._set(COMMANDING, 'engaged, windrow detected')
         return command
 
-    def _forbidden(self, command: SteeringCommand | None, state: str, newest_stamp: float,
-                   odometry_configured: bool, odometry_fresh: bool) -> str | None:
-        """Which row of the contract forbids ``command``, or None."""
+    def _forbidden(self, command: SteeringCommand | None, state: str, odometry_configured: bool,
+                   odometry_fresh: bool) -> str | None:
+        """Which row of the contract holds ``command`` back, or None."""
         s = self.settings
-        if state == LOST:
-            return 'windrow lost'
         if state == SWITCHING:
             return 'switching windrow: no target yet'
         if state == UNCERTAIN:
@@ -131,10 +142,6 @@ class SteeringContract:
             return f'odometry stale (none within odometry_timeout {s.odometry_timeout:g} s)'
         if command is None:
             return 'no guidance from this cloud (its sensor is stale)'
-        if command.stamp < newest_stamp:
-            return 'guidance older than the newest cloud'
-        if self.last_stamp is not None and command.stamp <= self.last_stamp:
-            return 'a command for this stamp was sent already'
         if not s.min_steering_speed <= command.speed <= s.max_steering_speed:
             return (f'speed outside [{s.min_steering_speed:g}, {s.max_steering_speed:g}] m/s '
                     '(min_steering_speed, max_steering_speed)')
@@ -142,7 +149,20 @@ class SteeringContract:
             return 'the law gave no finite curvature'
         return None
 
-    def hold(self, reason: str) -> None:
-        """No cloud to decide on (a timer found every sensor silent): while engaged, holding."""
-        if self.engaged:
+    def _lost(self, why: str) -> None:
+        """The windrow lost: an engagement that has steered ends (the next windrow is steered onto
+        only when engaged again); one still waiting for its first windrow waits on."""
+        if self.last_stamp is not None:
+            self.disengage(f'{why}: {LOST_REASON}')
+        else:
+            self._set(HOLDING, f'{why}: waiting for a windrow to steer onto')
+
+    def hold(self, reason: str, lost: bool = False) -> None:
+        """No cloud to decide on (the timer found every sensor silent; ``lost``: the windrow
+        with them): while engaged, holding, or as lost."""
+        if not self.engaged:
+            return
+        if lost:
+            self._lost(reason)
+        else:
             self._set(HOLDING, reason)

@@ -62,6 +62,7 @@ def steering_status(prefix: str, contract: SteeringContract, steering: Steering,
     g = settings.guidance
     values = {'status': contract.status, 'reason': contract.reason, 'engaged': str(contract.engaged).lower(),
               'law': g.steering_law, 'commands': str(contract.commands), 'held_back': str(contract.refused),
+              'not_newer': str(contract.skipped),
               'rig_changes_refused': str(rig.refused),
               'limits': f'|curvature| <= {g.max_curvature:g} 1/m, {g.max_curvature_rate:g} 1/m/s, '
                         f'speed [{g.min_steering_speed:g}, {g.max_steering_speed:g}] m/s'}

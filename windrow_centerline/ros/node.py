@@ -33,7 +33,7 @@ from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.contract import RigStatus, SteeringContract
-from windrow_centerline.guidance.follower import FollowResult
+from windrow_centerline.guidance.follower import LOST, FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.cloud import alpha_view, xyz_view
@@ -292,7 +292,8 @@ class WindrowCenterlineNode(Node):
         state = self.pipeline.follower.check_inputs(now)
         follower = self.pipeline.follower
         if not follower.fresh_sensors(now):
-            self.contract.hold('every sensor stale: ' + '; '.join(f'{k}: {v}' for k, v in follower.stats.stale.items()))
+            stale = '; '.join(f'{k}: {v}' for k, v in follower.stats.stale.items()) or 'no cloud yet'
+            self.contract.hold(f'every sensor stale ({stale})', lost=state == LOST)
         self._publish_status()
         prefix, wall = self.status_prefix, time.monotonic()  # the monitors' rates and the CPU share: wall time
         array = DiagnosticArray()
