@@ -83,6 +83,12 @@ class Steered:
 
         return self.node.on_engage(SetBool.Request(data=on), SetBool.Response())
 
+    def clouds(self, layout_data, count: int = 8) -> int:
+        """``count`` clouds in turn (the windrow confirmed and followed); the commands sent so far."""
+        for _ in range(count):
+            self.cloud(layout_data)
+        return len(self.commands)
+
     @property
     def state(self) -> str:
         return self.node.outputs.published_steering_state
@@ -154,9 +160,7 @@ def test_no_command_twice_nor_from_an_older_cloud(steered, clouds):
 def test_disengaged_on_request_and_uncertain_holds(steered, clouds):
     tractor = steered()
     tractor.engage()
-    for _ in range(8):
-        tractor.cloud(clouds['ridge'])
-    count = len(tractor.commands)
+    count = tractor.clouds(clouds['ridge'])
     tractor.cloud(clouds['flat'])  # the windrow not seen: uncertain
     assert tractor.node.last_result.state == 'uncertain'
     assert tractor.state == 'holding: windrow uncertain' and len(tractor.commands) == count
@@ -173,9 +177,7 @@ def test_disengaged_on_request_and_uncertain_holds(steered, clouds):
 def test_the_windrow_lost_ends_the_engagement(steered, clouds):
     tractor = steered()
     tractor.engage()
-    for _ in range(8):
-        tractor.cloud(clouds['ridge'])
-    count = len(tractor.commands)
+    count = tractor.clouds(clouds['ridge'])
     for _ in range(40):  # bare ground: uncertain, then lost after lost_distance of travel
         tractor.cloud(clouds['flat'])
         if tractor.node.last_result.state == 'lost':
@@ -227,9 +229,7 @@ def test_odometry_configured_and_stale_holds(steered, clouds):
 def test_the_clock_jumping_back_resets_and_disengages(steered, clouds):
     tractor = steered()
     tractor.engage()
-    for _ in range(8):
-        tractor.cloud(clouds['ridge'])
-    count = len(tractor.commands)
+    count = tractor.clouds(clouds['ridge'])
     tractor.set_clock(tractor.now - 30.0)  # a bag looping under use_sim_time
     for _ in range(8):
         tractor.cloud(clouds['ridge'])
@@ -243,9 +243,7 @@ def test_the_stamps_going_back_disengages(steered, clouds):
     """A bag looping without sim time: the clock runs on, the stamps start again."""
     tractor = steered()
     tractor.engage()
-    for _ in range(8):
-        tractor.cloud(clouds['ridge'])
-    count = len(tractor.commands)
+    count = tractor.clouds(clouds['ridge'])
     for index in range(8):
         tractor.cloud(clouds['ridge'], stamp=10.0 + index * PERIOD)
     assert len(tractor.commands) == count and not tractor.node.contract.engaged
