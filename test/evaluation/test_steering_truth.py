@@ -28,6 +28,15 @@ def test_a_steered_tractor_answers_through_its_actuator():
     assert steered.yaw_rate(2.0, scenario.surface) == pytest.approx(scenario.drive.speed * 0.02, rel=0.01)
 
 
+def test_a_look_ahead_along_the_drive_does_not_fix_it():
+    scenario = build('headland', 8.0, 3)  # its field's raster looks along the whole drive
+    steered = SteeredDrive(scenario.drive, 0.0, SteeringActuator(lag=0.25, rate=10.0))
+    straight_on = steered.vehicle_to_world(8.0, scenario.surface).translation.copy()
+    steered.steer(0.5, 0.05, scenario.surface)
+    assert steered.curvature(2.0, scenario.surface) == pytest.approx(0.05, rel=0.01)
+    assert abs(steered.vehicle_to_world(8.0, scenario.surface).translation[0] - straight_on[0]) > 1.0
+
+
 def test_settled_is_staying_within_3_cm_for_2_s():
     times = np.arange(0.0, 10.0, 0.1)
     offsets = np.where(times < 3.0, 0.5 * np.exp(-times), 0.01)  # closing in to 2.7 cm at 2.9 s, then 1 cm

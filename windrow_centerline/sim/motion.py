@@ -113,11 +113,10 @@ class SteeredDrive:
         heading = math.atan2(-pose.rotation[0, 1], pose.rotation[1, 1])  # forward is (-sin h, cos h)
         return self.start, float(pose.translation[0]), float(pose.translation[1]), heading, 0.0
 
-    def _advance(self, t: float, surface: Field) -> None:
-        """Integrate the steered tractor up to ``t`` with the command standing."""
-        if not self._states:
-            self._states.append(self._first(surface))
-        now, x, y, heading, curvature = self._states[-1]
+    def _integrate(self, state: tuple[float, float, float, float, float], t: float,
+                   kept: list | None = None) -> tuple[float, float, float, float, float]:
+        """``state`` carried on to ``t`` with the command standing (each step appended to ``kept``)."""
+        now, x, y, heading, curvature = state
         while now < t - 1e-12:
             dt = min(STEP, t - now)
             driven = self.actuator.answer(curvature, self.commanded, dt)
@@ -125,12 +124,17 @@ class SteeredDrive:
             middle = 0.5 * (heading + turned)
             x, y = x - math.sin(middle) * self.speed * dt, y + math.cos(middle) * self.speed * dt
             now, heading, curvature = now + dt, turned, driven
-            self._states.append((now, x, y, heading, curvature))
+            if kept is not None:
+                kept.append((now, x, y, heading, curvature))
+        return now, x, y, heading, curvature
 
     def _state(self, t: float, surface: Field) -> tuple[float, float, float, float, float]:
-        self._advance(t, surface)
+        """The state at ``t``: up to the last steer() as driven, beyond it as it would be with the
+        command standing (not kept: a look ahead, as the field's raster takes, must not fix the drive)."""
+        if not self._states:
+            self._states.append(self._first(surface))
         if t >= self._states[-1][0] - 1e-9:
-            return self._states[-1]
+            return self._integrate(self._states[-1], t)
         index = bisect.bisect_left(self._states, t, key=lambda state: state[0])  # an earlier time: the step at it
         return self._states[min(index, len(self._states) - 1)]
 
@@ -138,7 +142,10 @@ class SteeredDrive:
         """From ``t`` on (at least ``start``), the controller commands ``curvature`` [1/m]."""
         if t < self.start:
             return
-        self._advance(t, surface)
+        if not self._states:
+            self._states.append(self._first(surface))
+        if t > self._states[-1][0]:
+            self._integrate(self._states[-1], t, self._states)
         self.commanded = curvature
 
     def curvature(self, t: float, surface: Field) -> float:
