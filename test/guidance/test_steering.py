@@ -12,10 +12,12 @@ from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.guidance.follower import LOST, SWITCHING, Follower, FollowResult, GridRows
 from windrow_centerline.guidance.fusion import fuse
 from windrow_centerline.guidance.steering import (
+    MAX_APPROACH,
     CurvatureLimits,
     LineAhead,
     Steering,
     WindrowTrail,
+    approach_limit,
     vehicle_curvature,
 )
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
@@ -50,14 +52,26 @@ def test_the_trail_fits_a_bend_by_its_curvature():
 def test_on_the_line_the_law_drives_the_line_s_own_curvature(current):
     at = 0.7  # the tractor turning at ``current`` is on a line of that curvature through it
     line = LineAhead(at, 0.5 * current * at * at, current * at, current, 'trail')
-    assert vehicle_curvature(line, 2.0, current) == pytest.approx(current, abs=1e-6)  # a 1000 km radius
+    assert vehicle_curvature(line, 2.0, current, 0.2) == pytest.approx(current, abs=1e-6)  # a 1000 km radius
 
 
 def test_off_the_line_the_law_turns_towards_it():
     left_of = LineAhead(0.7, 0.2, 0.0, 0.0, 'trail')  # the windrow 20 cm to the left
-    assert vehicle_curvature(left_of, 2.0, 0.0) == pytest.approx(0.2 / 4.0)
+    assert vehicle_curvature(left_of, 2.0, 0.0, 0.2) == pytest.approx(0.2 / 4.0)
     heading_away = LineAhead(0.7, 0.0, -0.05, 0.0, 'trail')  # the tractor turned left of it
-    assert vehicle_curvature(heading_away, 2.0, 0.0) < 0.0
+    assert vehicle_curvature(heading_away, 2.0, 0.0, 0.2) < 0.0
+
+
+def test_far_off_the_tractor_closes_in_at_an_angle_that_keeps_the_windrow_in_the_grid():
+    narrow = GridRows.of(DetectorSettings())
+    wide = GridRows.of(DetectorSettings(x_min=-9.0, x_max=9.0))
+    assert approach_limit(narrow) == pytest.approx(math.atan2(2.0, 10.0))
+    assert approach_limit(wide) == MAX_APPROACH
+    far_left = LineAhead(0.7, 4.4, 0.0, 0.0, 'trail')  # the next windrow asked for, 4.4 m left
+    # turned towards it at the limit, the law turns no further; straight at it, it turns away
+    at_limit = LineAhead(0.7, 4.4, -math.tan(MAX_APPROACH), 0.0, 'trail')
+    assert vehicle_curvature(at_limit, 2.0, 0.0, MAX_APPROACH) == pytest.approx(0.0, abs=1e-9)
+    assert vehicle_curvature(far_left, 2.0, 0.0, MAX_APPROACH) == pytest.approx(0.9 * MAX_APPROACH)
 
 
 def test_the_limits_keep_the_maximum_and_the_rate():
@@ -81,7 +95,7 @@ def test_no_curvature_while_lost_or_switching_and_the_trail_starts_anew():
     settings = GuidanceSettings()
     rows = GridRows.of(DetectorSettings())
     follower = Follower(('lidar',), rows, settings)
-    steering = Steering(settings)
+    steering = Steering(settings, rows)
     command = None
     for k in range(20):
         result = follower.on_line('lidar', _line(0.1, rows), 0.05 * k, 0.05 * k)

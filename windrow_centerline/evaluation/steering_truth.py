@@ -22,9 +22,9 @@ from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.truth import truth_in_vehicle
 
 ROW_NOISE = 0.01  # [m] each row's lateral noise, a LiDAR row's (detection/noise.py)
-# The S-curve drives score the tractor from this far [s] into the drive: the first seconds are its
-# start on a bend at full curvature, before the trail reaches the tractor.
-S_CURVE_SETTLE_AFTER = 5.0
+# The drives score the tractor from this far [s] into the drive: the first seconds are its start
+# off the windrow (on the S-curves, on a bend at full curvature), before the trail reaches it.
+SETTLE_AFTER = 5.0
 
 
 @dataclass(frozen=True)
@@ -93,7 +93,7 @@ def truth_loop(scenario_name: str, settings: GuidanceSettings, seconds: float = 
     detector = DetectorSettings()
     rows = GridRows.of(detector)
     follower = Follower(('lidar',), rows, settings)
-    steering = Steering(settings)
+    steering = Steering(settings, rows)
     rng = np.random.default_rng(seed)
     windrow, surface = scenario.followed, scenario.surface
     times, offsets = [], []
@@ -146,7 +146,7 @@ LAW_ROWS = (
 
 
 def law_figures(row: LawRow, seconds: float = 25.0) -> TractorFigures:
-    """``row`` on the S-curves, scored after S_CURVE_SETTLE_AFTER."""
+    """``row`` on the S-curves, scored after SETTLE_AFTER."""
     return truth_loop('s_curves', replace(GuidanceSettings(), **row.changes), seconds * 10.0 / row.speed_kmh,
                       speed_kmh=row.speed_kmh, actuator=SteeringActuator(lag=row.lag), odometry=row.odometry,
-                      since=S_CURVE_SETTLE_AFTER)
+                      since=SETTLE_AFTER)

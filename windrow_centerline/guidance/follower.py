@@ -47,10 +47,13 @@ class GridRows:
 
     forward_axis: str  # 'x' or 'y' of the target frame
     centres: np.ndarray  # [m] forward position of each row's centre, near to far
+    lateral_span: tuple[float, float] = (-2.0, 2.0)  # [m] the grid's lateral extent
+    forward_max: float = 10.0  # [m] its far edge
 
     @classmethod
     def of(cls, settings: DetectorSettings) -> GridRows:
-        return cls(settings.forward_axis, settings.row_centres)
+        return cls(settings.forward_axis, settings.row_centres, (settings.lateral_min, settings.lateral_max),
+                   settings.forward_max)
 
 
 @dataclass(frozen=True)

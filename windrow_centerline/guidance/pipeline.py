@@ -36,13 +36,13 @@ class CloudPipeline:
         self.detector_settings = detector_settings  # the one owner: every cloud is detected with these
         self.follower = Follower(sensors, GridRows.of(detector_settings), guidance_settings)
         self.lender = GroundLender()  # the latest LiDAR ground, for the stereo clouds
-        self.steering = Steering(guidance_settings)
+        self.steering = Steering(guidance_settings, GridRows.of(detector_settings))
 
     def configure(self, detector_settings: DetectorSettings, guidance_settings: GuidanceSettings) -> None:
         """New settings from the next cloud on (see Follower.configure)."""
         self.detector_settings = detector_settings
         self.follower.configure(GridRows.of(detector_settings), guidance_settings)
-        self.steering.configure(guidance_settings)
+        self.steering.configure(guidance_settings, GridRows.of(detector_settings))
 
     def restart(self, reason: str) -> None:
         """Everything of another time forgotten (the node's clock jumped back): the follower's

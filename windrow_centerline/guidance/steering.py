@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 
-from windrow_centerline.guidance.follower import NO_GUIDANCE, FollowResult
+from windrow_centerline.guidance.follower import NO_GUIDANCE, FollowResult, GridRows
 from windrow_centerline.guidance.tracking import LineTracker
 from windrow_centerline.settings import GuidanceSettings
 
@@ -38,6 +38,9 @@ FIT_BEHIND, FIT_AHEAD = 2.0, 3.0
 FIT_MIN_ROWS, FIT_MIN_SPAN = 8, 2.0
 # The feedback's damping: a little under critical, so the tractor settles without creeping.
 DAMPING = 0.9
+# Far off the windrow (a switch to the next, turned across it) the tractor closes in on it at an
+# angle that keeps the windrow in the grid to its far edge (approach_limit), and never above this [rad].
+MAX_APPROACH = 0.35
 
 
 class SteeringLaw(enum.Enum):
@@ -70,7 +73,7 @@ class WindrowTrail:
         self.points = np.empty((0, 4))  # x, y, sigma, stamp
 
     def clear(self) -> None:
-        self.__init__()  # type: ignore[misc]
+        self.pose, self.stamp, self.points = np.zeros(3), None, np.empty((0, 4))
 
     def advance(self, stamp: float, speed: float, yaw_rate: float) -> None:
         """The tractor moved on to ``stamp`` (a stamp before the last moves nothing)."""
@@ -122,15 +125,24 @@ def tracked_line_at(tracker: LineTracker, at: float) -> LineAhead:
                      sign * float(heading + curvature * at), sign * float(curvature), 'tracked')
 
 
-def vehicle_curvature(line: LineAhead, settle_distance: float, current: float) -> float:
+def approach_limit(rows: GridRows) -> float:
+    """The steepest angle [rad] to close in on the windrow at: one at which the windrow seen at the
+    grid's far edge stays within its nearer side (0.2 rad on the 4 m grid, MAX_APPROACH on a wide one)."""
+    half_width = min(-rows.lateral_span[0], rows.lateral_span[1])
+    return min(MAX_APPROACH, math.atan2(max(half_width, 0.0), rows.forward_max))
+
+
+def vehicle_curvature(line: LineAhead, settle_distance: float, current: float, max_approach: float) -> float:
     """The curvature that brings the tractor onto ``line`` [1/m]: the line's own, plus feedback on
     the offset and heading the tractor (driving on at ``current`` curvature until ``line.at``)
     would have from it. Linearised, offset'' + 2 z/d offset' + offset/d^2 = 0 over the distance
-    driven: settled in about 5 ``settle_distance`` (d) whatever the speed."""
+    driven: settled in about 5 ``settle_distance`` (d) whatever the speed. Written as a heading
+    to hold towards the line (offset / 2 z d, at most ``max_approach``) and the turn to it."""
     offset = line.left - 0.5 * current * line.at * line.at
     heading = math.atan(line.slope) - current * line.at
     curvature = line.curvature / (1.0 + line.slope * line.slope) ** 1.5
-    return curvature + offset / settle_distance**2 + 2.0 * DAMPING * heading / settle_distance
+    approach = max(-max_approach, min(max_approach, offset / (2.0 * DAMPING * settle_distance)))
+    return curvature + 2.0 * DAMPING * (heading + approach) / settle_distance
 
 
 @dataclass
@@ -173,19 +185,22 @@ class Steering:
     fused rows join the trail (moved on by the motion the follower predicted with), and the law
     gives the curvature (None while the windrow is lost or being switched to, the trail cleared)."""
 
-    def __init__(self, settings: GuidanceSettings) -> None:
+    def __init__(self, settings: GuidanceSettings, rows: GridRows) -> None:
         self.settings = settings
+        self.max_approach = approach_limit(rows)
         self.trail = WindrowTrail()
         self.limits = CurvatureLimits(settings.max_curvature, settings.max_curvature_rate)
         self.driven, self.driven_stamp = 0.0, -math.inf  # without odometry: the curvature driven, as commanded
 
-    def configure(self, settings: GuidanceSettings) -> None:
-        self.settings = settings
+    def configure(self, settings: GuidanceSettings, rows: GridRows) -> None:
+        self.settings, self.max_approach = settings, approach_limit(rows)
         self.limits.maximum, self.limits.rate = settings.max_curvature, settings.max_curvature_rate
 
     def reset(self) -> None:
+        """Anew (engaged, the clock jumped): no trail, the tractor taken to drive straight."""
         self.trail.clear()
         self.limits.reset()
+        self.driven, self.driven_stamp = 0.0, -math.inf
 
     def on_frame(self, follow: FollowResult, tracker: LineTracker, stamp: float, speed: float, yaw_rate: float,
                  odometry: bool) -> SteeringCommand | None:
@@ -212,7 +227,7 @@ class Steering:
             line = self.trail.line_at(at) or tracked_line_at(tracker, at)
             # the curvature driven now: odometry's, else the last command's
             current = yaw_rate / speed if speed > s.min_steering_speed else self.limits.last
-            wanted, source = vehicle_curvature(line, s.steering_distance, current), line.source
+            wanted, source = vehicle_curvature(line, s.steering_distance, current, self.max_approach), line.source
         return SteeringCommand(stamp, self.limits.limited(wanted, stamp), speed, wanted, source)
 
     def _driven(self, stamp: float) -> float:
