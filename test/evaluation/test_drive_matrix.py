@@ -28,7 +28,7 @@ CASE = CASE_BY_NAME
 def frames_on(errors: list[float], state: str = DETECTED, cross_track: float = 0.005) -> list[DriveFrame]:
     """Frames whose guidance lies ``error`` off a windrow straight ahead (windrow 0 at 0 m), the
     tractor ``cross_track`` off it, steered after each."""
-    return [DriveFrame('ouster', 0.05 * k, state, error, 0.0, (0.0,), True, 0.14 * k, cross_track, cross_track,
+    return [DriveFrame('ouster', 0.15 * k, state, error, 0.0, (0.0,), True, 0.42 * k, cross_track, cross_track,
                        state == DETECTED) for k, error in enumerate(errors)]
 
 
@@ -39,7 +39,7 @@ def scored(case_name: str, frames: list[DriveFrame]) -> CellResult:
 
 
 def test_a_cell_fails_on_each_missed_target_with_its_figure():
-    assert scored('straight', frames_on([0.01, -0.01] * 25)).passed  # 2.5 s: the tractor settled for 2 s
+    assert scored('straight', frames_on([0.01, -0.01] * 25)).passed  # 7.5 s: settled for 2 s after the first 5
     off = scored('straight', frames_on([0.03, -0.03] * 25))
     assert off.failed == ['settled look-ahead RMSE 3.00 cm > 1.5 cm (50 frames)']
     lost_with_guidance = scored('straight', frames_on([0.0] * 10) + frames_on([0.0] * 2, LOST))

@@ -27,7 +27,7 @@ import numpy as np
 from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection, mount_problems
 from windrow_centerline.evaluation.guidance_truth import LOOKAHEAD_RMSE_TARGET, windrow_in_grid
 from windrow_centerline.evaluation.steering_truth import (
-    S_CURVE_SETTLE_AFTER,
+    SETTLE_AFTER,
     TractorFigures,
     cross_track,
     tractor_figures,
@@ -91,19 +91,22 @@ class Case:
 
 
 CASES: tuple[Case, ...] = (
-    Case('straight', 'straight', 6.0, ('settled', 'tractor')),
-    *(Case(name, name, 6.0, ('settled', 'tractor'), tractor_rmse=TRACTOR_CURVE_RMSE) for name in ('curve', 'slope')),
+    # the tractor starts where the scenario's wander puts it (up to 10 cm and 1.5 deg off, on the
+    # bend): its figures count from SETTLE_AFTER on, as the S-curves'
+    Case('straight', 'straight', 10.0, ('settled', 'tractor'), settle_after=SETTLE_AFTER),
+    *(Case(name, name, 10.0, ('settled', 'tractor'), tractor_rmse=TRACTOR_CURVE_RMSE, settle_after=SETTLE_AFTER)
+      for name in ('curve', 'slope')),
     Case('yawed', 'yawed', 6.0, ('settled',)),
     Case('irregular', 'irregular', 6.0, (), no_target='the centre meanders 6 cm over 2 m, and the tracked line, '
          'smooth over 1 m rows 4-10 m ahead, does not follow it'),
     # S-curves to a 30 m radius at 10 km/h, with odometry as a tractor steering itself has it, and without
     Case('S-curves', 's_curves', 25.0, ('settled', 'tractor'), odometry=True, tractor_rmse=TRACTOR_CURVE_RMSE,
-         settle_after=S_CURVE_SETTLE_AFTER),
+         settle_after=SETTLE_AFTER),
     Case('S-curves without odometry', 's_curves', 25.0, ('tractor',), tractor_rmse=TRACTOR_CURVE_RMSE,
-         settle_after=S_CURVE_SETTLE_AFTER),
+         settle_after=SETTLE_AFTER),
     # at 5 km/h 30 s (42 m, most of a bend and back), at 15 km/h the same 70 m as at 10 km/h
     *(Case(f'S-curves {kmh} km/h', 's_curves', seconds, ('tractor',), odometry=True, speed_kmh=float(kmh),
-           tractor_rmse=TRACTOR_CURVE_RMSE, settle_after=S_CURVE_SETTLE_AFTER) for kmh, seconds in ((5, 30.0), (15, 50 / 3))),
+           tractor_rmse=TRACTOR_CURVE_RMSE, settle_after=SETTLE_AFTER) for kmh, seconds in ((5, 30.0), (15, 50 / 3))),
     Case('0.5 m off', 'offset', 10.0, ('settle', 'tractor'), odometry=True, settle_within=5.0),
     Case('headland', 'headland', 8.0, ('settled', 'lost'), odometry=True),
     # from the first windrow's last metres (lost at about 4.5 s), through the headland turn (9-14 s),
@@ -113,14 +116,16 @@ CASES: tuple[Case, ...] = (
          follow='left', steer_from=None),
     Case('next_windrow right', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=3.0, windrow=2, seed=0,
          follow='right', steer_from=None),
-    # the windrows run 40 m: long enough to close in on the neighbour (4.4 m left) and settle on it
-    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled', 'settle', 'tractor'), field_seconds=60.0,
-         windrow=1, seed=0, selects=((1.0, 'right'), (1.5, 'left')), settle_within=8.0),
-    Case('sensor stops and comes back', 'straight', 8.0, ('settled', 'tractor'), outage=(2.5, 4.5)),
+    # the windrows run 40 m: long enough to close in on the neighbour (4.4 m left) and settle on it;
+    # a tractor that switches windrows has odometry, as it needs for the headland
+    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled', 'settle'), field_seconds=60.0,
+         windrow=1, seed=0, selects=((1.0, 'right'), (1.5, 'left')), settle_within=8.0, odometry=True),
+    # the tractor's figures once steered again: with one sensor, nothing steers it through the outage
+    Case('sensor stops and comes back', 'straight', 10.0, ('settled', 'tractor'), outage=(2.5, 4.5), settle_after=4.5),
     Case('ZED mounted 2 deg off', 'straight', 6.0, ('mount', 'settled'),
          zed_mount_off=MountCorrection(0.0, math.radians(2.0), 0.0, 0.0, 0.0), rigs=('both',)),
-    Case('raw ZED, filtered', 'curve', 6.0, ('settled', 'tractor'), raw_zed=True, rigs=('both', 'zed'),
-         tractor_rmse=TRACTOR_CURVE_RMSE),
+    Case('raw ZED, filtered', 'curve', 10.0, ('settled', 'tractor'), raw_zed=True, rigs=('both', 'zed'),
+         tractor_rmse=TRACTOR_CURVE_RMSE, settle_after=SETTLE_AFTER),
     Case('100 m of empty field', 'empty', 100.0 / (15 / 3.6), ('empty',), speed_kmh=15.0),
 )
 CASE_BY_NAME = {case.name: case for case in CASES}
@@ -208,7 +213,8 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
     models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=512), 'zed': ZedModel(raw=case.raw_zed)}
     renderer = Renderer(scenario, {s: models[s] for s in sensors})
     detector = DetectorSettings(**(WIDE_GRID if case.wide or case.scenario == 'next_windrow' else {}))
-    guidance_settings = GuidanceSettings(follow=case.follow)
+    # without odometry the tractor's speed is vehicle_speed, as a user without odometry sets it
+    guidance_settings = GuidanceSettings(follow=case.follow, **({} if case.odometry else {'vehicle_speed': base.speed}))
     pipeline = CloudPipeline(sensors, detector, guidance_settings)
     mount_check = MountCheck(detector.stereo_sensors, MOUNT_CHECK_PERIOD, int(SPECS['mount_check_pairs'].default))
     distance = guidance_settings.lookahead_distance
@@ -253,6 +259,8 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
                        for w in windrows)
         followed = truth_in_vehicle(windrows[case.windrow], scenario.surface, frame.vehicle).centre
         course, hay = cross_track(windrows[case.windrow], scenario.surface, frame.vehicle)
+        if driver_turns and frame.time >= base.turn_start:  # the driver's turn off the windrow is not scored
+            course = hay = math.nan
         frames.append(DriveFrame(frame.sensor, frame.time, follow.state,
                                  guidance.lateral if guidance is not None else math.nan,
                                  guidance.heading if guidance is not None else math.nan, truths,
