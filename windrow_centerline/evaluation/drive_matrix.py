@@ -218,8 +218,8 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
     renderer = Renderer(scenario, {s: models[s] for s in sensors})
     detector = DetectorSettings(**(WIDE_GRID if case.wide or case.scenario == 'next_windrow' else {}))
     # without odometry the tractor's speed is vehicle_speed, as a user without odometry sets it
-    speed: dict[str, Any] = {} if case.odometry else {'vehicle_speed': base.speed}
-    guidance_settings = GuidanceSettings(follow=case.follow, **speed)
+    assumed_speed: dict[str, Any] = {} if case.odometry else {'vehicle_speed': base.speed}
+    guidance_settings = GuidanceSettings(follow=case.follow, **assumed_speed)
     pipeline = CloudPipeline(sensors, detector, guidance_settings)
     mount_check = MountCheck(detector.stereo_sensors, MOUNT_CHECK_PERIOD, int(SPECS['mount_check_pairs'].default))
     distance = guidance_settings.lookahead_distance
