@@ -40,7 +40,7 @@ FIT_MIN_ROWS, FIT_MIN_SPAN = 8, 2.0
 DAMPING = 0.9
 # Far off the windrow (a switch to the next, turned across it) the tractor closes in on it at an
 # angle that keeps the windrow in the grid to its far edge (approach_limit), and never above this [rad].
-MAX_APPROACH = 0.35
+MAX_APPROACH = 0.25
 
 
 class SteeringLaw(enum.Enum):
