@@ -73,7 +73,7 @@ soak: $(STAMP)
 guidance: $(STAMP)
 	$(VENV)/bin/windrow_centerline_guidance --json out/guidance.json
 
-# The drive matrix: every feature with every rig in closed loop (about 15 minutes on 2 cores).
+# The drive matrix: every feature with every rig in closed loop (about 35 minutes on 2 cores).
 drives: $(STAMP)
 	$(VENV)/bin/windrow_centerline_drives --json out/drives.json --replay out/drive_slices
 

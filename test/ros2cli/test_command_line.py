@@ -76,7 +76,7 @@ def test_ros2_service_call_engages_and_disengages_the_steering(node):
     engaged = ros2('service', 'call', f'{NODE}/engage', 'std_srvs/srv/SetBool', '{data: true}')
     assert 'success=True' in engaged.stdout and 'engaged: commanding from the next detected cloud' in engaged.stdout, engaged
     state = ros2('topic', 'echo', '--once', f'{NODE}/steering_state', timeout=30)
-    assert state.stdout.startswith('data: holding: '), state  # engaged, but no cloud yet to steer by
+    assert 'holding: ' in state.stdout, state  # engaged, but no cloud yet to steer by (echo quotes the text)
     disengaged = ros2('service', 'call', f'{NODE}/engage', 'std_srvs/srv/SetBool', '{data: false}')
     assert 'success=True' in disengaged.stdout and "message='disengaged'" in disengaged.stdout, disengaged
 
@@ -107,7 +107,8 @@ def test_ros2_topic_echo_once_of_the_lateral_error_and_hz_of_a_centerline_during
         os.killpg(hz.pid, signal.SIGINT)
         hz_out = hz.communicate(timeout=20)[0]
     assert replay.returncode == 0, replayed
-    assert re.match(r'data: -?\d+\.\d+', echo.stdout), echo
+    # a busy machine may drop a best-effort message first: echo then says so on a line of its own
+    assert re.search(r'^data: -?\d+\.\d+', echo.stdout, re.MULTILINE), echo
     rates = [float(r) for r in re.findall(r'average rate: ([\d.]+)', hz_out)]
     # the Ouster's 18.3 Hz as replayed; a busy machine's scheduling moves it, not by half
     assert rates and 9.0 < rates[-1] < 30.0, hz_out
