@@ -17,7 +17,7 @@ RIG = RigStatus(known=True, fallback=False)
 
 
 def command(stamp: float = 10.0, speed: float = 2.78, curvature: float = 0.01) -> SteeringCommand:
-    return SteeringCommand(stamp, curvature, speed, curvature, 'trail')
+    return SteeringCommand(stamp, curvature, speed, 'trail')
 
 
 @dataclass(frozen=True)

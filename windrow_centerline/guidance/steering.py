@@ -176,7 +176,6 @@ class SteeringCommand:
     stamp: float
     curvature: float
     speed: float
-    unlimited: float  # the law's curvature before the limits [1/m]
     source: str  # 'trail', 'tracked' or 'pure_pursuit'
 
 
@@ -228,7 +227,7 @@ class Steering:
             # the curvature driven now: odometry's, else the last command's
             current = yaw_rate / speed if speed > s.min_steering_speed else self.limits.last
             wanted, source = vehicle_curvature(line, s.steering_distance, current, self.max_approach), line.source
-        return SteeringCommand(stamp, self.limits.limited(wanted, stamp), speed, wanted, source)
+        return SteeringCommand(stamp, self.limits.limited(wanted, stamp), speed, source)
 
     def _driven(self, stamp: float) -> float:
         """The curvature the tractor drives at ``stamp`` as the last commands would have it turn:
