@@ -118,8 +118,8 @@
     steering_distance: 2.0
     # Largest curvature [1/m] ~/cmd_vel commands, either way (0.2: a 5 m turning radius).
     max_curvature: 0.2
-    # Largest change of the commanded curvature [1/m per s of stamps].
-    max_curvature_rate: 0.1
+    # Largest change of the commanded curvature [1/m per s of stamps] (0.15: 25 deg/s of wheel angle on a 2.9 m wheelbase).
+    max_curvature_rate: 0.15
     # Below this forward speed [m/s] no steering command is sent.
     min_steering_speed: 0.3
     # Above this forward speed [m/s] no steering command is sent (6: 21.6 km/h).

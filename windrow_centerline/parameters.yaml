@@ -328,8 +328,8 @@ steering:
     applies: [guidance]
   max_curvature_rate:
     type: double
-    default: 0.1
-    description: "Largest change of the commanded curvature [1/m per s of stamps]."
+    default: 0.15
+    description: "Largest change of the commanded curvature [1/m per s of stamps] (0.15: 25 deg/s of wheel angle on a 2.9 m wheelbase)."
     range: [0.001, 10.0]
     applies: [guidance]
   min_steering_speed:

@@ -121,8 +121,9 @@ class GuidanceFields:
     firmer)."""
     max_curvature: float = 0.2
     """Largest curvature [1/m] ~/cmd_vel commands, either way (0.2: a 5 m turning radius)."""
-    max_curvature_rate: float = 0.1
-    """Largest change of the commanded curvature [1/m per s of stamps]."""
+    max_curvature_rate: float = 0.15
+    """Largest change of the commanded curvature [1/m per s of stamps] (0.15: 25 deg/s of wheel angle on a 2.9 m
+    wheelbase)."""
     min_steering_speed: float = 0.3
     """Below this forward speed [m/s] no steering command is sent."""
     max_steering_speed: float = 6.0

@@ -18,6 +18,8 @@ from windrow_centerline.guidance.steering import (
     Steering,
     WindrowTrail,
     approach_limit,
+    unwound_curvature,
+    unwound_heading,
     vehicle_curvature,
 )
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
@@ -72,6 +74,54 @@ def test_far_off_the_tractor_closes_in_at_an_angle_that_keeps_the_windrow_in_the
     at_limit = LineAhead(0.7, 4.4, -math.tan(MAX_APPROACH), 0.0, 'trail')
     assert vehicle_curvature(at_limit, 2.0, 0.0, MAX_APPROACH) == pytest.approx(0.0, abs=1e-9)
     assert vehicle_curvature(far_left, 2.0, 0.0, MAX_APPROACH) == pytest.approx(0.9 * MAX_APPROACH)
+
+
+def test_far_off_the_turns_are_held_to_what_the_rate_limit_takes_back_in_time():
+    rate = 0.15 / 2.78  # [1/m^2]: 0.15 1/m/s at 10 km/h
+    across = LineAhead(0.7, 0.0, -math.tan(0.4), 0.0, 'trail')  # turned 0.4 rad across the windrow
+    # the linear law's 0.9 x 0.4 = 0.36 1/m could not be taken back before the tractor turned past it
+    assert vehicle_curvature(across, 2.0, 0.0, MAX_APPROACH, rate) == pytest.approx(-unwound_curvature(0.4, rate))
+    assert unwound_curvature(0.4, rate) < 0.9 * 0.4
+    far_left = LineAhead(0.7, 4.4, -math.tan(MAX_APPROACH), 0.0, 'trail')
+    assert unwound_heading(4.4, rate) > MAX_APPROACH  # 4.4 m off: the approach angle holds
+    assert vehicle_curvature(far_left, 2.0, 0.0, MAX_APPROACH, rate) == pytest.approx(0.0, abs=1e-9)
+    # at 15 km/h, 1.5 m off: a heading it can unwind in time, below the linear law's offset / 3.6 m
+    fast = 0.15 / (15 / 3.6)
+    near_left = LineAhead(0.7, 1.5, 0.0, 0.0, 'trail')
+    assert unwound_heading(1.5, fast) < min(MAX_APPROACH, 1.5 / 3.6)
+    assert vehicle_curvature(near_left, 2.0, 0.0, MAX_APPROACH, fast) == pytest.approx(
+        min(0.9 * unwound_heading(1.5, fast), unwound_curvature(unwound_heading(1.5, fast), fast)))
+
+
+def _turned_across(bounded: bool, seconds: float = 20.0) -> np.ndarray:
+    """The offsets [m] of a tractor at 10 km/h, turned 25 deg across a straight windrow on it,
+    steered by the law at 20 Hz within 0.2 1/m and 0.15 1/m/s through a 0.25 s steering lag."""
+    speed, dt, lag = 10 / 3.6, 0.05, 0.25
+    offset, heading, driven = 0.0, math.radians(25.0), 0.0
+    limits = CurvatureLimits(maximum=0.2, rate=0.15)
+    offsets = []
+    for step in range(int(seconds / dt)):
+        at = speed * lag
+        line = LineAhead(at, -(offset + at * math.sin(heading)) / math.cos(heading), -math.tan(heading), 0.0, 'trail')
+        wanted = vehicle_curvature(line, 2.0, driven, MAX_APPROACH, 0.15 / speed if bounded else math.inf)
+        command = limits.limited(wanted, step * dt)
+        limits.commanded(command, step * dt)
+        driven += (command - driven) * (1.0 - math.exp(-dt / lag))
+        heading += speed * driven * dt
+        offset += speed * math.sin(heading) * dt
+        offsets.append(offset)
+    return np.array(offsets)
+
+
+def test_turned_across_the_windrow_the_tractor_crosses_it_once_and_settles():
+    def crossings(offsets: np.ndarray) -> int:
+        return int(np.count_nonzero(np.diff(np.sign(offsets[np.abs(offsets) > 0.03]))))
+
+    offsets = _turned_across(bounded=True)
+    assert crossings(offsets) == 0  # out across it (as far as the rate limit turns it), then back, not past it
+    assert np.abs(offsets[-200:]).max() < 0.01  # the last 10 s on it
+    # the linear law alone, its turns lagging behind the rate limit, swings across it and back
+    assert crossings(_turned_across(bounded=False)) >= 4
 
 
 def test_the_limits_keep_the_maximum_and_the_rate():

@@ -116,11 +116,10 @@ CASES: tuple[Case, ...] = (
          follow='left', steer_from=None),
     Case('next_windrow right', 'next_windrow', 27.0, ('settled',), field_seconds=27.0, start=3.0, windrow=2, seed=0,
          follow='right', steer_from=None),
-    # the windrows run 40 m: long enough to close in on the neighbour (4.4 m left); a tractor that
-    # switches windrows has odometry, as it needs for the headland. How soon the tractor settles
-    # on it is reported, not held to a target (docs/guidance.md, the drive matrix)
-    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled'), field_seconds=60.0,
-         windrow=1, seed=0, selects=((1.0, 'right'), (1.5, 'left')), odometry=True),
+    # the windrows run 40 m: long enough to close in on the neighbour (4.9 m left); a tractor that
+    # switches windrows has odometry, as it needs for the headland
+    Case('select left mid-row', 'next_windrow', 15.0, ('switch', 'settled', 'settle'), field_seconds=60.0,
+         windrow=1, seed=0, selects=((1.0, 'right'), (1.5, 'left')), odometry=True, settle_within=8.0),
     Case('sensor stops and comes back', 'straight', 10.0, ('settled', 'tractor'), outage=(2.5, 4.5), settle_after=4.5),
     Case('ZED mounted 2 deg off', 'straight', 6.0, ('mount', 'settled'),
          zed_mount_off=MountCorrection(0.0, math.radians(2.0), 0.0, 0.0, 0.0), rigs=('both',)),

@@ -13,8 +13,10 @@ Two laws (``steering_law``):
 - ``pure_pursuit`` is the arc through the look-ahead target (``Guidance.curvature``): it cuts
   the S-curves' corners by the look-ahead, as the comparison in docs/guidance.md shows.
 
-The command then keeps to ``max_curvature`` and changes by at most ``max_curvature_rate`` per
-second of stamps (``CurvatureLimits``).
+Far from the line (a switch, the end of a headland turn) the law also asks only for turns the
+curvature rate limit can take back in time (``unwound_heading``, ``unwound_curvature``). The
+command then keeps to ``max_curvature`` and changes by at most ``max_curvature_rate`` per second
+of stamps (``CurvatureLimits``).
 """
 
 from __future__ import annotations
@@ -40,7 +42,10 @@ FIT_MIN_ROWS, FIT_MIN_SPAN = 8, 2.0
 DAMPING = 0.9
 # Far off the windrow (a switch to the next, turned across it) the tractor closes in on it at an
 # angle that keeps the windrow in the grid to its far edge (approach_limit), and never above this [rad].
-MAX_APPROACH = 0.25
+MAX_APPROACH = 0.5
+# Far from the line, turns are planned to be taken back at this share of the curvature rate limit,
+# and headings within this share of the offset (the rest: the actuator's lag, the line's noise).
+TURN_SHARE, OFFSET_SHARE = 0.7, 0.5
 
 
 class SteeringLaw(enum.Enum):
@@ -132,17 +137,43 @@ def approach_limit(rows: GridRows) -> float:
     return min(MAX_APPROACH, math.atan2(max(half_width, 0.0), rows.forward_max))
 
 
-def vehicle_curvature(line: LineAhead, settle_distance: float, current: float, max_approach: float) -> float:
+def vehicle_curvature(line: LineAhead, settle_distance: float, current: float, max_approach: float,
+                      rate_per_metre: float = math.inf) -> float:
     """The curvature that brings the tractor onto ``line`` [1/m]: the line's own, plus feedback on
     the offset and heading the tractor (driving on at ``current`` curvature until ``line.at``)
     would have from it. Linearised, offset'' + 2 z/d offset' + offset/d^2 = 0 over the distance
     driven: settled in about 5 ``settle_distance`` (d) whatever the speed. Written as a heading
-    to hold towards the line (offset / 2 z d, at most ``max_approach``) and the turn to it."""
+    to hold towards the line (offset / 2 z d, at most ``max_approach``) and the turn to it.
+
+    Far from the line both are also held to what the steering can take back in time, with the
+    curvature changing by at most ``rate_per_metre`` [1/m^2] of travel: a heading the tractor can
+    unwind within its offset, a turn it can unwind within its heading error. Otherwise the
+    rate-limited turns lag the feedback and it overshoots, again and again (a limit cycle)."""
     offset = line.left - 0.5 * current * line.at * line.at
     heading = math.atan(line.slope) - current * line.at
     curvature = line.curvature / (1.0 + line.slope * line.slope) ** 1.5
-    approach = max(-max_approach, min(max_approach, offset / (2.0 * DAMPING * settle_distance)))
-    return curvature + 2.0 * DAMPING * (heading + approach) / settle_distance
+    approach = min(max_approach, abs(offset) / (2.0 * DAMPING * settle_distance),
+                   unwound_heading(abs(offset), rate_per_metre))
+    turn_to = heading + math.copysign(approach, offset)
+    turn = min(2.0 * DAMPING * abs(turn_to) / settle_distance, unwound_curvature(abs(turn_to), rate_per_metre))
+    return curvature + math.copysign(turn, turn_to)
+
+
+def unwound_heading(offset: float, rate_per_metre: float) -> float:
+    """The heading [rad] from which the turn back (unwound_curvature) comes straight within
+    OFFSET_SHARE of ``offset`` [m]: turning at sqrt(2 r h), h takes 2/3 h^1.5 / sqrt(2 r) across."""
+    if math.isinf(rate_per_metre):
+        return math.inf
+    rate = TURN_SHARE * rate_per_metre
+    return (1.5 * math.sqrt(2.0 * rate) * OFFSET_SHARE * offset) ** (2.0 / 3.0)
+
+
+def unwound_curvature(heading: float, rate_per_metre: float) -> float:
+    """The curvature [1/m] from which, ramped back to the line's at TURN_SHARE of ``rate_per_metre``
+    [1/m^2], the tractor turns through ``heading`` [rad] on the way: sqrt(2 r h)."""
+    if math.isinf(rate_per_metre):
+        return math.inf
+    return math.sqrt(2.0 * TURN_SHARE * rate_per_metre * heading)
 
 
 @dataclass
@@ -226,7 +257,9 @@ class Steering:
             line = self.trail.line_at(at) or tracked_line_at(tracker, at)
             # the curvature driven now: odometry's, else the last command's
             current = yaw_rate / speed if speed > s.min_steering_speed else self.limits.last
-            wanted, source = vehicle_curvature(line, s.steering_distance, current, self.max_approach), line.source
+            rate_per_metre = s.max_curvature_rate / max(speed, s.min_steering_speed)
+            wanted = vehicle_curvature(line, s.steering_distance, current, self.max_approach, rate_per_metre)
+            source = line.source
         return SteeringCommand(stamp, self.limits.limited(wanted, stamp), speed, source)
 
     def _driven(self, stamp: float) -> float:
