@@ -5,6 +5,7 @@ rows themselves: test/guidance/test_contract.py)."""
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -224,6 +225,40 @@ def test_odometry_configured_and_stale_holds(steered, clouds):
     count = len(tractor.commands)
     tractor.cloud(clouds['ridge'], advance=2 * tractor.node.settings.guidance.odometry_timeout)
     assert len(tractor.commands) == count and 'odometry stale' in tractor.state
+
+
+def _paced_drive(tractor: Steered, clouds, pace: float) -> tuple[list, list[str], dict[str, str]]:
+    """12 clouds and odometry at 20 Hz of the node's ROS clock, ``pace`` wall seconds to each of
+    its seconds: the commands (stamp, speed, yaw rate), the steering states, the Ouster's diagnostics."""
+    from nav_msgs.msg import Odometry  # noqa: PLC0415
+
+    diagnostics: list = []
+    tractor.node.outputs.diagnostics.publish = diagnostics.append
+    tractor.engage()
+    odometry = Odometry()
+    odometry.twist.twist.linear.x = 2.5
+    for _ in range(12):
+        started = time.monotonic()
+        tractor.node.on_odometry(odometry)
+        tractor.cloud(clouds['ridge'])
+        time.sleep(max(0.0, pace * PERIOD - (time.monotonic() - started)))
+    tractor.node.publish_diagnostics()
+    ouster = next(s for s in diagnostics[-1].status if s.name.endswith(': ouster'))
+    commands = [(c.header.stamp.sec, c.header.stamp.nanosec, c.twist.linear.x, c.twist.angular.z)
+                for c in tractor.commands]
+    return commands, tractor.states, {v.key: v.value for v in ouster.values}
+
+
+def test_at_a_tenth_of_real_time_the_node_does_what_it_does_at_real_time(steered, clouds):
+    """A simulation slower than real time (sim time at 0.1 x): every age, rate and timeout reads
+    the ROS clock, so the node commands the same, and its diagnostics show the simulated rates."""
+    as_fast_as_it_goes = _paced_drive(steered(('odometry_topic', '/odom')), clouds, 0.0)
+    tenth = _paced_drive(steered(('odometry_topic', '/odom')), clouds, 10.0)  # 0.5 s of wall per cloud
+    assert tenth[0] == as_fast_as_it_goes[0] and len(tenth[0]) >= 8  # every command, by value
+    assert tenth[1] == as_fast_as_it_goes[1]
+    for _, _, speed, _ in tenth[0]:
+        assert speed == pytest.approx(2.5)  # odometry fresh on the ROS clock (0.5 s of wall apart)
+    assert float(tenth[2]['input_rate_hz']) == pytest.approx(1.0 / PERIOD)  # not the wall's 2 Hz
 
 
 def test_the_clock_jumping_back_resets_and_disengages(steered, clouds):

@@ -14,7 +14,8 @@ OK, WARN, ERROR, STALE = 0, 1, 2, 3
 
 @dataclass
 class SensorMonitor:
-    """Rolling figures of one sensor's stream; times are seconds of a monotonic clock."""
+    """Rolling figures of one sensor's stream; times are seconds of the node's ROS clock (sim time
+    under use_sim_time: a simulation run slower than real time shows the rates it simulates)."""
 
     window: int = 100
     stale_after: float = 2.0
@@ -75,7 +76,7 @@ class SensorMonitor:
         self.last_stamp = stamp
 
     def on_arrival(self, now: float, info: dict | None, called_ns: int) -> None:
-        """A cloud's callback started at ``now`` (``called_ns``: the wall clock of rclpy's message
+        """A cloud's callback started at ``now`` [s of ROS time] (``called_ns``: the wall clock of rclpy's message
         ``info``, None on Humble): its sequence number, transport and wait."""
         self.on_input(now)
         if not info:

@@ -117,6 +117,8 @@ class WindrowCenterlineNode(Node):
         jumped = self.contract.on_clock(self.now())
         if jumped is not None:
             self.pipeline.restart(jumped)
+            for monitor in self.monitors.values():
+                monitor.arrivals.clear()  # rates from before the jump would span it
             self.get_logger().warning(jumped)
             self._publish_status()
 
@@ -215,7 +217,7 @@ class WindrowCenterlineNode(Node):
         self.parameters.apply_pending()
         self.watch_clock()
         monitor = self.monitors[sensor]
-        monitor.on_arrival(time.monotonic(), info, called_ns)
+        monitor.on_arrival(self.now(), info, called_ns)
         settings = self.pipeline.detector_settings.for_sensor(sensor)  # one frozen snapshot for the whole cloud
         stages: dict[str, float] = {}
         try:
@@ -295,7 +297,7 @@ class WindrowCenterlineNode(Node):
             stale = '; '.join(f'{k}: {v}' for k, v in follower.stats.stale.items()) or 'no cloud yet'
             self.contract.hold(f'every sensor stale ({stale})', lost=state == LOST)
         self._publish_status()
-        prefix, wall = self.status_prefix, time.monotonic()  # the monitors' rates and the CPU share: wall time
+        prefix, wall = self.status_prefix, time.monotonic()  # the CPU share: of wall time, as the CPU runs
         array = DiagnosticArray()
         array.header.stamp = self.get_clock().now().to_msg()
         array.status = [
@@ -305,6 +307,6 @@ class WindrowCenterlineNode(Node):
             diagnostics.steering_status(prefix, self.contract, self.pipeline.steering, self.rig, self.settings),
             self.process_clock.status(prefix, wall, sum(m.processing_total_ms for m in self.monitors.values()) * 1e-3),
             diagnostics.mount_status(prefix, self.mount_check, self.sensor_names, self.settings),
-            *(diagnostics.sensor_status(prefix, sensor, monitor, wall) for sensor, monitor in self.monitors.items()),
+            *(diagnostics.sensor_status(prefix, sensor, monitor, now) for sensor, monitor in self.monitors.items()),
         ]
         self.outputs.diagnostics.publish(array)
