@@ -35,7 +35,9 @@ def test_a_simulated_drive_mapped_from_its_clouds(slices, tmp_path):
     assert summary['map_against_truth']['rmse_m'] < 0.05
     assert (tmp_path / 'map' / 'map.png').stat().st_size > 10_000
     rows = (tmp_path / 'map' / 'map.csv').read_text().splitlines()
-    assert rows[0] == 'station_m,offset_m,east_m,north_m,up_m,rows' and len(rows) > 10
+    # the 1.2 s slice's 4 m of windrow, its rows (ZED's among them) scattered 2.5 cm: points 0.5 m apart
+    assert rows[0] == 'station_m,offset_m,east_m,north_m,up_m,rows' and len(rows) > 5
+    assert 'each the median of' in result.stdout
     collection = json.loads((tmp_path / 'map' / 'map.geojson').read_text())
     assert 'local frame' in collection['properties']['coordinates']  # an odometry pose: not WGS84
 

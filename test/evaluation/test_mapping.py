@@ -115,3 +115,71 @@ def test_frames_in_a_pose_gap_or_outside_the_pose_are_counted_not_placed():
     in_gap = int(np.count_nonzero((stamps > last) & (stamps < first)))
     assert in_gap >= 18 and rows.skipped == {'in a pose gap over 0.5 s': in_gap, 'outside the pose': 1, 'no line': 1}
     assert rows.frames['ouster'] == len(lines) - 2 - in_gap
+
+
+def _error_to_truth(track: PoseTrack, mapped, rate: float) -> float:
+    truth = [FrameLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0, rate=rate)]
+    return map_error(mapped.windrow, track, truth)['rmse_m']
+
+
+@pytest.mark.parametrize('speed_kmh, rate', [(20.0, 10.0), (20.0, 5.0), (3.0, 5.0)])
+def test_a_sparse_drive_is_binned_by_its_rows_and_mapped(speed_kmh, rate):
+    """Frames up to 1.1 m apart (20 km/h at 5 Hz): each bin holds rows enough for their scatter."""
+    track = drive(speed=speed_kmh / 3.6)
+    mapped = map_drive(track, frames(track, noise=0.013, rate=rate))
+    binning = mapped.windrow.binning
+    assert binning.scatter_m == pytest.approx(0.013, rel=0.2)
+    assert 0.25 <= binning.bin_m <= 0.5 and binning.min_rows >= 4
+    known = np.isfinite(mapped.windrow.offset)
+    assert np.ptp(mapped.windrow.station[known]) > 0.8 * speed_kmh / 3.6 * 30.0
+    assert _error_to_truth(track, mapped, rate) < 0.01
+
+
+def test_a_dense_drive_keeps_the_finest_bin():
+    track = drive()
+    binning = map_drive(track, frames(track, noise=0.01)).windrow.binning
+    assert binning.bin_m == 0.25 and binning.min_rows == 3  # (1.25 x 1 cm / 0.75 cm)^2 = 2.8
+    assert binning.rows_per_m > 50
+
+
+def test_noisier_rows_need_more_of_them_a_point():
+    track = drive()
+    quiet = map_drive(track, frames(track, noise=0.01)).windrow.binning
+    noisy = map_drive(track, frames(track, noise=0.025)).windrow.binning
+    assert noisy.min_rows > 2 * quiet.min_rows
+
+
+def test_a_stretch_without_frames_is_a_gap_in_the_map_not_its_end():
+    track = drive()
+    lines = [f for f in frames(track, noise=0.01) if not 12.0 <= f.stamp <= 18.0]  # 15 m unseen
+    windrow = map_drive(track, lines).windrow
+    known = np.isfinite(windrow.offset)
+    stations = windrow.station[known]
+    assert stations.min() < 20.0 and stations.max() > 60.0
+    gaps = np.diff(stations)
+    assert gaps.max() > 5.0 and np.count_nonzero(gaps > windrow.binning.max_gap_m) == 1
+    assert np.isnan(windrow.offset_at(np.array([40.0])))[0]  # not interpolated across it
+
+
+def test_too_thin_a_drive_says_how_far_apart_its_rows_are_and_what_to_change():
+    track = drive(speed=20 / 3.6)
+    lines = [FrameLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, noise=0.01, rate=0.5)]  # 1 row in 4
+    mapped = map_drive(track, lines)
+    assert not np.isfinite(mapped.windrow.offset).any()
+    message = mapped.windrow.binning.too_thin(len(lines))
+    assert message.startswith(f'{len(lines)} frames placed, their rows ')
+    spacing = float(message.split('their rows ')[1].split(' m apart')[0])
+    assert spacing == pytest.approx(20 / 3.6 * 2 / 4, rel=0.3)  # 4 rows every 11.1 m of drive
+    assert 'record at a higher rate or with shorter grid rows, or map with --bin ' in message
+    suggested = float(message.rsplit('--bin ', 1)[1])
+    assert np.isfinite(map_drive(track, lines, bin_m=suggested).windrow.offset).any()
+
+
+def test_the_truth_is_placed_on_the_rig_s_forward_axis():
+    track = drive(seconds=10.0)
+    mapped = map_drive(track, frames(track, noise=0.0))
+    truth = [FrameLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0)[::5]]
+    x_forward_track = PoseTrack(track.times, track.position, track.yaw + math.pi / 2, 'odom', 'x forward')
+    x_forward = [FrameLine(f.sensor, f.stamp, np.column_stack([f.line[:, 1], -f.line[:, 0], f.line[:, 2]]))
+                 for f in truth]
+    assert map_error(mapped.windrow, x_forward_track, x_forward, forward_axis='x')['rmse_m'] < 0.002

@@ -26,7 +26,15 @@ from windrow_centerline.cli.arguments import values_from
 from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.bags import FrameLine as BagFrameLine
-from windrow_centerline.evaluation.mapping import MAX_POSE_GAP, DriveMap, FrameLine, map_drive, map_error, on_reference
+from windrow_centerline.evaluation.mapping import (
+    MAX_POSE_GAP,
+    DriveMap,
+    FrameLine,
+    MapBinning,
+    map_drive,
+    map_error,
+    on_reference,
+)
 from windrow_centerline.evaluation.sweep import evaluate_chunk, plan_chunks
 from windrow_centerline.io.bag_poses import PoseError, read_pose_track
 from windrow_centerline.io.bagread import BagReadError, open_reader, read_paths
@@ -52,10 +60,15 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument('--max-pose-gap', type=float, default=MAX_POSE_GAP, metavar='SECONDS',
                         help=f'skip frames in a longer gap of the pose (default {MAX_POSE_GAP:g})')
     parser.add_argument('--forward-axis', choices=('x', 'y'), default='y', help="base_link's forward axis (default y)")
+    parser.add_argument('--bin', type=float, metavar='METRES',
+                        help='map points this far apart along the drive (default: from the rows, '
+                             'the shortest holding rows enough for their scatter)')
     parser.add_argument('--cluster', help=CLUSTER_HELP)
     args = parser.parse_args(argv)
     if args.max_pose_gap <= 0:
         parser.error('--max-pose-gap must be positive')
+    if args.bin is not None and not 0 < args.bin <= 100:
+        parser.error(f'--bin must be above 0 and at most 100 m, got {args.bin:g}')
     return args
 
 
@@ -146,20 +159,34 @@ def geodetic(track: PoseTrack, points: np.ndarray) -> np.ndarray | None:
 
 
 def geojson(track: PoseTrack, mapped: DriveMap, summary: dict) -> dict:
-    """The map and the vehicle's path as GeoJSON LineStrings: WGS84 (RFC 7946) from a geodetic
-    pose, else the pose's local frame in metres (named in the properties)."""
+    """The map and the vehicle's path as GeoJSON LineStrings (the map a MultiLineString where it has
+    gaps, each point's row count beside it): WGS84 (RFC 7946) from a geodetic pose, else the pose's
+    local frame in metres (named in the properties)."""
     features = []
-    for name, points in (('windrow map', mapped.windrow.world()), ('vehicle path', track.position)):
+    windrow = mapped.windrow
+    known = np.isfinite(windrow.offset)
+    # the map's stretches: a gap longer than the map interpolates over (too few rows there) ends one
+    runs = np.split(np.arange(int(known.sum())), np.flatnonzero(np.diff(windrow.station[known]) >
+                                                                 windrow.binning.max_gap_m + 1e-9) + 1)
+    for name, points in (('windrow map', windrow.world()), ('vehicle path', track.position)):
         wgs84 = geodetic(track, points)
         rounded = (np.column_stack([np.round(wgs84[:, :2], 9), np.round(wgs84[:, 2], 3)]) if wgs84 is not None
                    else np.round(points, 4))
-        coordinates = rounded.tolist()
-        features.append({'type': 'Feature', 'geometry': {'type': 'LineString', 'coordinates': coordinates},
-                         'properties': {'name': name}})
-    properties: dict[str, Any] = {'pose': summary['pose']['source'], 'consistency': summary['consistency']}
+        properties: dict[str, Any] = {'name': name}
+        if name == 'windrow map' and len(runs) > 1:
+            geometry = {'type': 'MultiLineString', 'coordinates': [rounded[run].tolist() for run in runs]}
+            properties['rows'] = [windrow.rows[known][run].tolist() for run in runs]
+        else:
+            geometry = {'type': 'LineString', 'coordinates': rounded.tolist()}
+            if name == 'windrow map':
+                properties['rows'] = windrow.rows[known].tolist()
+        if name == 'windrow map':
+            properties['bin_m'] = windrow.binning.bin_m
+        features.append({'type': 'Feature', 'geometry': geometry, 'properties': properties})
+    collection: dict[str, Any] = {'pose': summary['pose']['source'], 'consistency': summary['consistency']}
     if track.datum is None:
-        properties['coordinates'] = f'local frame {track.frame!r}, metres east, north, up (not WGS84)'
-    return {'type': 'FeatureCollection', 'properties': properties, 'features': features}
+        collection['coordinates'] = f'local frame {track.frame!r}, metres east, north, up (not WGS84)'
+    return {'type': 'FeatureCollection', 'properties': collection, 'features': features}
 
 
 def csv_text(track: PoseTrack, mapped: DriveMap) -> str:
@@ -177,13 +204,31 @@ def csv_text(track: PoseTrack, mapped: DriveMap) -> str:
     return '\n'.join(lines) + '\n'
 
 
+def no_map_reason(mapped: DriveMap) -> str:
+    """Why no map point came of the drive, with what to change."""
+    rows = mapped.projected.rows
+    placed = sum(rows.frames.values())
+    skipped = '; '.join(f'{count} skipped {why}' for why, count in rows.skipped.items())
+    if not placed:
+        return f'no frame could be placed ({skipped or "the drive has no lines"})'
+    return mapped.windrow.binning.too_thin(placed) + (f' ({skipped})' if skipped else '')
+
+
+def binning_summary(binning: MapBinning) -> dict[str, float | int]:
+    return {'bin_m': binning.bin_m, 'min_rows': binning.min_rows, 'rows_per_m': binning.rows_per_m,
+            'row_scatter_m': binning.scatter_m}
+
+
 def print_summary(summary: dict) -> None:
     print(f"pose: {summary['pose']['source']}, {summary['pose']['samples']} samples"
           + ''.join(f"; skipped {count} {why}" for why, count in summary['pose']['skipped'].items()))
     frames = summary['frames']
     print(f"frames placed: {', '.join(f'{s} {n}' for s, n in frames['placed'].items()) or 'none'}"
           + ''.join(f"; skipped {count} {why}" for why, count in frames['skipped'].items()))
-    print(f"map: {summary['map']['length_m']:.1f} m, {summary['map']['points']} points")
+    binned = summary['map']
+    print(f"map: {binned['length_m']:.1f} m, {binned['points']} points {binned['bin_m']:g} m apart, each the median "
+          f"of {binned['min_rows']}+ rows (rows {binned['rows_per_m']:.1f} a metre, scattered "
+          f"{binned['row_scatter_m'] * 100:.1f} cm)")
     print(f"\n{'sensor':8s} {'band':>8s} {'RMSE cm':>8s} {'p95 cm':>7s} {'max cm':>7s} {'rows':>7s}   (lateral distance to the map)")
     for sensor, bands in summary['consistency'].items():
         for band, figures in bands.items():
@@ -209,9 +254,9 @@ def main(argv: list[str] | None = None) -> int:
     except (WindrowError, PoseError) as err:
         print(f'{PROG}: {err}', file=sys.stderr)
         return 2
-    mapped = map_drive(track, lines, args.forward_axis, args.max_pose_gap)
+    mapped = map_drive(track, lines, args.forward_axis, args.max_pose_gap, args.bin)
     if not np.isfinite(mapped.windrow.offset).any():
-        print(f'{PROG}: no map: no frame could be placed ({mapped.projected.rows.skipped or "no lines"})', file=sys.stderr)
+        print(f'{PROG}: no map: {no_map_reason(mapped)}', file=sys.stderr)
         return 2
     summary: dict[str, Any] = {
         'bag': str(args.bag), 'results': str(args.results) if args.results else None,
@@ -219,11 +264,11 @@ def main(argv: list[str] | None = None) -> int:
                  'datum': None if track.datum is None else vars(track.datum)},
         'frames': {'placed': mapped.projected.rows.frames, 'skipped': mapped.projected.rows.skipped},
         'map': {'length_m': float(np.ptp(mapped.windrow.station[np.isfinite(mapped.windrow.offset)])),
-                'points': int(np.isfinite(mapped.windrow.offset).sum())},
+                'points': int(np.isfinite(mapped.windrow.offset).sum()), **binning_summary(mapped.windrow.binning)},
         'consistency': mapped.consistency, 'vehicle': mapped.vehicle,
     }
     if true_pose is not None:
-        summary['map_against_truth'] = map_error(mapped.windrow, true_pose, truth, args.max_pose_gap)
+        summary['map_against_truth'] = map_error(mapped.windrow, true_pose, truth, args.max_pose_gap, args.forward_axis)
     print_summary(summary)
     args.out.mkdir(parents=True, exist_ok=True)
     write_atomically(args.out / 'map.geojson', json.dumps(geojson(track, mapped, summary)) + '\n')

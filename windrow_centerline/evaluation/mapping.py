@@ -7,11 +7,16 @@ windrow: the map is the median of every row placed, per 0.25 m along the drive. 
 distance to the map, per sensor and range band, is the consistency figure. Positions along the
 drive and across it are a station and an offset on the vehicle's path, smoothed over 2 m (any
 smooth reference curve would do; this one follows the windrow where the tractor does).
+
+The bins follow the data: a map point is the median of enough rows for its scatter (MapBinning),
+so a drive recorded at a low rate, fast, or with long grid rows gets longer bins, and a stretch
+too thin for them is a gap in the map, not the end of it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import math
 from typing import Iterable
 
 import numpy as np
@@ -22,9 +27,16 @@ from windrow_centerline.poses import PoseTrack, to_world
 REFERENCE_SPACING = 0.1  # [m] between the reference curve's vertices
 REFERENCE_SMOOTHING = 2.0  # [m] of path averaged into each vertex
 REFERENCE_EXTENSION = 12.0  # [m] the reference goes on beyond the path's ends (rows are seen up to 10 m ahead)
-MAP_BIN = 0.25  # [m] along the drive per map point
-MAP_MIN_ROWS = 5  # rows a bin needs to give a map point
-MAP_MAX_GAP = 1.0  # [m] between map points the map is interpolated over
+MAP_BIN = 0.25  # [m] along the drive per map point, at the least
+MAP_MAX_BIN = 2.0  # [m] at the most: longer, a bend's offset would change within one point
+# A map point is the median of enough rows to be known within this (1 sigma) [m] ...
+MAP_POINT_SIGMA = 0.0075
+# ... and of at least this many: a median of two is their mean, one outlier moves it.
+MAP_MIN_ROWS = 3
+MAP_MAX_GAP = 1.0  # [m] between map points the map is interpolated over (at least two bins)
+# The rows' scatter is taken about their median over stretches of this many rows, 1-5 m long.
+SCATTER_ROWS, SCATTER_BIN, SCATTER_MAX_BIN = 10, 1.0, 5.0
+BIN_STEP, BIN_FULL_SHARE = 0.05, 0.9  # the bins tried [m], and the share of them to be full
 SEARCH = 3.0  # [m] around a row's expected station that its projection is looked for in
 MAX_POSE_GAP = 0.5  # [s] default: a frame whose stamp falls in a longer gap of the pose is skipped
 
@@ -150,25 +162,96 @@ def reference_of(track: PoseTrack) -> Reference:
 
 
 @dataclass(frozen=True)
+class MapBinning:
+    """How the rows are binned into map points: ``bin_m`` along the drive, each point the median of
+    ``min_rows`` or more, from the rows' own ``rows_per_m`` along the drive and ``scatter_m``."""
+
+    bin_m: float
+    min_rows: int
+    rows_per_m: float
+    scatter_m: float
+
+    @property
+    def max_gap_m(self) -> float:
+        """Map points this far apart or nearer are interpolated between."""
+        return max(MAP_MAX_GAP, 2.0 * self.bin_m)
+
+    @property
+    def needed_bin_m(self) -> float:
+        """The bin in which the rows, as dense as they are, give ``min_rows`` [m]."""
+        return self.min_rows / self.rows_per_m if self.rows_per_m > 0 else math.inf
+
+    def too_thin(self, frames: int) -> str:
+        """Why no map point has rows enough, with what to change."""
+        if self.rows_per_m <= 0:
+            return f'{frames} frames placed, no row on the reference'
+        scatter = (f'scattered {self.scatter_m * 100:.1f} cm' if math.isfinite(self.scatter_m)
+                   else 'too few together to tell their scatter')
+        return (f'{frames} frames placed, their rows {1.0 / self.rows_per_m:.2f} m apart along the drive '
+                f'({scatter}); a map point needs {self.min_rows} rows within {self.bin_m:.2f} m: record at a '
+                f'higher rate or with shorter grid rows, or map with --bin {math.ceil(self.needed_bin_m * 10) / 10:.1f}')
+
+
+def binning_of(projected: Projected, bin_m: float | None = None) -> MapBinning:
+    """The bins for these rows: the rows needed for MAP_POINT_SIGMA at their scatter (a median's
+    standard error is 1.25 sigma / sqrt(n)), in the shortest bin that holds that many along the
+    drive (``bin_m``: given)."""
+    station = projected.station
+    if station.size < 2:
+        return MapBinning(bin_m or MAP_BIN, MAP_MIN_ROWS, 0.0, math.nan)
+    low, high = np.percentile(station, [5.0, 95.0])
+    rows_per_m = float(np.count_nonzero((station >= low) & (station <= high)) / max(float(high - low), 1e-6))
+    # the scatter about the rows' median over stretches of about SCATTER_ROWS rows (at least 1 m)
+    stretch = min(max(SCATTER_BIN, SCATTER_ROWS / rows_per_m), SCATTER_MAX_BIN)
+    coarse = ((station - station.min()) / stretch).astype(np.int64)
+    medians, counts = _bin_medians(coarse, projected.offset, int(coarse.max()) + 1)
+    deviation = np.abs(projected.offset - medians[coarse])[counts[coarse] >= 3]
+    scatter = 1.4826 * float(np.median(deviation)) if deviation.size else math.nan  # the MAD's sigma
+    needed = (1.2533 * scatter / MAP_POINT_SIGMA) ** 2 if math.isfinite(scatter) else MAP_MIN_ROWS
+    min_rows = max(MAP_MIN_ROWS, int(math.ceil(needed)))
+    if bin_m is None:
+        bin_m = _shortest_full_bin(station, min_rows, float(np.ptp(projected.rows.forward[projected.keep])))
+    return MapBinning(float(bin_m), min_rows, rows_per_m, scatter)
+
+
+def _shortest_full_bin(station: np.ndarray, min_rows: int, seen_over: float) -> float:
+    """The shortest bin (MAP_BIN .. MAP_MAX_BIN, in steps of BIN_STEP) in which BIN_FULL_SHARE of
+    the bins hold ``min_rows``, along the stretch every row of the grid (``seen_over`` [m] of it)
+    has seen: the rows of frames a fixed distance apart fall unevenly into bins, so the mean alone
+    would leave many short; the drive's first and last metres are seen by fewer rows."""
+    low, high = float(station.min()) + seen_over, float(station.max()) - seen_over
+    if high - low < 4 * MAP_MAX_BIN:  # a short drive: its middle
+        low, high = np.percentile(station, [25.0, 75.0])
+    middle = station[(station >= low) & (station <= high)] - low
+    for bin_m in np.arange(MAP_BIN, MAP_MAX_BIN + 1e-9, BIN_STEP):
+        counts = np.bincount((middle / bin_m).astype(np.int64))[:-1]  # the last, cut short by the stretch
+        if counts.size and np.mean(counts >= min_rows) >= BIN_FULL_SHARE:
+            return float(round(bin_m, 6))
+    return MAP_MAX_BIN
+
+
+@dataclass(frozen=True)
 class WindrowMap:
-    """The consensus line: offsets from the reference at stations MAP_BIN apart (NaN: too few rows)."""
+    """The consensus line: offsets from the reference at stations ``binning.bin_m`` apart (NaN: too
+    few rows)."""
 
     reference: Reference
     station: np.ndarray
     offset: np.ndarray
     up: np.ndarray  # the median height of the rows there
     rows: np.ndarray  # how many rows each point is the median of
+    binning: MapBinning = MapBinning(MAP_BIN, MAP_MIN_ROWS, math.nan, math.nan)
 
     def offset_at(self, station: np.ndarray) -> np.ndarray:
         """The map's offset at ``station``, linear between its points; NaN beyond it and over gaps
-        longer than MAP_MAX_GAP."""
+        longer than the binning's max_gap_m."""
         valid = np.isfinite(self.offset)
         s, d = self.station[valid], self.offset[valid]
         out = np.full(np.shape(station), np.nan)
         if s.size < 2:
             return out
         after = np.clip(np.searchsorted(s, station), 1, s.size - 1)
-        inside = (station >= s[0]) & (station <= s[-1]) & (s[after] - s[after - 1] <= MAP_MAX_GAP)
+        inside = (station >= s[0]) & (station <= s[-1]) & (s[after] - s[after - 1] <= self.binning.max_gap_m + 1e-9)
         out[inside] = np.interp(station[inside], s, d)
         return out
 
@@ -212,14 +295,17 @@ def project_rows(track: PoseTrack, reference: Reference, rows: PlacedRows) -> Pr
     return Projected(rows, keep, station[keep], offset[keep])
 
 
-def consensus(projected: Projected, reference: Reference) -> WindrowMap:
-    """The map: per MAP_BIN along the drive, the median offset of every row there (of MAP_MIN_ROWS or more)."""
-    count = int(np.ceil((reference.end - reference.origin) / MAP_BIN)) + 1
-    bins = np.clip(((projected.station - reference.origin) / MAP_BIN).astype(np.int64), 0, count - 1)
+def consensus(projected: Projected, reference: Reference, bin_m: float | None = None) -> WindrowMap:
+    """The map: per bin along the drive (binning_of), the median offset of every row there, where
+    there are rows enough."""
+    binning = binning_of(projected, bin_m)
+    count = int(np.ceil((reference.end - reference.origin) / binning.bin_m)) + 1
+    bins = np.clip(((projected.station - reference.origin) / binning.bin_m).astype(np.int64), 0, count - 1)
     offset, counts = _bin_medians(bins, projected.offset, count)
     up, _ = _bin_medians(bins, projected.rows.world[projected.keep, 2], count)
-    offset[counts < MAP_MIN_ROWS] = np.nan
-    return WindrowMap(reference, reference.origin + (np.arange(count) + 0.5) * MAP_BIN, offset, up, counts)
+    offset[counts < binning.min_rows] = np.nan
+    return WindrowMap(reference, reference.origin + (np.arange(count) + 0.5) * binning.bin_m, offset, up, counts,
+                      binning)
 
 
 def _figures(residuals: np.ndarray) -> dict[str, float | int]:
@@ -269,20 +355,20 @@ class DriveMap:
 
 
 def map_drive(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str = 'y',
-              max_gap: float = MAX_POSE_GAP) -> DriveMap:
-    """The map and its figures for ``frames`` seen from ``track``."""
+              max_gap: float = MAX_POSE_GAP, bin_m: float | None = None) -> DriveMap:
+    """The map and its figures for ``frames`` seen from ``track`` (``bin_m``: else from the rows)."""
     rows = place_frames(track, frames, forward_axis, max_gap)
     reference = reference_of(track)
     projected = project_rows(track, reference, rows)
-    windrow = consensus(projected, reference)
+    windrow = consensus(projected, reference, bin_m)
     driven = _figures(vehicle_offset(track, windrow))
     driven['poses'] = driven.pop('rows')
     return DriveMap(windrow, projected, consistency(projected, windrow), driven)
 
 
-def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[FrameLine], max_gap: float = MAX_POSE_GAP
-              ) -> dict[str, float | int]:
+def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[FrameLine], max_gap: float = MAX_POSE_GAP,
+              forward_axis: str = 'y') -> dict[str, float | int]:
     """The map against the true centreline: the truth's lines placed with the true pose, each
     point's offset against the map's at its station (a simulated drive)."""
-    projected = project_rows(truth_track, windrow.reference, place_frames(truth_track, truth, max_gap=max_gap))
+    projected = project_rows(truth_track, windrow.reference, place_frames(truth_track, truth, forward_axis, max_gap))
     return _figures(windrow.offset_at(projected.station) - projected.offset)
