@@ -112,3 +112,17 @@ def test_the_check_sets_the_truth_free_figure_beside_the_truth(slices, tmp_path)
     result = subprocess.run([sys.executable, '-m', 'windrow_centerline.cli.map_check', slices['real']['path']],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 2 and 'no pose' in result.stderr
+
+
+def test_no_map_says_why_the_frames_gave_no_point():
+    sys.path.insert(0, str(Path(__file__).parents[1] / 'evaluation'))
+    from test_mapping import drive, frames  # noqa: PLC0415
+
+    from windrow_centerline.cli.windrow_map import no_map_reason  # noqa: PLC0415
+    from windrow_centerline.evaluation.mapping import FrameLine, map_drive  # noqa: PLC0415
+
+    track = drive(speed=20 / 3.6)
+    thin = [FrameLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, 0.01, rate=0.5)]
+    assert no_map_reason(map_drive(track, thin)).startswith('15 frames placed, their rows 2.78 m apart along the drive')
+    outside = [FrameLine('ouster', 500.0, thin[0].line)]
+    assert no_map_reason(map_drive(track, outside)) == 'no frame could be placed (1 skipped outside the pose)'
