@@ -153,6 +153,7 @@ def test_a_stretch_without_frames_is_a_gap_in_the_map_not_its_end():
     track = drive()
     lines = [f for f in frames(track, noise=0.01) if not 12.0 <= f.stamp <= 18.0]  # 15 m unseen
     windrow = map_drive(track, lines).windrow
+    assert windrow.binning.bin_m == 0.25  # the gap does not coarsen the map around it
     known = np.isfinite(windrow.offset)
     stations = windrow.station[known]
     assert stations.min() < 20.0 and stations.max() > 60.0

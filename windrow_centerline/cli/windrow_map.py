@@ -13,6 +13,7 @@ map.geojson (WGS84 when the pose is geodetic, else the pose's local frame), map.
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 import json
 from pathlib import Path
 import re
@@ -30,7 +31,6 @@ from windrow_centerline.evaluation.mapping import (
     MAX_POSE_GAP,
     DriveMap,
     FrameLine,
-    MapBinning,
     map_drive,
     map_error,
     on_reference,
@@ -162,27 +162,26 @@ def geojson(track: PoseTrack, mapped: DriveMap, summary: dict) -> dict:
     """The map and the vehicle's path as GeoJSON LineStrings (the map a MultiLineString where it has
     gaps, each point's row count beside it): WGS84 (RFC 7946) from a geodetic pose, else the pose's
     local frame in metres (named in the properties)."""
-    features = []
+    def coordinates(points: np.ndarray) -> list:
+        wgs84 = geodetic(track, points)
+        return (np.column_stack([np.round(wgs84[:, :2], 9), np.round(wgs84[:, 2], 3)]) if wgs84 is not None
+                else np.round(points, 4)).tolist()
+
     windrow = mapped.windrow
     known = np.isfinite(windrow.offset)
     # the map's stretches: a gap longer than the map interpolates over (too few rows there) ends one
     runs = np.split(np.arange(int(known.sum())), np.flatnonzero(np.diff(windrow.station[known]) >
                                                                  windrow.binning.max_gap_m + 1e-9) + 1)
-    for name, points in (('windrow map', windrow.world()), ('vehicle path', track.position)):
-        wgs84 = geodetic(track, points)
-        rounded = (np.column_stack([np.round(wgs84[:, :2], 9), np.round(wgs84[:, 2], 3)]) if wgs84 is not None
-                   else np.round(points, 4))
-        properties: dict[str, Any] = {'name': name}
-        if name == 'windrow map' and len(runs) > 1:
-            geometry = {'type': 'MultiLineString', 'coordinates': [rounded[run].tolist() for run in runs]}
-            properties['rows'] = [windrow.rows[known][run].tolist() for run in runs]
-        else:
-            geometry = {'type': 'LineString', 'coordinates': rounded.tolist()}
-            if name == 'windrow map':
-                properties['rows'] = windrow.rows[known].tolist()
-        if name == 'windrow map':
-            properties['bin_m'] = windrow.binning.bin_m
-        features.append({'type': 'Feature', 'geometry': geometry, 'properties': properties})
+    points, rows = coordinates(windrow.world()), windrow.rows[known].tolist()
+    if len(runs) > 1:
+        geometry = {'type': 'MultiLineString', 'coordinates': [[points[i] for i in run] for run in runs]}
+        rows = [[rows[i] for i in run] for run in runs]
+    else:
+        geometry = {'type': 'LineString', 'coordinates': points}
+    features = [{'type': 'Feature', 'geometry': geometry,
+                 'properties': {'name': 'windrow map', 'rows': rows, 'bin_m': windrow.binning.bin_m}},
+                {'type': 'Feature', 'geometry': {'type': 'LineString', 'coordinates': coordinates(track.position)},
+                 'properties': {'name': 'vehicle path'}}]
     collection: dict[str, Any] = {'pose': summary['pose']['source'], 'consistency': summary['consistency']}
     if track.datum is None:
         collection['coordinates'] = f'local frame {track.frame!r}, metres east, north, up (not WGS84)'
@@ -214,11 +213,6 @@ def no_map_reason(mapped: DriveMap) -> str:
     return mapped.windrow.binning.too_thin(placed) + (f' ({skipped})' if skipped else '')
 
 
-def binning_summary(binning: MapBinning) -> dict[str, float | int]:
-    return {'bin_m': binning.bin_m, 'min_rows': binning.min_rows, 'rows_per_m': binning.rows_per_m,
-            'row_scatter_m': binning.scatter_m}
-
-
 def print_summary(summary: dict) -> None:
     print(f"pose: {summary['pose']['source']}, {summary['pose']['samples']} samples"
           + ''.join(f"; skipped {count} {why}" for why, count in summary['pose']['skipped'].items()))
@@ -228,7 +222,7 @@ def print_summary(summary: dict) -> None:
     binned = summary['map']
     print(f"map: {binned['length_m']:.1f} m, {binned['points']} points {binned['bin_m']:g} m apart, each the median "
           f"of {binned['min_rows']}+ rows (rows {binned['rows_per_m']:.1f} a metre, scattered "
-          f"{binned['row_scatter_m'] * 100:.1f} cm)")
+          f"{binned['scatter_m'] * 100:.1f} cm)")
     print(f"\n{'sensor':8s} {'band':>8s} {'RMSE cm':>8s} {'p95 cm':>7s} {'max cm':>7s} {'rows':>7s}   (lateral distance to the map)")
     for sensor, bands in summary['consistency'].items():
         for band, figures in bands.items():
@@ -264,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
                  'datum': None if track.datum is None else vars(track.datum)},
         'frames': {'placed': mapped.projected.rows.frames, 'skipped': mapped.projected.rows.skipped},
         'map': {'length_m': float(np.ptp(mapped.windrow.station[np.isfinite(mapped.windrow.offset)])),
-                'points': int(np.isfinite(mapped.windrow.offset).sum()), **binning_summary(mapped.windrow.binning)},
+                'points': int(np.isfinite(mapped.windrow.offset).sum()), **asdict(mapped.windrow.binning)},
         'consistency': mapped.consistency, 'vehicle': mapped.vehicle,
     }
     if true_pose is not None:

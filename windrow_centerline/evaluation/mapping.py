@@ -3,7 +3,7 @@ on any recorded drive, without ground truth.
 
 Each frame's centerline (base_link) is placed in the pose's local frame. The same stretch of
 windrow is seen from 10 m ahead down to 4 m ahead, so where the frames' lines fall there is the
-windrow: the map is the median of every row placed, per 0.25 m along the drive. Each row's lateral
+windrow: the map is the median of every row placed, per bin along the drive. Each row's lateral
 distance to the map, per sensor and range band, is the consistency figure. Positions along the
 drive and across it are a station and an offset on the vehicle's path, smoothed over 2 m (any
 smooth reference curve would do; this one follows the windrow where the tractor does).
@@ -223,9 +223,12 @@ def _shortest_full_bin(station: np.ndarray, min_rows: int, seen_over: float) -> 
     if high - low < 4 * MAP_MAX_BIN:  # a short drive: its middle
         low, high = np.percentile(station, [25.0, 75.0])
     middle = station[(station >= low) & (station <= high)] - low
+    # a stretch of MAP_MAX_BIN without rows enough even for one point (a gap) is the map's gap, not thin binning
+    seen = np.bincount((middle / MAP_MAX_BIN).astype(np.int64)) >= min_rows
     for bin_m in np.arange(MAP_BIN, MAP_MAX_BIN + 1e-9, BIN_STEP):
         counts = np.bincount((middle / bin_m).astype(np.int64))[:-1]  # the last, cut short by the stretch
-        if counts.size and np.mean(counts >= min_rows) >= BIN_FULL_SHARE:
+        counted = counts[seen[(np.arange(counts.size) * bin_m / MAP_MAX_BIN).astype(np.int64)]]
+        if counted.size and np.mean(counted >= min_rows) >= BIN_FULL_SHARE:
             return float(round(bin_m, 6))
     return MAP_MAX_BIN
 
@@ -240,7 +243,7 @@ class WindrowMap:
     offset: np.ndarray
     up: np.ndarray  # the median height of the rows there
     rows: np.ndarray  # how many rows each point is the median of
-    binning: MapBinning = MapBinning(MAP_BIN, MAP_MIN_ROWS, math.nan, math.nan)
+    binning: MapBinning
 
     def offset_at(self, station: np.ndarray) -> np.ndarray:
         """The map's offset at ``station``, linear between its points; NaN beyond it and over gaps
