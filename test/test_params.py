@@ -6,8 +6,11 @@ import dataclasses
 from dataclasses import replace
 import re
 
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
+import yaml
 
 from windrow_centerline import params, topics
 from windrow_centerline.errors import SettingsError
@@ -77,8 +80,6 @@ def test_committed_params_file_is_generated_from_the_table(repo):
 
 
 def test_params_file_loads_back_to_the_defaults(repo):
-    import yaml  # noqa: PLC0415 (PyYAML comes with the ROS wheels)
-
     loaded = yaml.safe_load((repo / 'config' / 'windrow_centerline.yaml').read_text())
     values = loaded[params.PARAMS_FILE_KEY]['ros__parameters']  # the node in any namespace
     for spec in params.PARAMETERS:
@@ -195,3 +196,35 @@ def test_the_params_files_give_each_sensor_its_filter(tmp_path):
     assert parse_value('zed.filter', 'false') is False
     with pytest.raises(SettingsError, match='not a detector parameter'):
         parse_value('zed.nothing', '1')
+
+
+# Every value of each parameter's type, whatever its range (the writer must keep it, the checks judge it).
+_VALUES_OF_TYPE = {
+    'double': st.floats(allow_nan=False, allow_infinity=False), 'integer': st.integers(-2**63, 2**63 - 1),
+    'bool': st.booleans(), 'string': st.text(), 'string_array': st.lists(st.text(), max_size=4),
+}
+_WRITTEN = [spec for spec in params.PARAMETERS if spec.group != params.REFERENCE_GROUP and spec.name != 'sensors']
+
+
+@settings(max_examples=200, deadline=None)
+@given(values=st.fixed_dictionaries({spec.name: _VALUES_OF_TYPE[spec.type] for spec in _WRITTEN}),
+       voxel=st.floats(allow_nan=False, allow_infinity=False))
+@example(values={**params.defaults(), 'target_frame': 'on', 'odometry_topic': '1e3', 'urdf_file': 'y',
+                 'stereo_sensors': ['null', '0x10', '1_000', "it's", 'a: b', '#c', '']}, voxel=1e300)
+def test_every_value_reads_back_from_the_params_file(values, voxel):
+    text = params.params_yaml({k: v for k, v in values.items() if k != 'sensors'}, sensors=['ouster'],
+                              sensor_values={'filter_voxel': voxel})
+    loaded = yaml.safe_load(text)[params.PARAMS_FILE_KEY]['ros__parameters']
+    for spec in _WRITTEN:
+        assert loaded[spec.name] == values[spec.name], (spec.name, text)
+        assert type(loaded[spec.name]) is type(values[spec.name]), spec.name
+    assert loaded['ouster']['filter_voxel'] == voxel
+
+
+def test_strings_a_reader_could_take_for_numbers_or_bools_are_quoted():
+    # YAML 1.1 and ROS's params parser read a plain on / 1e3 as a bool / a double
+    for text in ('on', 'Off', 'yes', 'n', 'true', 'null', '~', '1e3', '1_000', '.5', 'inf', 'NaN', '-2'):
+        assert params.yaml_value(text) == f"'{text}'", text
+    assert params.yaml_value('/ouster/points') == '/ouster/points'  # the rest plain, as a user writes it
+    assert params.yaml_value(['ouster', 'zed']) == '[ouster, zed]'
+    assert params.yaml_value(0.3) == '0.3' and params.yaml_value(False) == 'false'
