@@ -54,7 +54,7 @@ test-kilted: $(KILTED)/.installed
 test-oldest: $(OLDEST)/.installed
 	$(OLDEST)/bin/python -m pytest -m "not slow" test/detection test/guidance test/sim test/evaluation \
 	    test/io/test_cloud.py test/io/test_urdf.py test/io/test_bags.py test/io/test_bag_errors.py test/io/test_bag_poses.py \
-	    test/cli/test_accuracy.py test/cli/test_arguments.py test/cli/test_calibrate.py test/cli/test_evaluate.py \
+	    test/cli_support test/cli/test_accuracy.py test/cli/test_calibrate.py test/cli/test_evaluate.py \
 	    test/cli/test_guidance_report.py test/cli/test_make_slice.py \
 	    test/test_params.py test/test_layering.py test/test_docs.py
 

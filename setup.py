@@ -8,7 +8,7 @@ setup(
     name=package_name,
     version='0.3.0',
     packages=find_packages(exclude=['test', 'test.*']),
-    package_data={package_name: ['parameters.yaml', 'cli/reference_core.cpp']},
+    package_data={package_name: ['parameters.yaml', 'evaluation/reference_core.cpp']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),

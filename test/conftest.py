@@ -44,7 +44,7 @@ def ros():
 def dask_runner():
     """A local Dask cluster of two workers (the offline tools' --cluster local:2)."""
     pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')
-    from windrow_centerline.cli.cluster import Runner  # noqa: PLC0415
+    from windrow_centerline.cli_support.cluster import Runner  # noqa: PLC0415
 
     with Runner('local:2') as runner:
         yield runner

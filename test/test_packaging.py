@@ -39,7 +39,7 @@ def test_wheel_installs_share_files(wheel, repo):
     for launch in (repo / 'launch').glob('*.launch.*'):
         assert f'{data}windrow_centerline/launch/{launch.name}' in names
     assert 'windrow_centerline/parameters.yaml' in names  # the parameter table the node reads
-    assert 'windrow_centerline/cli/reference_core.cpp' in names  # what the benchmark builds
+    assert 'windrow_centerline/evaluation/reference_core.cpp' in names  # what the benchmark builds
     entry_points = wheel.read(f'windrow_centerline-{version}.dist-info/entry_points.txt').decode()
     for executable in EXECUTABLES:
         assert f'{executable} = ' in entry_points

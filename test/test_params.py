@@ -184,7 +184,7 @@ def test_the_per_sensor_filter_is_on_for_stereo_sensors_only_and_each_value_is_c
 
 
 def test_the_params_files_give_each_sensor_its_filter(tmp_path):
-    from windrow_centerline.cli.arguments import params_file_values, parse_value  # noqa: PLC0415
+    from windrow_centerline.cli_support.arguments import params_file_values, parse_value  # noqa: PLC0415
 
     text = params.params_yaml(sensors=['ouster', 'zed'])
     path = tmp_path / 'p.yaml'

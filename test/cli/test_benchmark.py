@@ -11,9 +11,9 @@ import sys
 import numpy as np
 import pytest
 
-from windrow_centerline.cli import reference_core
 from windrow_centerline.cli.benchmark import STAGES
 from windrow_centerline.detection.detector import detect
+from windrow_centerline.evaluation import reference_core
 from windrow_centerline.io.cloud import xyz_view
 from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf

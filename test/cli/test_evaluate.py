@@ -11,7 +11,7 @@ import sys
 import numpy as np
 import pytest
 
-from windrow_centerline.cli.arguments import params_file_values
+from windrow_centerline.cli_support.arguments import params_file_values
 
 
 def test_cluster_runs_equal_one_process(slices, tmp_path):

@@ -20,13 +20,14 @@ import sys
 
 import numpy as np
 
-from windrow_centerline.cli.arguments import (
+from windrow_centerline.cli_support.arguments import (
     add_irregularity_arguments,
     irregularity_text,
     sweep_combinations,
     values_from,
 )
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.metrics import (
     BOUND_BAND,
@@ -176,8 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         check_irregularity(**irregularity)
         candidates = chosen_candidates(args)
     except (ValueError, WindrowError) as err:
-        print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_accuracy', err)
     settings = tuple(candidates.values())
     jobs = [(name, args.seconds, seed, args.frames, args.observation, settings, irregularity)
             for seed in args.seeds for name in args.scenarios]
@@ -186,8 +186,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.announce()
             results = dict(runner.map(score_scenario, [(job,) for job in jobs], 'scenario runs'))
     except WindrowError as err:
-        print(f'windrow_centerline_accuracy: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_accuracy', err)
     summaries = {name: pooled(results, [name], args.seeds) for name in args.scenarios}
     # the targets are set on the scenario set: its frames as one sample, too (those with a target)
     with_target = targeted(args.scenarios)

@@ -29,9 +29,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from windrow_centerline import params
-from windrow_centerline.cli import reference_core
-from windrow_centerline.cli.arguments import params_file_values
+from windrow_centerline.cli_support.arguments import params_file_values
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation import reference_core
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import CloudLayout
 from windrow_centerline.io.files import write_atomically
@@ -209,8 +210,7 @@ def main(argv: list[str] | None = None) -> int:
             chosen = frames(args.real)
         mounts = [load_urdf(frame.urdf).transform('base_link', frame.frame_id) for frame in chosen]
     except WindrowError as err:
-        print(f'windrow_centerline_benchmark: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_benchmark', err)
     program, why_not = (None, 'left out (--no-reference)') if args.no_reference else reference_core.build()
     apply_loopback_environment()
     from windrow_centerline.ros.process import tune_process  # noqa: PLC0415

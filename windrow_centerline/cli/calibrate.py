@@ -20,7 +20,8 @@ from pathlib import Path
 import sys
 
 from windrow_centerline import params
-from windrow_centerline.cli.arguments import values_from
+from windrow_centerline.cli_support.arguments import values_from
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.detection.mount_correction import COMPONENTS
 from windrow_centerline.errors import CalibrationError, WindrowError
 from windrow_centerline.evaluation.calibration import Calibration, calibrate
@@ -101,8 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         joint, origin = joint_origin(tree, frame, result.corrected_mount, target_frame)
         corrected = with_joint_origin(text, joint, origin, tree.source)
     except (WindrowError, OSError, UnicodeDecodeError) as err:
-        print(f'{name}: {err}', file=sys.stderr)
-        return 2
+        return refuse(name, err)
     print_report(result, args.sensor, args.reference)
     if args.out is not None:
         write_atomically(args.out, corrected)

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from windrow_centerline import topics
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET, error_summary, lateral_errors
@@ -173,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         bag, urdf = ensure_slice(args.out, args.real)
     except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_demo: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_demo', err)
     replayed = replay_through_node(bag, urdf, args.out)
     if replayed is None:
         return 1

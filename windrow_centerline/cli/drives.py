@@ -16,7 +16,8 @@ import math
 from pathlib import Path
 import sys
 
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.drive_matrix import (
     CASE_BY_NAME,
@@ -153,8 +154,7 @@ def main(argv: list[str] | None = None) -> int:
             finished = runner.map(run_cell, [jobs[i] for i in by_cost], 'drives')
         results = [result for _, result in sorted(zip(by_cost, finished), key=lambda pair: pair[0])]
     except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_drives: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_drives', err)
     print(table(results))
     failed = [r for r in results if not r.passed]
     print(f'\n{len(results) - len(failed)} passed, {len(failed)} failed')

@@ -22,8 +22,9 @@ from pathlib import Path
 import sys
 
 from windrow_centerline import params
-from windrow_centerline.cli.arguments import sweep_combinations, values_from
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
+from windrow_centerline.cli_support.arguments import sweep_combinations, values_from
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Progress, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import SettingsError, WindrowError
 from windrow_centerline.evaluation.bags import SCORES, rank
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET
@@ -125,18 +126,16 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             raise WindrowError(f"bag {', '.join(missing)} does not exist")
     except WindrowError as err:
-        print(f'windrow_centerline_eval: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_eval', err)
     try:
         with Runner(args.cluster) as runner:
             results, failed = evaluate(runner, args, combos)
     except WindrowError as err:
-        print(f'windrow_centerline_eval: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_eval', err)
     for bag, reason in failed.items():
         print(f'windrow_centerline_eval: {bag} left out: {reason}', file=sys.stderr)
     if not results:
-        return 2
+        return refuse('windrow_centerline_eval', 'no bag could be evaluated')
     if len(combos) == 1:
         for result in results:
             print_summary(result)
@@ -164,8 +163,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             count = write_results_bag(folder, args.bags[0], results[0]['lines'], args.score, fmt, args.urdf)
         except WindrowError as err:
-            print(f'windrow_centerline_eval: {err}', file=sys.stderr)
-            return 2
+            return refuse('windrow_centerline_eval', err)
         print(f'wrote the bag {folder} ({folder.name}.{fmt}: the clouds and {count} result messages)')
     if args.plots:
         from windrow_centerline.evaluation.plots import evaluation_figures  # noqa: PLC0415

@@ -16,7 +16,8 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.guidance_truth import (
     DEFAULT_SET,
@@ -67,8 +68,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.announce()
             results = dict(runner.map(_run, [(job,) for job in jobs], 'scenario runs'))
     except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_guidance: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_guidance', err)
     print(f"{'scenario':13s} {'look-ahead RMSE/max cm':>22s} {'fused cm':>8s} "
           f"{'jitter mm: tracked fused ouster zed':>36s} {'in view detected':>16s} {'lost after m':>12s} {'false':>5s}")
     for name, s in results.items():

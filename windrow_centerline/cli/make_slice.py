@@ -7,7 +7,8 @@ from pathlib import Path
 import sys
 import time
 
-from windrow_centerline.cli.arguments import add_irregularity_arguments, irregularity_text
+from windrow_centerline.cli_support.arguments import add_irregularity_arguments, irregularity_text
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.sim.scenarios import DESCRIPTIONS, NAMES, build
 from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice
@@ -63,8 +64,7 @@ def main(argv: list[str] | None = None) -> int:
         summary = write_scenario_slice(args.output, scenario, args.seed,
                                        args.format, args.urdf, options, progress=_progress)
     except (WindrowError, OSError, ValueError) as err:
-        print(f'windrow_centerline_make_slice: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_make_slice', err)
     shape = irregularity_text(args.meander, args.section)
     print(f"wrote {summary['path']}: {args.scenario}{shape}, {args.seconds:g} s, {summary['frames']['ouster']} Ouster "
           f"and "

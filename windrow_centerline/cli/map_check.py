@@ -16,9 +16,10 @@ from pathlib import Path
 import sys
 from typing import Any
 
-from windrow_centerline.cli.arguments import sweep_combinations, values_from
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.cli.windrow_map import chunked_lines
+from windrow_centerline.cli_support.arguments import sweep_combinations, values_from
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.map_validation import combine, drive_figures, picks
 from windrow_centerline.io.bag_poses import read_pose_track
@@ -44,12 +45,10 @@ def main(argv: list[str] | None = None) -> int:
             runner.announce()
             lines = chunked_lines(runner, args.bags, combos)
     except WindrowError as err:
-        print(f'{PROG}: {err}', file=sys.stderr)
-        return 2
+        return refuse(PROG, err)
     per_drive = {bag: [drive_figures(tracks[bag], setting) for setting in settings] for bag, settings in lines.items()}
     if not all(truth for drive in per_drive.values() for _, truth in drive):
-        print(f'{PROG}: a bag has no truth (/ground_truth/centerline): this check needs simulated drives', file=sys.stderr)
-        return 2
+        return refuse(PROG, 'a bag has no truth (/ground_truth/centerline): this check needs simulated drives')
     settings = [combine(values, [drive[index] for drive in per_drive.values()]) for index, values in enumerate(combos)]
     chosen = picks(settings)
     shown = chosen['by_consistency']  # per drive: the setting the truth-free figure picks (the only one without --sweep)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 import sys
 
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.sim.slices import write_real_slice
 
@@ -23,8 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         summary = write_real_slice(args.output, args.real_dir, args.seconds, args.format, args.urdf_name)
     except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_pack_real: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_pack_real', err)
     print(f"wrote {summary['path']}: {summary['frames']['ouster']} Ouster and {summary['frames']['zed']} ZED clouds")
     return 0
 

@@ -11,6 +11,7 @@ import threading
 from typing import Any
 
 from windrow_centerline import topics
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.core_time import core_times
 from windrow_centerline.evaluation.hil import add_core_ratios, table, write_report
@@ -107,8 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         print('\nreplay: interrupted', file=sys.stderr)
         return 130
     except WindrowError as err:
-        print(f'windrow_centerline_replay: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_replay', err)
     finally:
         rclpy.try_shutdown()
 

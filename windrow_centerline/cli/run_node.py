@@ -7,6 +7,7 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.ros.node import WindrowCenterlineNode
 from windrow_centerline.ros.process import tune_process
@@ -18,9 +19,8 @@ def main(args: list[str] | None = None) -> int:
     try:
         node = WindrowCenterlineNode()
     except WindrowError as err:
-        print(f'windrow_centerline_node: {err}', file=sys.stderr)
         rclpy.try_shutdown()
-        return 2
+        return refuse('windrow_centerline_node', err)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

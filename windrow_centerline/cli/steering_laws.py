@@ -14,7 +14,8 @@ import json
 from pathlib import Path
 import sys
 
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.steering_truth import LAW_ROWS, law_figures
 from windrow_centerline.io.files import write_atomically
@@ -36,8 +37,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.announce()
             figures = runner.map(law_figures, [(row, args.seconds) for row in rows], 'laws')
     except (WindrowError, OSError) as err:
-        print(f'windrow_centerline_steering: {err}', file=sys.stderr)
-        return 2
+        return refuse('windrow_centerline_steering', err)
     print('| law | tractor RMSE cm | p95 cm | max cm |\n|---|---|---|---|')
     for row, got in zip(rows, figures):
         print(f'| {row.name} | {got.rmse * 100:.2f} | {got.p95 * 100:.2f} | {got.max * 100:.2f} |')

@@ -23,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from windrow_centerline import topics
-from windrow_centerline.cli.arguments import values_from
-from windrow_centerline.cli.cluster import CLUSTER_HELP, Progress, Runner
+from windrow_centerline.cli_support.arguments import values_from
+from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Progress, Runner
+from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.bags import FrameLine as BagFrameLine
 from windrow_centerline.evaluation.mapping import (
@@ -246,12 +247,10 @@ def main(argv: list[str] | None = None) -> int:
         lines, truth = results_lines(args.results, args.node_name) if args.results else cloud_lines(args)
         true_pose = truth_track(args.bag, track) if truth else None
     except (WindrowError, PoseError) as err:
-        print(f'{PROG}: {err}', file=sys.stderr)
-        return 2
+        return refuse(PROG, err)
     mapped = map_drive(track, lines, args.forward_axis, args.max_pose_gap, args.bin)
     if not np.isfinite(mapped.windrow.offset).any():
-        print(f'{PROG}: no map: {no_map_reason(mapped)}', file=sys.stderr)
-        return 2
+        return refuse(PROG, f'no map: {no_map_reason(mapped)}')
     summary: dict[str, Any] = {
         'bag': str(args.bag), 'results': str(args.results) if args.results else None,
         'pose': {'source': track.source, 'frame': track.frame, 'samples': int(track.times.size), 'skipped': track.skipped,

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from windrow_centerline.cli.arguments import params_file_values, parse_value, sweep_combinations, values_from
+from windrow_centerline.cli_support.arguments import params_file_values, parse_value, sweep_combinations, values_from
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.settings import DetectorSettings
 
