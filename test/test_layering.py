@@ -23,7 +23,7 @@ MAY_IMPORT = {
     'evaluation': (*CORE_LAYERS, 'sim'),
     'ros': CORE_LAYERS,
     'ros_tools': (*CORE_LAYERS, 'sim', 'evaluation', 'ros'),
-    'cli_support': (*CORE_LAYERS, 'sim', 'evaluation'),
+    'cli_support': (*CORE_LAYERS, 'sim', 'evaluation', 'ros'),
     'cli': (*CORE_LAYERS, 'sim', 'evaluation', 'ros', 'ros_tools', 'cli_support'),
 }
 LAYERS = tuple(MAY_IMPORT)

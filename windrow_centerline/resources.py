@@ -11,7 +11,7 @@ PACKAGE = 'windrow_centerline'
 def share_directory() -> Path:
     """The package's share directory: ament index, then the Python prefix, then the source tree."""
     try:
-        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415
+        from ament_index_python.packages import get_package_share_directory  # noqa: PLC0415 - only where ROS is installed
 
         return Path(get_package_share_directory(PACKAGE))
     except Exception:  # noqa: BLE001 (not found, or ament_index_python absent)

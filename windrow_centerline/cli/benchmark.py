@@ -20,35 +20,45 @@ from __future__ import annotations
 
 import argparse
 from dataclasses import dataclass
+import functools
 import json
 from pathlib import Path as FilePath
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
 
 from windrow_centerline import params
 from windrow_centerline.cli_support.arguments import params_file_values
 from windrow_centerline.cli_support.exits import refuse
+from windrow_centerline.cli_support.ros_life import run_ros_tool
+from windrow_centerline.detection.mount_correction import cloud_ground
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation import reference_core
+from windrow_centerline.evaluation.core_time import run_core
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.io.cloud import CloudLayout
+from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.io.cdr import parse_pointcloud2
+from windrow_centerline.io.cloud import CloudLayout, xyz_view
 from windrow_centerline.io.files import write_atomically
+from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.ros.dds import apply_loopback_environment
+from windrow_centerline.ros import rclpy_messages as messages
+from windrow_centerline.ros.node import WindrowCenterlineNode
+from windrow_centerline.ros_tools.node_harness import Probe, stamp
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.frames import sensor_cloud, zed_model_for
 from windrow_centerline.sim.scenarios import build
 
-if TYPE_CHECKING:  # rclpy and the node are imported once the DDS environment is set
-    from std_msgs.msg import Header
-
-    from windrow_centerline.guidance.pipeline import CloudPipeline
-    from windrow_centerline.ros.node import WindrowCenterlineNode
+PROG = 'windrow_centerline_benchmark'
 
 STAGES = ('decode', 'transform', 'filter', 'grid', 'centroid', 'ridge', 'messages')
 COLUMNS = (*STAGES, 'core', 'callback', 'mount_check', 'paper', 'C++')
@@ -70,8 +80,6 @@ def frames(real_dir: FilePath | None) -> list[Frame]:
     """The real frame pair (with ``real_dir``) and the full-size simulated ones."""
     out = []
     if real_dir is not None:
-        from windrow_centerline.io.pcd import read_pcd  # noqa: PLC0415
-
         urdf = str(real_dir / 'vario700_sensorrig_msa.urdf')
         for name, sensor, file in (('real Ouster', 'ouster', 'ouster_frame_000.pcd'),
                                    ('real ZED', 'zed', 'zed2i_frame_000.pcd')):
@@ -92,8 +100,6 @@ def frames(real_dir: FilePath | None) -> list[Frame]:
 def pcd_frames(paths: list[FilePath], frame_id: str, urdf: str, sensor: str | None) -> list[Frame]:
     """Frames from PCD files whose points are in ``frame_id``; ``sensor``: whose settings they
     are detected with (default: the sensor that frame belongs to on the rig, else ouster)."""
-    from windrow_centerline.io.pcd import read_pcd  # noqa: PLC0415
-
     if sensor is None:
         sensor = next((name for name, frame in DEFAULT_SENSOR_FRAMES.items() if frame == frame_id), 'ouster')
     out = []
@@ -112,12 +118,6 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
     """Add to ``samples`` the milliseconds per stage of ``repeats`` runs of one serialized cloud
     through decode and the pipeline, and of building its messages; 'core' is decode to ridge
     points (the reference node's part: without the guidance stage). ``prefix`` names them."""
-    from visualization_msgs.msg import MarkerArray  # noqa: PLC0415
-
-    from windrow_centerline.detection.mount_correction import cloud_ground  # noqa: PLC0415
-    from windrow_centerline.evaluation.core_time import run_core  # noqa: PLC0415
-    from windrow_centerline.ros import rclpy_messages as messages  # noqa: PLC0415
-
     for _ in range(repeats):
         timings: dict[str, float] = {}
         started = time.perf_counter()
@@ -143,11 +143,6 @@ def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, ove
                   lidar_first: tuple[str, bytes] | None, repeats: int) -> WindrowCenterlineNode:
     """Add 'callback': the node's whole cloud callback, with a subscriber on its outputs, after
     ``lidar_first`` (sensor, cloud) gave it a LiDAR ground to lend. Returns the node, destroyed."""
-    from rclpy.parameter import Parameter  # noqa: PLC0415
-
-    from windrow_centerline.ros.node import WindrowCenterlineNode  # noqa: PLC0415
-    from windrow_centerline.ros_tools.node_harness import Probe  # noqa: PLC0415
-
     node = WindrowCenterlineNode(parameter_overrides=[Parameter('urdf_file', value=frame.urdf), *overrides])
     listener = Probe({frame.sensor: '/unused'}, probe_name='benchmark_listener')
     if lidar_first is not None:
@@ -165,8 +160,6 @@ def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, ove
 def node_overrides(values: dict, sensor: str) -> list:
     """The node parameters for ``values`` (detector values of a params file), with ``sensor``
     among its sensors."""
-    from rclpy.parameter import Parameter  # noqa: PLC0415
-
     out = [Parameter(name, value=list(value) if isinstance(value, (list, tuple)) else value)
            for name, value in values.items()]
     sensors = list(params.SPECS['sensors'].default)
@@ -176,7 +169,7 @@ def node_overrides(values: dict, sensor: str) -> list:
 
 
 def _arguments(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_benchmark', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     parser.add_argument('--real', type=FilePath, metavar='DIR', help='folder with the real PCD frames and URDFs')
     parser.add_argument('--pcd', type=FilePath, action='append', default=[], metavar='FILE',
                         help='time this PCD cloud instead of the built-in frames (repeatable)')
@@ -197,83 +190,117 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
+@dataclass(frozen=True)
+class Plan:
+    """What a benchmark run times: the frames with their mounts, the settings, the C++ core."""
+
+    values: dict  # the detector values of --params
+    settings: DetectorSettings
+    paper: DetectorSettings  # the paper's method on the same grid, as the C++ core runs it
+    frames: list[Frame]
+    mounts: list[RigidTransform]
+    program: FilePath | None  # the C++ core, built; None: left out
+    why_not: str  # why it was left out ('' when built)
+    per_round: int
+    rounds: int
+
+
+def plan_of(args: argparse.Namespace) -> Plan:
+    """The run the arguments ask for; WindrowError names a file or frame that is wrong."""
+    values = params_file_values(args.params) if args.params else {}
+    paper = DetectorSettings.paper(**{k: v for k, v in values.items() if k in reference_core.GRID_VALUES})
+    if args.pcd:
+        urdf = str(args.urdf or config_file(DEFAULT_URDF))
+        chosen = pcd_frames(args.pcd, args.frame, urdf, args.sensor) + (frames(args.real) if args.real else [])
+    else:
+        chosen = frames(args.real)
+    mounts = [load_urdf(frame.urdf).transform('base_link', frame.frame_id) for frame in chosen]
+    program, why_not = (None, 'left out (--no-reference)') if args.no_reference else reference_core.build()
+    return Plan(values, DetectorSettings.from_values(values), paper, chosen, mounts, program, why_not or '',
+                max(1, args.repeats // args.rounds), args.rounds)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _arguments(argv)
     try:
-        values = params_file_values(args.params) if args.params else {}
-        settings = DetectorSettings.from_values(values)
-        paper = DetectorSettings.paper(**{k: v for k, v in values.items() if k in reference_core.GRID_VALUES})
-        if args.pcd:
-            urdf = str(args.urdf or config_file(DEFAULT_URDF))
-            chosen = pcd_frames(args.pcd, args.frame, urdf, args.sensor) + (frames(args.real) if args.real else [])
-        else:
-            chosen = frames(args.real)
-        mounts = [load_urdf(frame.urdf).transform('base_link', frame.frame_id) for frame in chosen]
+        plan = plan_of(args)
     except WindrowError as err:
-        return refuse('windrow_centerline_benchmark', err)
-    program, why_not = (None, 'left out (--no-reference)') if args.no_reference else reference_core.build()
-    apply_loopback_environment()
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
+        return refuse(PROG, err)
+    return run_ros_tool(PROG, functools.partial(run_benchmark, plan, args.json))
 
-    tune_process()
-    import rclpy  # noqa: PLC0415
-    from rclpy.serialization import serialize_message  # noqa: PLC0415
-    from std_msgs.msg import Header  # noqa: PLC0415
 
-    from windrow_centerline.guidance.pipeline import CloudPipeline  # noqa: PLC0415
-    from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
-    from windrow_centerline.ros import rclpy_messages as messages  # noqa: PLC0415
-    from windrow_centerline.ros_tools.node_harness import stamp  # noqa: PLC0415
-
-    rclpy.init()
+def run_benchmark(plan: Plan, json_path: FilePath | None) -> int:
+    """Every frame timed, a line of the table each; the ratios to the C++ core; the JSON."""
     rclpy.logging.set_logger_level('windrow_centerline', rclpy.logging.LoggingSeverity.WARN)
-    results: dict[str, dict[str, Any]] = {}
-    guidance = GuidanceSettings()
-    sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in chosen))))
-    lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
-    per_round = max(1, args.repeats // args.rounds)
-    print(f'{per_round * args.rounds} repeats in {args.rounds} rounds; milliseconds, median / p90; '
-          f'C++: the reference core -O2 ({why_not or "built here"})\n')
+    print(f'{plan.per_round * plan.rounds} repeats in {plan.rounds} rounds; milliseconds, median / p90; '
+          f'C++: the reference core -O2 ({plan.why_not or "built here"})\n')
     print(f"{'frame':32s}" + ''.join(f'{s:>14s}' for s in COLUMNS) + f"{'core/C++':>10s}{'paper/C++':>10s}")
-    for frame, transform in zip(chosen, mounts):
-        msg = messages.cloud_message(frame.layout, frame.data, Header(stamp=stamp(1.0), frame_id=frame.frame_id))
-        raw = serialize_message(msg)  # what the node's raw subscription hands it
-        header = Header(stamp=msg.header.stamp, frame_id='base_link')
-        stereo = frame.sensor in settings.stereo_sensors
-        if not stereo:  # its timing runs below keep its ground for the scene's stereo frames
-            lidar_of_scene[frame.urdf] = (frame.sensor, raw, CloudPipeline(sensors, settings, guidance))
-        scene = lidar_of_scene.get(frame.urdf)
-        pipeline = scene[2] if scene is not None else CloudPipeline(sensors, settings, guidance)
-        paper_pipeline = CloudPipeline(sensors, paper, guidance)
-        samples: dict[str, list[float]] = {}
-        points = xyz_view(frame.layout, frame.data)
-        reference = None
-        for _ in range(args.rounds):
-            time_core(pipeline, frame.sensor, raw, transform, header, per_round, samples)
-            time_core(paper_pipeline, frame.sensor, raw, transform, header, per_round, samples, prefix='paper ')
-            if program is not None:
-                reference = reference_core.run(program, points, transform, paper, per_round)
-                samples.setdefault('C++', []).extend(reference.times_ms)
-        # each run's core less its centroid stage: what no faster centroid stage could take away
-        samples['core_without_centroid'] = list(np.subtract(samples['core'], samples['centroid']))
-        samples['paper_without_centroid'] = list(np.subtract(samples['paper core'], samples['paper centroid']))
-        samples['paper'] = samples.pop('paper core')
-        samples = {k: v for k, v in samples.items() if not k.startswith('paper ')}
-        node = time_callback(samples, frame, raw, node_overrides(values, frame.sensor),
-                             (scene[0], scene[1]) if stereo and scene is not None else None, per_round * args.rounds)
-        name = frame.name
-        if stereo and not (pipeline.lender.lent_last and node.pipeline.lender.lent_last):
-            name += ' (no LiDAR ground lent)'
-        figures = {stage: percentiles(values) for stage, values in samples.items()}
-        results[name] = {stage: {'median_ms': m, 'p90_ms': p} for stage, (m, p) in figures.items()}
-        line = ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' if s in figures else f"{'-':>14s}" for s in COLUMNS)
-        if reference is not None:
-            # the ratios per round, so a change of the machine's pace between rounds cancels out
-            ratio = {key: _paired_ratio(samples[key], samples['C++'], args.rounds) for key in RATIOS}
-            results[name]['ratio_to_reference'] = ratio
-            results[name]['reference_agrees_m'] = _agreement(paper_pipeline, frame, raw, transform, reference)
-            line += f"{ratio['core']:9.2f}x{ratio['paper']:9.2f}x"
+    sensors = tuple(dict.fromkeys((*params.SPECS['sensors'].default, *(frame.sensor for frame in plan.frames))))
+    lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]] = {}  # by URDF: the scene's LiDAR frame
+    results: dict[str, dict[str, Any]] = {}
+    for frame, transform in zip(plan.frames, plan.mounts):
+        name, figures, line = time_frame(plan, frame, transform, sensors, lidar_of_scene)
+        results[name] = figures
         print(f'{name:32s}' + line)
+    print_ratios(results)
+    if plan.program is None:
+        print(f'\nC++ reference: {plan.why_not}')
+    if json_path:
+        write_atomically(json_path, json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+def time_frame(plan: Plan, frame: Frame, transform: RigidTransform, sensors: tuple[str, ...],
+               lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]]) -> tuple[str, dict[str, Any], str]:
+    """One frame's stages, core, callback, paper and C++ times: (its name, its figures, its table line).
+    A LiDAR frame's pipeline is kept in ``lidar_of_scene`` to lend its ground to its scene's stereo frames."""
+    msg = messages.cloud_message(frame.layout, frame.data, Header(stamp=stamp(1.0), frame_id=frame.frame_id))
+    raw = serialize_message(msg)  # what the node's raw subscription hands it
+    header = Header(stamp=msg.header.stamp, frame_id='base_link')
+    guidance = GuidanceSettings()
+    stereo = frame.sensor in plan.settings.stereo_sensors
+    if not stereo:  # its timing runs below keep its ground for the scene's stereo frames
+        lidar_of_scene[frame.urdf] = (frame.sensor, raw, CloudPipeline(sensors, plan.settings, guidance))
+    scene = lidar_of_scene.get(frame.urdf)
+    pipeline = scene[2] if scene is not None else CloudPipeline(sensors, plan.settings, guidance)
+    paper_pipeline = CloudPipeline(sensors, plan.paper, guidance)
+    samples: dict[str, list[float]] = {}
+    reference = None
+    for _ in range(plan.rounds):
+        time_core(pipeline, frame.sensor, raw, transform, header, plan.per_round, samples)
+        time_core(paper_pipeline, frame.sensor, raw, transform, header, plan.per_round, samples, prefix='paper ')
+        if plan.program is not None:
+            reference = reference_core.run(plan.program, xyz_view(frame.layout, frame.data), transform, plan.paper,
+                                           plan.per_round)
+            samples.setdefault('C++', []).extend(reference.times_ms)
+    samples = _without_centroid(samples)
+    node = time_callback(samples, frame, raw, node_overrides(plan.values, frame.sensor),
+                         (scene[0], scene[1]) if stereo and scene is not None else None, plan.per_round * plan.rounds)
+    name = frame.name
+    if stereo and not (pipeline.lender.lent_last and node.pipeline.lender.lent_last):
+        name += ' (no LiDAR ground lent)'
+    figures = {stage: percentiles(values) for stage, values in samples.items()}
+    results: dict[str, Any] = {stage: {'median_ms': m, 'p90_ms': p} for stage, (m, p) in figures.items()}
+    line = ''.join(f'{figures[s][0]:7.3f}/{figures[s][1]:<6.3f}' if s in figures else f"{'-':>14s}" for s in COLUMNS)
+    if reference is not None:
+        # the ratios per round, so a change of the machine's pace between rounds cancels out
+        ratio = {key: _paired_ratio(samples[key], samples['C++'], plan.rounds) for key in RATIOS}
+        results['ratio_to_reference'] = ratio
+        results['reference_agrees_m'] = _agreement(paper_pipeline, frame, raw, transform, reference)
+        line += f"{ratio['core']:9.2f}x{ratio['paper']:9.2f}x"
+    return name, results, line
+
+
+def _without_centroid(samples: dict[str, list[float]]) -> dict[str, list[float]]:
+    """Each run's core less its centroid stage (what no faster centroid stage could take away); the
+    paper's core as 'paper', its stages left out."""
+    samples['core_without_centroid'] = list(np.subtract(samples['core'], samples['centroid']))
+    samples['paper_without_centroid'] = list(np.subtract(samples['paper core'], samples['paper centroid']))
+    samples['paper'] = samples.pop('paper core')
+    return {k: v for k, v in samples.items() if not k.startswith('paper ')}
+
+
+def print_ratios(results: dict[str, dict[str, Any]]) -> None:
     ratios = {name: figures['ratio_to_reference'] for name, figures in results.items()
               if 'ratio_to_reference' in figures}
     if ratios:
@@ -281,12 +308,6 @@ def main(argv: list[str] | None = None) -> int:
               f"{'frame':32s}{'defaults':>13s}{'paper':>13s}")
         for name, ratio in ratios.items():
             print(f"{name:32s}{ratio['core_without_centroid']:12.2f}x{ratio['paper_without_centroid']:12.2f}x")
-    rclpy.try_shutdown()
-    if program is None:
-        print(f'\nC++ reference: {why_not}')
-    if args.json:
-        write_atomically(args.json, json.dumps(results, indent=2) + "\n")
-    return 0
 
 
 def _paired_ratio(ours: list[float], reference: list[float], rounds: int) -> float:
@@ -299,9 +320,6 @@ def _agreement(pipeline: CloudPipeline, frame: Frame, raw: bytes, transform: Rig
                reference: reference_core.ReferenceRun) -> float | None:
     """Largest distance [m] between the paper settings' centerline and the C++ core's on this
     frame (None: not the same rows): the two run the same method, so this is a check."""
-    from windrow_centerline.io.cdr import parse_pointcloud2  # noqa: PLC0415
-    from windrow_centerline.io.cloud import xyz_view  # noqa: PLC0415
-
     cloud = parse_pointcloud2(raw)
     line = pipeline.process(frame.sensor, xyz_view(cloud.layout, cloud.data), transform, 1.0,
                             time.monotonic()).detection.centerline.xyz()

@@ -13,21 +13,28 @@ import argparse
 from pathlib import Path
 import sys
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from windrow_centerline import topics
 from windrow_centerline.cli_support.exits import refuse
+from windrow_centerline.cli_support.ros_life import ros_session
 from windrow_centerline.errors import WindrowError
+from windrow_centerline.evaluation.guidance_truth import lookahead_errors
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET, error_summary, lateral_errors
 from windrow_centerline.io.bagread import open_reader, read_paths
+from windrow_centerline.io.cloud import CloudLayout, decode_xyz
+from windrow_centerline.io.urdf import load_urdf
+from windrow_centerline.params import SPECS
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
+from windrow_centerline.ros_tools.bag_replay import Recorder, ReplayOptions, replays_through_node, sensor_topics
+from windrow_centerline.ros_tools.node_harness import NodeProcess
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.slices import write_real_slice, write_scenario_slice
 
-if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
-    from windrow_centerline.ros_tools.bag_replay import Recorder
+PROG = 'windrow_centerline_demo'
 
 SAMPLE: dict[str, Any] = {'scenario': 'curve', 'seconds': 4.0, 'seed': 7}
 # Exit status 1 when the run misses these (sanity of the whole chain, not the accuracy targets).
@@ -36,9 +43,6 @@ MAX_RMSE = 0.10
 
 def ensure_slice(out: Path, real: Path | None) -> tuple[Path, Path]:
     """(bag, urdf) of the slice to replay; built when missing."""
-    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
-    from windrow_centerline.sim.slices import write_real_slice, write_scenario_slice  # noqa: PLC0415
-
     if real is not None:
         bag = out / 'real_frames_slice'
         if not bag.exists():
@@ -57,9 +61,6 @@ def ensure_slice(out: Path, real: Path | None) -> tuple[Path, Path]:
 
 def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
     """The Ouster cloud nearest ``stamp_near`` in the vehicle frame (for the figure)."""
-    from windrow_centerline.io.cloud import CloudLayout, decode_xyz  # noqa: PLC0415
-    from windrow_centerline.io.urdf import load_urdf  # noqa: PLC0415
-
     with open_reader(bag) as reader:
         connections = [c for c in reader.connections if c.topic == topics.OUSTER_TOPIC]
         best = None
@@ -77,9 +78,6 @@ def one_frame_cloud(bag: Path, urdf: Path, stamp_near: float) -> np.ndarray:
 
 def guidance_figures(recorder: Recorder, truths: dict) -> dict:
     """Look-ahead lateral error of the guidance the node published, per cloud with a truth."""
-    from windrow_centerline.evaluation.guidance_truth import lookahead_errors  # noqa: PLC0415
-    from windrow_centerline.params import SPECS  # noqa: PLC0415
-
     lookahead = SPECS['lookahead_distance'].default
     answered = {s for t in recorder.times.values() for s in t.answered}
     published = [s for s in recorder.guidance if s in answered]
@@ -94,26 +92,14 @@ def guidance_figures(recorder: Recorder, truths: dict) -> dict:
 def replay_through_node(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorder] | None:
     """The node in its own process on loopback DDS, the slice replayed through it at 1x after a 1 s
     warm-up: (HIL report, recorder), or None when the node stopped (its log printed)."""
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
-
-    tune_process()
-    import rclpy  # noqa: PLC0415 (after the DDS environment is set)
-
-    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
-
-    rclpy.init()
-    try:
-        with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=out) as node:
-            print(f'node started (log: {node.log_path}); replaying {bag} at 1x ...')
-            report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=1.0), sensor_topics([]))
-            recorder.close()
-            if not node.running():
-                print('the node stopped:\n' + node.log(), file=sys.stderr)
-                return None
-    finally:
-        rclpy.try_shutdown()
-    return report, recorder
+    print(f'node starting (log: {out / NodeProcess.LOG_NAME}); replaying {bag} at 1x ...')
+    with ros_session():
+        (replayed,) = replays_through_node([bag], ['-p', f'urdf_file:={urdf}'], sensor_topics([]), out,
+                                           ReplayOptions(rate=1.0, warmup=1.0))  # to its end: the node stopped
+    if not replayed.node_running:
+        print('the node stopped:\n' + replayed.node_log, file=sys.stderr)
+        return None
+    return replayed.report, replayed.recorder
 
 
 def recorded_accuracy(recorder: Recorder, truths: dict) -> tuple[dict, dict, dict, float]:
@@ -166,15 +152,14 @@ def draw(figure: Path, bag: Path, urdf: Path, recorder: Recorder, truths: dict, 
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_demo', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     parser.add_argument('--out', type=Path, default=Path('out'), help='folder for the slice, report and PNG')
     parser.add_argument('--real', type=Path, metavar='DIR', help='replay the real frames of DIR instead')
     args = parser.parse_args(argv)
-    apply_loopback_environment()
     try:
         bag, urdf = ensure_slice(args.out, args.real)
     except (WindrowError, OSError) as err:
-        return refuse('windrow_centerline_demo', err)
+        return refuse(PROG, err)
     replayed = replay_through_node(bag, urdf, args.out)
     if replayed is None:
         return 1

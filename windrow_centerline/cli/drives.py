@@ -18,6 +18,7 @@ import sys
 
 from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Runner
 from windrow_centerline.cli_support.exits import refuse
+from windrow_centerline.cli_support.ros_life import ros_session
 from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.drive_matrix import (
     CASE_BY_NAME,
@@ -30,6 +31,12 @@ from windrow_centerline.evaluation.drive_matrix import (
     run_cell,
 )
 from windrow_centerline.io.files import write_atomically
+from windrow_centerline.resources import DEFAULT_URDF, config_file
+from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replays_through_node, sensor_topics
+from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice
+
+PROG = 'windrow_centerline_drives'
 
 
 def _cm(value: float) -> str:
@@ -64,9 +71,6 @@ REPLAY_SECONDS = 2.5
 
 def _replay_slice(folder: Path, scenario: str, raw_zed: bool) -> Path:
     """A slice of ``scenario`` (the matrix's seed 3, both sensors at their rates), written once."""
-    from windrow_centerline.sim.scenarios import build  # noqa: PLC0415
-    from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice  # noqa: PLC0415
-
     bag = folder / f"{scenario}{'_raw_zed' if raw_zed else ''}"
     if not bag.exists():
         write_scenario_slice(bag, build(scenario, REPLAY_SECONDS, 3), 3, 'mcap',
@@ -83,38 +87,23 @@ def replay_scenarios() -> list[tuple[str, bool]]:
 def replay_through_node(folder: Path) -> list[str]:
     """Each scenario's slice replayed at 1x through a node of each rig (``sensors`` set to it);
     returns what failed: a cloud not answered, a node that stopped."""
-    from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment  # noqa: PLC0415
-
-    apply_loopback_environment()
-    import rclpy  # noqa: PLC0415 (after the DDS environment is set)
-
-    from windrow_centerline.resources import DEFAULT_URDF, config_file  # noqa: PLC0415
-    from windrow_centerline.ros_tools.bag_replay import ReplayOptions, run_hil, sensor_topics  # noqa: PLC0415
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
-
     failed = []
-    scenarios = replay_scenarios()
-    rclpy.init()
-    try:
+    with ros_session(tuned=False):  # the drives simulated in this process afterwards, as without --replay
         for rig, sensors in RIGS.items():
             mine = {topic: sensor for topic, sensor in sensor_topics([]).items() if sensor in sensors}
-            args = ['-p', f'urdf_file:={config_file(DEFAULT_URDF)}', '-p', f"sensors:=[{','.join(sensors)}]"]
-            with NodeProcess(args, env=loopback_environment(), log_dir=folder / f'node_{rig}') as node:
-                for scenario, raw_zed in scenarios:
-                    if raw_zed and 'zed' not in sensors:
-                        continue
-                    bag = _replay_slice(folder, scenario, raw_zed)
-                    report, recorder = run_hil(bag, ReplayOptions(rate=1.0, warmup=0.5, progress=False,
-                                                                  topics=tuple(mine)), mine)
-                    recorder.close()
-                    answered = {s: f"{row['frames_out']}/{row['frames_in']}" for s, row in report.items()}
-                    print(f'replay {bag.name:22s} {rig:7s}: answered ' + ', '.join(f'{s} {a}' for s, a in answered.items()))
-                    failed += [f'{bag.name} {rig}: {s} {row["dropped"]} of {row["frames_in"]} clouds unanswered'
-                               for s, row in report.items() if row['dropped'] or not row['frames_in']]
-                if not node.running():
-                    failed.append(f'the {rig} node stopped: {node.log()[-2000:]}')
-    finally:
-        rclpy.try_shutdown()
+            node_args = ['-p', f'urdf_file:={config_file(DEFAULT_URDF)}', '-p', f"sensors:=[{','.join(sensors)}]"]
+            bags = (_replay_slice(folder, scenario, raw_zed) for scenario, raw_zed in replay_scenarios()
+                    if 'zed' in sensors or not raw_zed)
+            options = ReplayOptions(rate=1.0, warmup=0.5, progress=False, topics=tuple(mine))
+            replayed = None
+            for replayed in replays_through_node(bags, node_args, mine, folder / f'node_{rig}', options):
+                answered = {s: f"{row['frames_out']}/{row['frames_in']}" for s, row in replayed.report.items()}
+                print(f'replay {replayed.bag.name:22s} {rig:7s}: answered '
+                      + ', '.join(f'{s} {a}' for s, a in answered.items()))
+                failed += [f'{replayed.bag.name} {rig}: {s} {row["dropped"]} of {row["frames_in"]} clouds unanswered'
+                           for s, row in replayed.report.items() if row['dropped'] or not row['frames_in']]
+            if replayed is not None and not replayed.node_running:
+                failed.append(f'the {rig} node stopped: {replayed.node_log[-2000:]}')
     return failed
 
 
@@ -128,7 +117,7 @@ def _cost(case_name: str, rig: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_drives', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     parser.add_argument('--cases', nargs='+', choices=CASE_NAMES, metavar='CASE',
                         help=f"the cases to drive (default: all): {', '.join(repr(n) for n in CASE_NAMES)}")
     parser.add_argument('--rigs', nargs='+', choices=tuple(RIGS), help='the rigs (default: all)')
@@ -154,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
             finished = runner.map(run_cell, [jobs[i] for i in by_cost], 'drives')
         results = [result for _, result in sorted(zip(by_cost, finished), key=lambda pair: pair[0])]
     except (WindrowError, OSError) as err:
-        return refuse('windrow_centerline_drives', err)
+        return refuse(PROG, err)
     print(table(results))
     failed = [r for r in results if not r.passed]
     print(f'\n{len(results) - len(failed)} passed, {len(failed)} failed')

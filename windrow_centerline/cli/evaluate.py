@@ -26,7 +26,7 @@ from windrow_centerline.cli_support.arguments import sweep_combinations, values_
 from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import SettingsError, WindrowError
-from windrow_centerline.evaluation.bags import SCORES, rank
+from windrow_centerline.evaluation.bags import SCORES, rank, write_results_bag
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET
 from windrow_centerline.evaluation.sweep import CHUNK_SECONDS, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.io.files import write_atomically
@@ -155,8 +155,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.csv:
         write_atomically(args.csv, csv_rows(results))
     if args.out is not None:
-        from windrow_centerline.evaluation.bags import write_results_bag  # noqa: PLC0415
-
         # results.mcap / results.db3 name the storage; the bag is the folder of that stem
         fmt = 'db3' if args.out.suffix == '.db3' else 'mcap'
         folder = args.out.with_suffix('') if args.out.suffix in ('.mcap', '.db3') else args.out

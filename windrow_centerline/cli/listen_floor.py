@@ -6,33 +6,34 @@ them; prints its CPU per cloud and its share of one core while a replay plays (m
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 
-from windrow_centerline import topics
-from windrow_centerline.ros.dds import apply_loopback_environment
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import PointCloud2
 
+from windrow_centerline import topics
+from windrow_centerline.cli_support.ros_life import run_ros_tool
+from windrow_centerline.ros import compat
+
+PROG = 'windrow_centerline.cli.listen_floor'
 # No cloud for this long after the first: the replay is over.
 QUIET_S = 1.5
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline.cli.listen_floor', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     parser.add_argument('--timeout', type=float, default=60.0, help='give up after this many seconds without a cloud')
     args = parser.parse_args(argv)
-    apply_loopback_environment()
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
+    return run_ros_tool(PROG, functools.partial(listen, args.timeout))
 
-    tune_process()  # as the node: the same allocator settings
-    import rclpy  # noqa: PLC0415
-    from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
-    from rclpy.qos import qos_profile_sensor_data  # noqa: PLC0415
-    from sensor_msgs.msg import PointCloud2  # noqa: PLC0415
 
-    from windrow_centerline.ros import compat  # noqa: PLC0415
-
-    rclpy.init()
-    node = rclpy.create_node('windrow_listen_floor')
+def listen(timeout: float) -> int:
+    """Take the clouds until the replay is quiet; print the CPU they cost."""
+    node = Node('windrow_listen_floor')
     taken: list[float] = []  # the monotonic time of each cloud taken
 
     def take(_raw: bytes, _info: object = None) -> None:
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
             now = time.monotonic()
             if first is None and taken:
                 first = (now, time.process_time(), time.thread_time(), len(taken))
-            if first is None and now - started > args.timeout:
+            if first is None and now - started > timeout:
                 print('listen_floor: no cloud came', file=sys.stderr)
                 return 1
             if first is not None and now - taken[-1] > QUIET_S:
@@ -60,7 +61,6 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         last = (taken[-1] if taken else time.monotonic(), time.process_time(), time.thread_time(), len(taken))
         node.destroy_node()
-        rclpy.try_shutdown()
     clouds = 0 if first is None else last[3] - first[3]
     span = 0.0 if first is None else last[0] - first[0]
     if first is None or clouds <= 0 or span <= 0:

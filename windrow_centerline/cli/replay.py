@@ -4,6 +4,8 @@ the running node's answers (see windrow_centerline.ros_tools.bag_replay)."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
+import functools
 import json
 from pathlib import Path
 import sys
@@ -11,19 +13,17 @@ import threading
 from typing import Any
 
 from windrow_centerline import topics
-from windrow_centerline.cli_support.exits import refuse
-from windrow_centerline.errors import WindrowError
+from windrow_centerline.cli_support.ros_life import run_ros_tool
 from windrow_centerline.evaluation.core_time import core_times
 from windrow_centerline.evaluation.hil import add_core_ratios, table, write_report
 from windrow_centerline.io.files import write_atomically
-from windrow_centerline.ros.dds import apply_loopback_environment
 from windrow_centerline.ros_tools.bag_replay import ReplayOptions, replay, run_hil, sensor_topics
 from windrow_centerline.settings import DetectorSettings
 
+PROG = 'windrow_centerline_replay'
+
 
 def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threading.Event) -> int:
-    from dataclasses import replace  # noqa: PLC0415
-
     results: dict[float, dict[str, Any]] = {}
     for rate in args.rates:
         report, recorder = run_hil(args.bag, replace(options, rate=rate), sensor_topics(args.sensor), args.node_name, stop)
@@ -48,7 +48,7 @@ def sweep_rates(args: argparse.Namespace, options: ReplayOptions, stop: threadin
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_replay', description=__doc__.split('\n')[0])
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
     parser.add_argument('bag', type=Path, help='rosbag2 folder (db3 or mcap)')
     parser.add_argument('--rate', type=float, default=1.0, help='speed factor; 0 = as fast as the node keeps up')
     parser.add_argument('--loop', action='store_true', help='repeat until interrupted')
@@ -80,13 +80,11 @@ def main(argv: list[str] | None = None) -> int:
                             duration=args.duration, clock=args.clock, keep_stamps=args.keep_stamps,
                             progress=not args.no_progress,
                             warmup=args.warmup if args.warmup is not None else (1.0 if args.hil or args.rates or args.rate == 0 else 0.0))
-    apply_loopback_environment()
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
+    return run_ros_tool(PROG, functools.partial(play, args, options))
 
-    tune_process()
-    import rclpy  # noqa: PLC0415
 
-    rclpy.init()
+def play(args: argparse.Namespace, options: ReplayOptions) -> int:
+    """The replay the arguments ask for: plain, timed (--hil, rate 0) or swept over --rates."""
     stop = threading.Event()
     try:
         if args.rates:
@@ -104,14 +102,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"published {sum(result['published'].values())} clouds in {result['seconds']:.2f} s")
         return 0
     except KeyboardInterrupt:
-        stop.set()
-        print('\nreplay: interrupted', file=sys.stderr)
-        return 130
-    except WindrowError as err:
-        return refuse('windrow_centerline_replay', err)
-    finally:
-        rclpy.try_shutdown()
-
+        stop.set()  # the reader thread ends with it
+        raise
 
 if __name__ == '__main__':
     sys.exit(main())

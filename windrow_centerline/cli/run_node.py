@@ -7,28 +7,27 @@ import sys
 import rclpy
 from rclpy.executors import ExternalShutdownException
 
-from windrow_centerline.cli_support.exits import refuse
-from windrow_centerline.errors import WindrowError
+from windrow_centerline.cli_support.ros_life import run_ros_tool
 from windrow_centerline.ros.node import WindrowCenterlineNode
-from windrow_centerline.ros.process import tune_process
+
+PROG = 'windrow_centerline_node'
 
 
-def main(args: list[str] | None = None) -> int:
-    tune_process()  # before the first cloud is taken: see process.py
-    rclpy.init(args=args)
-    try:
-        node = WindrowCenterlineNode()
-    except WindrowError as err:
-        rclpy.try_shutdown()
-        return refuse('windrow_centerline_node', err)
+def spin_node() -> int:
+    """The node until Ctrl-C or a shutdown (its normal end: exit code 0, as launch expects)."""
+    node = WindrowCenterlineNode()
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()
-        rclpy.try_shutdown()
     return 0
+
+
+def main(args: list[str] | None = None) -> int:
+    # the user's own DDS settings (the tractor's network), not the tools' loopback
+    return run_ros_tool(PROG, spin_node, args, loopback=False)
 
 
 if __name__ == '__main__':

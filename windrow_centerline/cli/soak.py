@@ -9,21 +9,24 @@ p99 of the first and last minute, drops in all. JSON with every sample.
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
+import functools
 import json
 from pathlib import Path
 import sys
 import threading
 import time
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from windrow_centerline.cli_support.ros_life import run_ros_tool
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.resources import DEFAULT_URDF, config_file
-from windrow_centerline.ros.dds import apply_loopback_environment, loopback_environment
+from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.ros_tools.bag_replay import Recorder, ReplayOptions, replay, sensor_topics
+from windrow_centerline.ros_tools.node_harness import NodeProcess
 
-if TYPE_CHECKING:  # the replay (and with it rclpy) is imported where the node runs
-    from windrow_centerline.ros_tools.bag_replay import Recorder
+PROG = 'windrow_centerline_soak'
 
 
 def resident_kib(pid: int) -> int:
@@ -51,28 +54,20 @@ def per_minute(recorder: Recorder, start: float) -> list[dict]:
             for m, b in sorted(minutes.items())]
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog='windrow_centerline_soak', description=__doc__.split('\n')[0])
-    parser.add_argument('bag', type=Path)
-    parser.add_argument('--minutes', type=float, default=30.0)
-    parser.add_argument('--warmup-minutes', type=float, default=2.0, help='memory growth is measured after these')
-    parser.add_argument('--json', type=Path, default=Path('out/soak.json'))
-    parser.add_argument('--urdf', type=Path, default=None)
-    args = parser.parse_args(argv)
-    apply_loopback_environment()
-    from windrow_centerline.ros.process import tune_process  # noqa: PLC0415
+@dataclass(frozen=True)
+class Soaked:
+    """What a soak saw: the node's memory over time, the clouds per minute, the node at the end."""
 
-    tune_process()
-    import rclpy  # noqa: PLC0415
+    memory: list[tuple[float, int]]  # (seconds since the start, resident KiB)
+    minutes: list[dict]
+    running: bool
 
-    from windrow_centerline.ros_tools.bag_replay import Recorder, ReplayOptions, replay, sensor_topics  # noqa: PLC0415
-    from windrow_centerline.ros_tools.node_harness import NodeProcess  # noqa: PLC0415
 
-    urdf = args.urdf or config_file(DEFAULT_URDF)
-    rclpy.init()
+def loop_through_node(bag: Path, urdf: Path, minutes: float, log_dir: Path) -> Soaked:
+    """The node in its own process, ``bag`` looped through it at 1x for ``minutes`` (or until
+    Ctrl-C), its resident memory sampled every 10 s."""
     memory: list[tuple[float, int]] = []
     stop = threading.Event()
-    log_dir = args.json.parent
     log_dir.mkdir(parents=True, exist_ok=True)
     with NodeProcess(['-p', f'urdf_file:={urdf}'], env=loopback_environment(), log_dir=log_dir) as node:
         time.sleep(2.0)
@@ -82,18 +77,22 @@ def main(argv: list[str] | None = None) -> int:
         def watch() -> None:
             while not stop.wait(10.0):
                 memory.append((time.perf_counter() - start, resident_kib(node.pid)))
-                if time.perf_counter() - start >= args.minutes * 60:
+                if time.perf_counter() - start >= minutes * 60:
                     stop.set()
         watcher = threading.Thread(target=watch, daemon=True)
         watcher.start()
         try:
-            replay(args.bag, ReplayOptions(rate=1.0, loop=0, progress=False, warmup=1.0), recorder, stop)
+            replay(bag, ReplayOptions(rate=1.0, loop=0, progress=False, warmup=1.0), recorder, stop)
         except KeyboardInterrupt:
-            stop.set()
-        minutes = per_minute(recorder, start)
+            stop.set()  # a soak cut short still reports what it saw
+        per_minute_figures = per_minute(recorder, start)
         recorder.close()
-        running = node.running()
-    rclpy.try_shutdown()
+        return Soaked(memory, per_minute_figures, node.running())
+
+
+def soak(args: argparse.Namespace) -> int:
+    soaked = loop_through_node(args.bag, args.urdf or config_file(DEFAULT_URDF), args.minutes, args.json.parent)
+    memory, minutes, running = soaked.memory, soaked.minutes, soaked.running
     after_warmup = [kib for t, kib in memory if t >= args.warmup_minutes * 60]
     growth = (after_warmup[-1] / after_warmup[0] - 1.0) if len(after_warmup) >= 2 else float('nan')
     full = [m for m in minutes if m['sent'] > 0]
@@ -113,6 +112,17 @@ def main(argv: list[str] | None = None) -> int:
           f" node {'still running' if running else 'STOPPED'}  ({args.json})")
     ok = running and summary['frames_dropped'] == 0 and (not np.isfinite(growth) or growth <= 0.05)
     return 0 if ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n')[0])
+    parser.add_argument('bag', type=Path)
+    parser.add_argument('--minutes', type=float, default=30.0)
+    parser.add_argument('--warmup-minutes', type=float, default=2.0, help='memory growth is measured after these')
+    parser.add_argument('--json', type=Path, default=Path('out/soak.json'))
+    parser.add_argument('--urdf', type=Path, default=None)
+    args = parser.parse_args(argv)
+    return run_ros_tool(PROG, functools.partial(soak, args))
 
 
 if __name__ == '__main__':

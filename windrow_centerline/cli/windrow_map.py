@@ -21,6 +21,7 @@ import sys
 from typing import Any
 
 import numpy as np
+import pymap3d
 
 from windrow_centerline import topics
 from windrow_centerline.cli_support.arguments import values_from
@@ -41,6 +42,7 @@ from windrow_centerline.io.bag_poses import PoseError, read_pose_track
 from windrow_centerline.io.bagread import BagReadError, open_reader, read_paths
 from windrow_centerline.io.files import write_atomically
 from windrow_centerline.poses import PoseTrack
+from windrow_centerline.sim.gnss import DATUM  # the simulator's datum: its truth is in that frame
 
 PROG = 'windrow_centerline_map'
 OUTPUTS = ('map.geojson', 'map.csv', 'map.json', 'map.png')
@@ -138,10 +140,6 @@ def truth_track(bag: Path, track: PoseTrack) -> PoseTrack | None:
     truth = read_pose_track(bag, topics.TRUTH_POSE)
     if track.datum is None:
         return truth
-    import pymap3d  # noqa: PLC0415
-
-    from windrow_centerline.sim.gnss import DATUM  # noqa: PLC0415 - the simulator's datum: its truth is in that frame
-
     geodetic = pymap3d.enu2geodetic(*truth.position.T, DATUM.latitude, DATUM.longitude, DATUM.altitude)
     position = np.column_stack(pymap3d.geodetic2enu(*geodetic, track.datum.latitude, track.datum.longitude,
                                                     track.datum.altitude))
@@ -152,8 +150,6 @@ def geodetic(track: PoseTrack, points: np.ndarray) -> np.ndarray | None:
     """(N, 3) longitude, latitude, altitude of local points, when the track has a datum."""
     if track.datum is None or points.size == 0:
         return None
-    import pymap3d  # noqa: PLC0415
-
     latitude, longitude, altitude = pymap3d.enu2geodetic(points[:, 0], points[:, 1], points[:, 2], track.datum.latitude,
                                                          track.datum.longitude, track.datum.altitude)
     return np.column_stack([longitude, latitude, altitude])

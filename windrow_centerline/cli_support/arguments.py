@@ -13,6 +13,8 @@ import itertools
 from pathlib import Path
 from typing import Any, Iterable
 
+import yaml
+
 from windrow_centerline import params, topics
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.settings import DetectorSettings
@@ -47,8 +49,6 @@ def parse_value(name: str, text: str) -> Any:
 def params_file_values(path: Path) -> dict[str, Any]:
     """Detector values from a ROS params file: its section for this node (any namespace), for
     every node (/**), or for the reference node (its params files carry over)."""
-    import yaml  # noqa: PLC0415
-
     try:
         document = yaml.safe_load(path.read_text()) or {}
     except (OSError, yaml.YAMLError) as err:

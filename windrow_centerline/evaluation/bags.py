@@ -14,7 +14,7 @@ from typing import Any, Callable
 import numpy as np
 
 from windrow_centerline import topics
-from windrow_centerline.detection.agreement import PAIR_MAX_DIFF
+from windrow_centerline.detection.agreement import PAIR_MAX_DIFF, paper_score
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.evaluation.metrics import (
@@ -26,6 +26,7 @@ from windrow_centerline.evaluation.metrics import (
 )
 from windrow_centerline.io import bagwrite
 from windrow_centerline.io import message_builders as messages
+from windrow_centerline.io.bag_poses import POSE_TYPES, TF_TOPIC
 from windrow_centerline.io.bagread import CLOUD_TYPE, BagClouds, open_reader, pair_by_time, raw_messages
 from windrow_centerline.settings import DetectorSettings
 
@@ -75,8 +76,6 @@ def analyzer_score(zed: np.ndarray, ouster: np.ndarray) -> float | None:
 
 def paper_score_of(a: FrameLine, b: FrameLine) -> float | None:
     """The paper's score 1 - |mean lateral offset| over the grid rows both lines have."""
-    from windrow_centerline.detection.agreement import paper_score  # noqa: PLC0415
-
     return paper_score(_as_centerline(a), _as_centerline(b))
 
 
@@ -280,8 +279,6 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
 def _copy_truth_and_pose(bag: Path, out: bagwrite.BagOutput) -> None:
     """The simulator's ground-truth Paths of the input and the vehicle's pose (any pose topic:
     windrow_centerline_map reads it), as they are (to see the lines against them, and to map them)."""
-    from windrow_centerline.io.bag_poses import POSE_TYPES, TF_TOPIC  # noqa: PLC0415 - its geodesy only where a results bag is written
-
     with open_reader(bag) as reader:
         kept = [c for c in reader.connections if c.topic in (topics.TRUTH, *topics.TRUTH_EDGES)
                 or (c.msgtype in (*POSE_TYPES, 'sensor_msgs/msg/Imu') and (c.msgtype != 'tf2_msgs/msg/TFMessage'

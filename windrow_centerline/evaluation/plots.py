@@ -14,16 +14,23 @@ if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
 SENSOR_COLOURS = {'ouster': '#00b7c7', 'zed': '#ff8c00'}
 
 
+def pyplot() -> ModuleType:
+    """matplotlib's pyplot on the Agg backend (no display), imported here: matplotlib is optional
+    (the package's ``plots`` extra), and only a tool that draws needs it."""
+    import matplotlib  # noqa: PLC0415 - the optional dependency, where a figure is drawn
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt  # noqa: PLC0415 - after the backend is chosen
+
+    return plt
+
+
 def demo_figure(path: Path, cloud: np.ndarray, lines: Mapping[str, np.ndarray], truth: np.ndarray | None,
                 errors: Mapping[str, tuple[np.ndarray, np.ndarray]],
                 latencies: Mapping[str, tuple[np.ndarray, np.ndarray]], title: str) -> None:
     """Left: top-down height map of one frame (vehicle frame), both sensors' centerlines and the
     truth. Right: lateral error and end-to-end latency over time."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = pyplot()
     figure, (top, series) = plt.subplots(1, 2, figsize=(13, 6.5), gridspec_kw={'width_ratios': [1, 1.5]})
     near = (np.abs(cloud[:, 0]) < 4) & (cloud[:, 1] > 0) & (cloud[:, 1] < 14)
     shown = cloud[near]
@@ -62,11 +69,7 @@ def demo_figure(path: Path, cloud: np.ndarray, lines: Mapping[str, np.ndarray], 
 
 def evaluation_figures(folder: Path, result: dict) -> None:
     """Score over time, the best and worst frame overlays, and the lateral position histogram."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = pyplot()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     agreement, lines = result['agreement'], result['lines']
@@ -114,11 +117,7 @@ def map_figure(path: Path, windrow: np.ndarray, vehicle: np.ndarray, along: Mapp
     the pose's local frame). Middle: both along the drive, as offsets from the path's smoothed
     curve (``along``: name -> (stations, offsets) [m]). Right: each sensor's consistency (RMSE and
     p95 to the map) by range band."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+    plt = pyplot()
     figure, (top, side, bars) = plt.subplots(1, 3, figsize=(16, 6.5), gridspec_kw={'width_ratios': [0.7, 1.4, 1]})
     top.plot(vehicle[:, 0], vehicle[:, 1], '-', color='#888888', lw=1.2, label='vehicle path (base_link)')
     if len(windrow):

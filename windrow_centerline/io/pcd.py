@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from windrow_centerline.errors import CloudFormatError
-from windrow_centerline.io.cloud import CloudLayout, Field, decode_xyz
+from windrow_centerline.io.cloud import CloudLayout, Field, decode_xyz, encode_points
 
 _PCD_TYPES = {('F', 4): 7, ('F', 8): 8, ('I', 1): 1, ('U', 1): 2, ('I', 2): 3, ('U', 2): 4,
               ('I', 4): 5, ('U', 4): 6}
@@ -81,7 +81,6 @@ def read_pcd(path: str | Path) -> PcdCloud:
         if table.shape != (layout.n_points, sum(counts)):
             msg = f'{path}: ASCII data has shape {table.shape}, header claims {layout.n_points} points'
             raise CloudFormatError(msg)
-        from windrow_centerline.io.cloud import encode_points  # noqa: PLC0415 (rare path)
 
         columns, start = {}, 0
         for field in fields:

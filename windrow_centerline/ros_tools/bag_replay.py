@@ -15,9 +15,26 @@ import queue
 import sys
 import threading
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping, Sequence
 
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
 import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import (
+    QoSDurabilityPolicy,
+    QoSHistoryPolicy,
+    QoSProfile,
+    QoSReliabilityPolicy,
+    qos_profile_sensor_data,
+)
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 
 from windrow_centerline import topics
 from windrow_centerline.errors import WindrowError
@@ -31,12 +48,12 @@ from windrow_centerline.io.bagread import (
     raw_messages,
     with_header_stamp,
 )
+from windrow_centerline.ros.dds import loopback_environment
+from windrow_centerline.ros.rclpy_messages import rclpy_class
+from windrow_centerline.ros_tools.node_harness import NodeProcess
 
-if TYPE_CHECKING:  # rclpy and the message packages are imported where used
-    from rclpy.qos import QoSProfile
+if TYPE_CHECKING:  # only the bag reader's types: rosbags itself is the reader's
     from rosbags.interfaces import Connection
-    from rosgraph_msgs.msg import Clock
-
 
 
 @dataclass(frozen=True)
@@ -67,8 +84,6 @@ ANSWER_WAIT = 5.0
 
 def message_class(msgtype: str) -> type | None:
     """The rclpy class of 'pkg/msg/Name', or None where this environment lacks the package."""
-    from windrow_centerline.ros.rclpy_messages import rclpy_class  # noqa: PLC0415
-
     try:
         return rclpy_class(msgtype)
     except (ImportError, AttributeError):
@@ -77,8 +92,6 @@ def message_class(msgtype: str) -> type | None:
 
 def qos_from_bag(connection: Connection, fallback: QoSProfile) -> QoSProfile:
     """The QoS the bag's recorder saw offered on ``connection`` (its first profile), else ``fallback``."""
-    from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
-
     offered = list(getattr(connection.ext, 'offered_qos_profiles', []) or [])
     if not offered:
         return fallback
@@ -109,14 +122,6 @@ class Recorder:
     """Listens to the node's centerlines and diagnostics (in its own executor thread)."""
 
     def __init__(self, sensors: dict[str, str], node_name: str = topics.NODE_NAME) -> None:
-        from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
-        from geometry_msgs.msg import PoseStamped  # noqa: PLC0415
-        from nav_msgs.msg import Path as PathMsg  # noqa: PLC0415
-        import rclpy  # noqa: PLC0415
-        from rclpy.executors import SingleThreadedExecutor  # noqa: PLC0415
-        from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy  # noqa: PLC0415
-        from std_msgs.msg import String  # noqa: PLC0415
-
         self.node = rclpy.create_node('windrow_replay_recorder')
         self.node_name = node_name
         self.sensor_of_topic = sensors
@@ -258,9 +263,6 @@ def _reader_thread(bag: Path, options: ReplayOptions, out: queue.Queue, stop: th
 def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
            stop: threading.Event | None = None, wait_for_subscribers: float = 10.0) -> dict:
     """Publish the bag; returns {'published': {topic: n}, 'seconds': wall time}."""
-    import rclpy  # noqa: PLC0415
-    from rclpy.qos import qos_profile_sensor_data  # noqa: PLC0415
-
     stop = stop or threading.Event()  # set by the caller to interrupt
     finished = threading.Event()  # set here when this replay is over, for the reader thread
     messages: queue.Queue = queue.Queue(maxsize=16)
@@ -271,100 +273,11 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         raise BagReadError(first[1])
     _, clouds, statics, start_ns, stop_ns = first
     node = rclpy.create_node('windrow_replay')
-    publishers = {}
     try:
-        for connection in (*clouds, *statics):
-            cls = message_class(connection.msgtype)
-            if cls is None:
-                print(f'replay: {connection.topic} not republished ({connection.msgtype} is not installed here)',
-                      file=sys.stderr)
-                continue
-            publishers[connection.topic] = node.create_publisher(
-                cls, connection.topic, qos_from_bag(connection, qos_profile_sensor_data))
-        clock_pub = None
-        if options.clock:
-            from rosgraph_msgs.msg import Clock  # noqa: PLC0415
-            clock_pub = node.create_publisher(Clock, topics.CLOCK, 10)
-        cloud_topics = [c.topic for c in clouds if c.topic in publishers]
-        deadline = time.monotonic() + wait_for_subscribers
-        while time.monotonic() < deadline and not all(publishers[t].get_subscription_count() for t in cloud_topics):
-            time.sleep(0.05)
-        if recorder is not None:
-            # the answers must be able to come back too before the first cloud goes out
-            while time.monotonic() < deadline and not all(
-                    node.count_publishers(topics.of_node(topics.centerline(s), recorder.node_name))
-                    for t, s in recorder.sensor_of_topic.items() if t in cloud_topics):
-                time.sleep(0.05)
-        time.sleep(0.3)  # writer-side match is seen slightly before reader-side
-        window = (stop_ns - start_ns) / 1e9
-        published = {t: 0 for t in cloud_topics}
-        wall0 = time.perf_counter()
-        timing = False
-        last_progress = 0.0
-        while not stop.is_set():
-            try:
-                item = messages.get(timeout=0.5)
-            except queue.Empty:
-                continue
-            if item[0] == 'end':
-                break
-            if item[0] == 'error':
-                raise BagReadError(item[1])
-            if item[0] == 'static':
-                _, topic, _, raw = item
-                if topic in publishers:
-                    publishers[topic].publish(raw)
-                continue
-            if item[0] == 'warmup':
-                # DDS maps a new writer's shared memory, and the node's first clouds are slow:
-                # warm both up on the bag's first seconds before anything is timed.
-                _, topic, recorded, raw = item
-                if topic in publishers:
-                    due = wall0 + (recorded - start_ns) / 1e9 / max(options.rate, 1.0)
-                    stop.wait(max(0.0, due - time.perf_counter()))
-                    publishers[topic].publish(with_header_stamp(raw, header_stamp(raw) + WARMUP_STAMP_SHIFT))
-                continue
-            if not timing:
-                timing = True
-                if options.warmup > 0:
-                    stop.wait(0.5)  # let the warm-up answers drain
-                wall0 = time.perf_counter()
-            _, passes, topic, recorded, raw = item
-            if topic not in publishers:
-                continue
-            offset = passes * window
-            if options.rate > 0:
-                due = wall0 + ((recorded - start_ns) / 1e9 + offset) / options.rate
-                pause = due - time.perf_counter()
-                if pause > 0:
-                    stop.wait(pause)
-            if passes and not options.keep_stamps:
-                raw = with_header_stamp(raw, header_stamp(raw) + offset)
-            if clock_pub is not None:
-                clock_pub.publish(_clock(recorded + int(offset * 1e9)))
-            sensor = recorder.sensor_of_topic.get(topic) if recorder is not None else None
-            stamp = header_stamp(raw)
-            if recorder is not None and sensor is not None:
-                recorder.sent(sensor, stamp, time.perf_counter())
-            publishers[topic].publish(raw)
-            published[topic] += 1
-            if options.rate == 0 and recorder is not None and sensor is not None:
-                recorder.wait_answer(sensor, stamp, options.answer_timeout)
-            now = time.perf_counter()
-            if options.progress and now - last_progress > 0.5:
-                last_progress = now
-                names = recorder.sensor_of_topic if recorder is not None else {}
-                counts = '  '.join(f'{names.get(t, t)} {n}' for t, n in published.items())
-                print(f'\rreplay {(recorded - start_ns) / 1e9 + offset:7.2f} s of {window:.2f} s  {counts}   ',
-                      end='', file=sys.stderr, flush=True)
-        if options.progress:
-            print(file=sys.stderr)
-        seconds = time.perf_counter() - wall0
-        # every cloud delivered before the publishers go: answered (HIL), else given time to be read
-        if recorder is not None:
-            recorder.wait_idle(ANSWER_WAIT)
-        time.sleep(LINGER)
-        return {'published': published, 'seconds': seconds}
+        paced = _PacedPublisher(node, (*clouds, *statics), [c.topic for c in clouds], options, recorder,
+                                (start_ns, stop_ns))
+        paced.wait_for_matches(wait_for_subscribers)
+        return paced.play(messages, stop)
     finally:
         finished.set()
         while reader.is_alive():  # let the reader see the stop instead of blocking on a full queue
@@ -375,10 +288,118 @@ def replay(bag: Path, options: ReplayOptions, recorder: Recorder | None = None,
         node.destroy_node()
 
 
-def _clock(nanoseconds: int) -> Clock:
-    from builtin_interfaces.msg import Time  # noqa: PLC0415
-    from rosgraph_msgs.msg import Clock  # noqa: PLC0415
+class _PacedPublisher:
+    """One replay's publishers and pacing: each message out at its recorded time over ``rate``."""
 
+    def __init__(self, node: Node, connections: Sequence[Connection], cloud_topics: Sequence[str],
+                 options: ReplayOptions, recorder: Recorder | None, window_ns: tuple[int, int]) -> None:
+        self.node, self.options, self.recorder = node, options, recorder
+        self.publishers: dict[str, Publisher] = {}
+        for connection in connections:
+            cls = message_class(connection.msgtype)
+            if cls is None:
+                print(f'replay: {connection.topic} not republished ({connection.msgtype} is not installed here)',
+                      file=sys.stderr)
+                continue
+            self.publishers[connection.topic] = node.create_publisher(
+                cls, connection.topic, qos_from_bag(connection, qos_profile_sensor_data))
+        self.clock = node.create_publisher(Clock, topics.CLOCK, 10) if options.clock else None
+        self.cloud_topics = [topic for topic in cloud_topics if topic in self.publishers]
+        self.start_ns = window_ns[0]
+        self.window = (window_ns[1] - window_ns[0]) / 1e9
+        self.published = {topic: 0 for topic in self.cloud_topics}
+        self.wall0 = time.perf_counter()
+        self.timing = False
+        self.last_progress = 0.0
+
+    def wait_for_matches(self, timeout: float) -> None:
+        """Until every cloud topic has its subscriber and, with a recorder, the node's answers their
+        publisher: before that, a cloud or its answer would be lost."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not all(
+                self.publishers[t].get_subscription_count() for t in self.cloud_topics):
+            time.sleep(0.05)
+        if self.recorder is not None:
+            answers = [topics.of_node(topics.centerline(sensor), self.recorder.node_name)
+                       for topic, sensor in self.recorder.sensor_of_topic.items() if topic in self.cloud_topics]
+            while time.monotonic() < deadline and not all(self.node.count_publishers(t) for t in answers):
+                time.sleep(0.05)
+        time.sleep(0.3)  # writer-side match is seen slightly before reader-side
+
+    def play(self, messages: queue.Queue, stop: threading.Event) -> dict:
+        """Every message the reader thread queues, until its end or ``stop``."""
+        while not stop.is_set():
+            try:
+                item = messages.get(timeout=0.5)
+            except queue.Empty:
+                continue
+            if item[0] == 'end':
+                break
+            if item[0] == 'error':
+                raise BagReadError(item[1])
+            if item[0] == 'static' and item[1] in self.publishers:
+                self.publishers[item[1]].publish(item[3])
+            elif item[0] == 'warmup':
+                _, topic, recorded, raw = item
+                self._warm_up(topic, recorded, raw, stop)
+            elif item[0] == 'cloud':
+                _, passes, topic, recorded, raw = item
+                self._cloud(passes, topic, recorded, raw, stop)
+        if self.options.progress:
+            print(file=sys.stderr)
+        seconds = time.perf_counter() - self.wall0
+        # every cloud delivered before the publishers go: answered (HIL), else given time to be read
+        if self.recorder is not None:
+            self.recorder.wait_idle(ANSWER_WAIT)
+        time.sleep(LINGER)
+        return {'published': self.published, 'seconds': seconds}
+
+    def _warm_up(self, topic: str, recorded: int, raw: bytes, stop: threading.Event) -> None:
+        # DDS maps a new writer's shared memory, and the node's first clouds are slow: warm both
+        # up on the bag's first seconds before anything is timed.
+        if topic in self.publishers:
+            due = self.wall0 + (recorded - self.start_ns) / 1e9 / max(self.options.rate, 1.0)
+            stop.wait(max(0.0, due - time.perf_counter()))
+            self.publishers[topic].publish(with_header_stamp(raw, header_stamp(raw) + WARMUP_STAMP_SHIFT))
+
+    def _cloud(self, passes: int, topic: str, recorded: int, raw: bytes, stop: threading.Event) -> None:
+        options, recorder = self.options, self.recorder
+        if not self.timing:
+            self.timing = True
+            if options.warmup > 0:
+                stop.wait(0.5)  # let the warm-up answers drain
+            self.wall0 = time.perf_counter()
+        if topic not in self.publishers:
+            return
+        offset = passes * self.window
+        if options.rate > 0:
+            pause = self.wall0 + ((recorded - self.start_ns) / 1e9 + offset) / options.rate - time.perf_counter()
+            if pause > 0:
+                stop.wait(pause)
+        if passes and not options.keep_stamps:
+            raw = with_header_stamp(raw, header_stamp(raw) + offset)
+        if self.clock is not None:
+            self.clock.publish(_clock(recorded + int(offset * 1e9)))
+        sensor = recorder.sensor_of_topic.get(topic) if recorder is not None else None
+        stamp = header_stamp(raw)
+        if recorder is not None and sensor is not None:
+            recorder.sent(sensor, stamp, time.perf_counter())
+        self.publishers[topic].publish(raw)
+        self.published[topic] += 1
+        if options.rate == 0 and recorder is not None and sensor is not None:
+            recorder.wait_answer(sensor, stamp, options.answer_timeout)
+        self._show_progress((recorded - self.start_ns) / 1e9 + offset)
+
+    def _show_progress(self, at: float) -> None:
+        now = time.perf_counter()
+        if self.options.progress and now - self.last_progress > 0.5:
+            self.last_progress = now
+            names = self.recorder.sensor_of_topic if self.recorder is not None else {}
+            counts = '  '.join(f'{names.get(t, t)} {n}' for t, n in self.published.items())
+            print(f'\rreplay {at:7.2f} s of {self.window:.2f} s  {counts}   ', end='', file=sys.stderr, flush=True)
+
+
+def _clock(nanoseconds: int) -> Clock:
     return Clock(clock=Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000))
 
 
@@ -411,3 +432,28 @@ def run_hil(bag: Path, options: ReplayOptions, sensors: dict[str, str], node_nam
     for row in report.values():
         row.update(split)
     return report, recorder
+
+
+@dataclass(frozen=True)
+class NodeReplay:
+    """One bag replayed through the node: the HIL report, its recorder (closed), and the node after it
+    (its log, in full where it stopped)."""
+
+    bag: Path
+    report: dict
+    recorder: Recorder
+    node_running: bool
+    node_log_path: Path
+    node_log: str
+
+
+def replays_through_node(bags: Iterable[Path], node_args: Sequence[str], sensors: Mapping[str, str],
+                         log_dir: Path, options: ReplayOptions) -> Iterator[NodeReplay]:
+    """The node started in its own process on loopback DDS (``node_args``: its --ros-args), each bag
+    replayed through it in turn with a recorder on ``sensors`` (topic -> sensor); rclpy initialised."""
+    with NodeProcess(node_args, env=loopback_environment(), log_dir=log_dir) as node:
+        for bag in bags:
+            report, recorder = run_hil(bag, options, dict(sensors))
+            recorder.close()
+            running = node.running()
+            yield NodeReplay(bag, report, recorder, running, node.log_path, '' if running else node.log())

@@ -38,12 +38,14 @@ from windrow_centerline.ros.rclpy_messages import cloud_message
 class NodeProcess:
     """The node in its own process (``python -m windrow_centerline.cli.run_node``), output to a log."""
 
+    LOG_NAME = 'node.log'  # in ``log_dir``
+
     def __init__(self, ros_args: Sequence[str] = (), env: Mapping[str, str] | None = None,
                  log_dir: str | os.PathLike[str] | None = None) -> None:
         self.command = [sys.executable, '-m', 'windrow_centerline.cli.run_node', '--ros-args', *ros_args]
         self.env = dict(env if env is not None else os.environ)
         folder = FilePath(log_dir) if log_dir is not None else FilePath(tempfile.mkdtemp(prefix='windrow_node_'))
-        self.log_path = folder / 'node.log'
+        self.log_path = folder / self.LOG_NAME
         self.process: subprocess.Popen[bytes] | None = None
 
     def __enter__(self) -> NodeProcess:

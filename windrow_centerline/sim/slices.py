@@ -20,6 +20,7 @@ import pymap3d
 from windrow_centerline import topics
 from windrow_centerline.io import bagwrite
 from windrow_centerline.io import message_builders as messages
+from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import UrdfTree, parse_urdf
 from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
 from windrow_centerline.resources import DEFAULT_URDF, config_file
@@ -144,8 +145,6 @@ def write_real_slice(destination: Path, real_dir: Path, seconds: float = 2.0, fm
                      urdf_name: str = 'vario700_sensorrig_msa.urdf') -> dict:
     """The two real frames as a slice: each published at its sensor's rate for ``seconds``
     (the same scene throughout), with the rig URDF of the recordings. No ground truth."""
-    from windrow_centerline.io.pcd import read_pcd  # noqa: PLC0415
-
     real_dir = Path(real_dir)
     urdf_text = (real_dir / urdf_name).read_text()
     tree = parse_urdf(urdf_text, str(real_dir / urdf_name))
