@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from windrow_centerline import params, topics
+from windrow_centerline.choices import PARAMETER_CHOICES, GroundModel
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
@@ -211,6 +212,8 @@ _WRITTEN = [spec for spec in params.PARAMETERS if spec.group != params.REFERENCE
        voxel=st.floats(allow_nan=False, allow_infinity=False))
 @example(values={**params.defaults(), 'target_frame': 'on', 'odometry_topic': '1e3', 'urdf_file': 'y',
                  'stereo_sensors': ['null', '0x10', '1_000', "it's", 'a: b', '#c', '']}, voxel=1e300)
+@example(values={**params.defaults(), 'target_frame': '\x85', 'odometry_topic': 'a\u2028b', 'urdf_file': '\t'},
+         voxel=0.0)
 def test_every_value_reads_back_from_the_params_file(values, voxel):
     text = params.params_yaml({k: v for k, v in values.items() if k != 'sensors'}, sensors=['ouster'],
                               sensor_values={'filter_voxel': voxel})
@@ -228,3 +231,11 @@ def test_strings_a_reader_could_take_for_numbers_or_bools_are_quoted():
     assert params.yaml_value('/ouster/points') == '/ouster/points'  # the rest plain, as a user writes it
     assert params.yaml_value(['ouster', 'zed']) == '[ouster, zed]'
     assert params.yaml_value(0.3) == '0.3' and params.yaml_value(False) == 'false'
+
+
+def test_every_choice_parameter_is_named_by_its_enum():
+    # the code's names of the choices and the table's are one list: a choice the code does not
+    # know would pass the node's validation and then be taken for another
+    with_choices = {spec.name: spec.choices for spec in params.PARAMETERS if spec.choices}
+    assert {name: tuple(choice) for name, choice in PARAMETER_CHOICES.items()} == with_choices
+    assert str(GroundModel.LIDAR_ROWS) == f'{GroundModel.LIDAR_ROWS}' == 'lidar_rows' == GroundModel.LIDAR_ROWS

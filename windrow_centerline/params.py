@@ -20,7 +20,7 @@ from windrow_centerline import topics
 from windrow_centerline.errors import SettingsError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ParamSpec:
     """One ROS parameter: its type, default, allowed range and meaning (one sentence, with its unit)."""
 
@@ -44,7 +44,6 @@ GROUPS = ('input and frames', 'per sensor', 'grid', 'detector', 'guidance', 'ste
 SENSOR_GROUP = 'per sensor'
 # The reference node's interface (its one-sensor mode), left out of the generated params files.
 REFERENCE_GROUP = 'reference node'
-GROUND_MODELS = ('none', 'row_line', 'grid_slope', 'lidar_rows')
 DESCRIPTION_LIMIT = 160  # characters: what `ros2 param describe` shows stays one line of sense
 
 
@@ -58,9 +57,11 @@ def _load_table(path: Path) -> tuple[ParamSpec, ...]:
         for name, entry in entries.items():
             low, high = entry.get('range', (None, None))
             applies = set(entry.get('applies', ()))
-            specs.append(ParamSpec(name, entry['type'], entry['default'], entry['description'], low, high,
-                                   tuple(entry.get('choices', ())), 'read_only' in applies, 'detector' in applies,
-                                   'guidance' in applies, group, entry.get('lidar_default')))
+            specs.append(ParamSpec(name=name, type=entry['type'], default=entry['default'],
+                                   description=entry['description'], minimum=low, maximum=high,
+                                   choices=tuple(entry.get('choices', ())), read_only='read_only' in applies,
+                                   detector='detector' in applies, guidance='guidance' in applies, group=group,
+                                   lidar_default=entry.get('lidar_default')))
     return tuple(specs)
 
 
@@ -196,7 +197,12 @@ class _ParamsDumper(yaml.SafeDumper):
 
 
 def _represent_text(dumper: yaml.SafeDumper, text: str) -> yaml.Node:
-    style = "'" if _reads_as_other_than_text(text) else None
+    # a line break or control character (NEL, LS, a tab) is folded to a space unless escaped, which
+    # only double quotes do
+    if not text.isprintable():
+        style: str | None = '"'
+    else:
+        style = "'" if _reads_as_other_than_text(text) else None
     return dumper.represent_scalar('tag:yaml.org,2002:str', text, style=style)
 
 

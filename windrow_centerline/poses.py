@@ -9,6 +9,8 @@ import math
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
+
 
 @dataclass(frozen=True)
 class Datum:
@@ -61,7 +63,7 @@ class PoseTrack:
 def frame_yaw_of_heading(heading: np.ndarray, forward_axis: str) -> np.ndarray:
     """base_link's yaw (its x axis from east) for a vehicle heading (its direction of travel from
     east): the same with x forward, a quarter turn less with y forward (x then points right)."""
-    return np.asarray(heading, dtype=np.float64) - (math.pi / 2 if forward_axis == 'y' else 0.0)
+    return np.asarray(heading, dtype=np.float64) - (math.pi / 2 if forward_axis == ForwardAxis.Y else 0.0)
 
 
 def quaternion_yaw(x: np.ndarray, y: np.ndarray, z: np.ndarray, w: np.ndarray) -> np.ndarray:

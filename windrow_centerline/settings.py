@@ -10,6 +10,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.errors import SettingsError
 from windrow_centerline.params import (
     MAX_GRID_CELLS,
@@ -56,7 +57,7 @@ class _AlongAxis:
     def __get__(self, settings: DetectorSettings | None, owner: type | None = None) -> Any:
         if settings is None:
             return self
-        on_x = self.lateral == (settings.forward_axis == 'y')
+        on_x = self.lateral == (settings.forward_axis == ForwardAxis.Y)
         value = getattr(settings, ('x_' if on_x else 'y_') + self.figure)
         settings.__dict__[self.name] = value  # kept: the detector asks dozens of times per cloud
         return value
@@ -131,7 +132,7 @@ class DetectorSettings(DetectorFields, _Settings):
     @functools.cached_property
     def lateral_axis_index(self) -> int:
         """The lateral axis of the target frame: 0 (x) or 1 (y); the forward one is the other."""
-        return 0 if self.forward_axis == 'y' else 1
+        return 0 if self.forward_axis == ForwardAxis.Y else 1
 
     @functools.cached_property
     def forward_axis_index(self) -> int:

@@ -87,7 +87,7 @@ def test_the_reference_core_is_the_paper_method(real_dir, program, sensor, file)
             ours = detect(points, transform, settings)
             assert len(run.times_ms) == 2 and all(t > 0 for t in run.times_ms)
             np.testing.assert_allclose(ours.centerline.xyz(), run.line, atol=1e-6)
-            assert run.ridge_points == len(ours.ridge_points)
+            assert run.ridge_point_count == len(ours.ridge_points)
 
 
 def test_no_compiler_is_said(monkeypatch, tmp_path):

@@ -119,10 +119,10 @@ def test_no_map_says_why_the_frames_gave_no_point():
     from test_mapping import drive, frames  # noqa: PLC0415
 
     from windrow_centerline.cli.windrow_map import no_map_reason  # noqa: PLC0415
-    from windrow_centerline.evaluation.mapping import FrameLine, map_drive  # noqa: PLC0415
+    from windrow_centerline.evaluation.mapping import StampedLine, map_drive  # noqa: PLC0415
 
     track = drive(speed=20 / 3.6)
-    thin = [FrameLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, 0.01, rate=0.5)]
+    thin = [StampedLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, 0.01, rate=0.5)]
     assert no_map_reason(map_drive(track, thin)).startswith('15 frames placed, their rows 2.78 m apart along the drive')
-    outside = [FrameLine('ouster', 500.0, thin[0].line)]
+    outside = [StampedLine('ouster', 500.0, thin[0].line)]
     assert no_map_reason(map_drive(track, outside)) == 'no frame could be placed (1 skipped outside the pose)'

@@ -13,7 +13,7 @@ def line(rows, lateral, forward=None) -> Centerline:
     rows = np.asarray(rows)
     forward = rows + 4.5 if forward is None else np.asarray(forward, dtype=np.float64)
     lateral = np.asarray(lateral, dtype=np.float64)
-    return Centerline(rows, forward, lateral, np.zeros_like(lateral), lateral)
+    return Centerline(rows=rows, forward=forward, lateral=lateral, height=np.zeros_like(lateral), lateral_raw=lateral)
 
 
 def test_only_the_rows_both_lines_have_are_compared():

@@ -8,8 +8,8 @@ from windrow_centerline.detection.centerline import Centerline
 
 
 def three_rows(forward_axis: str = 'y') -> Centerline:
-    return Centerline(np.array([0, 2, 5]), np.array([4.5, 6.5, 9.5]), np.array([0.1, 0.2, 0.3]),
-                      np.array([0.4, 0.5, 0.6]), np.array([0.11, 0.21, 0.31]), forward_axis,
+    return Centerline(rows=np.array([0, 2, 5]), forward=np.array([4.5, 6.5, 9.5]), lateral=np.array([0.1, 0.2, 0.3]),
+                      height=np.array([0.4, 0.5, 0.6]), lateral_raw=np.array([0.11, 0.21, 0.31]), forward_axis=forward_axis,
                       sigma=np.array([0.01, 0.02, 0.03]))
 
 

@@ -12,7 +12,7 @@ from windrow_centerline.detection.grid import region_points
 from windrow_centerline.evaluation.metrics import FrameErrors
 from windrow_centerline.evaluation.settings_accuracy import scenario_frame_errors
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.io.cloud import FLOAT32, UINT32, CloudLayout, Field, alpha_view, encode_points, xyz_view
+from windrow_centerline.io.cloud import FLOAT32, UINT32, CloudField, CloudLayout, alpha_view, encode_points, xyz_view
 from windrow_centerline.params import CloudFilter
 from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.scenarios import build
@@ -64,7 +64,7 @@ def test_alpha_is_the_packed_colours_top_byte_in_either_byte_order():
     points = np.zeros((3, 3), np.float32)
     layout, data = zed_cloud(points, alpha=np.array([255, 7, 0], np.uint8))
     np.testing.assert_array_equal(alpha_view(layout, data).ravel(), [255, 7, 0])
-    fields = (Field('x', 0, FLOAT32), Field('y', 4, FLOAT32), Field('z', 8, FLOAT32), Field('rgba', 12, UINT32))
+    fields = (CloudField('x', 0, FLOAT32), CloudField('y', 4, FLOAT32), CloudField('z', 8, FLOAT32), CloudField('rgba', 12, UINT32))
     values = np.array([0xFF102030, 0x01102030], np.uint32)
     big = np.zeros(2, dtype=np.dtype({'names': ['rgba'], 'formats': ['>u4'], 'offsets': [12], 'itemsize': 16}))
     big['rgba'] = values

@@ -79,8 +79,9 @@ def test_second_pass_keeps_the_neighbours_the_first_saw_per_row():
     # not have keeps its own.
     def line(rows, ridges, neighbour):
         zero = np.zeros(len(rows))
-        return Centerline(np.array(rows), zero + 5.0, zero, zero, zero, 'y', zero, zero, zero, np.array(ridges),
-                          np.array(neighbour, dtype=np.float64), np.zeros(len(rows), dtype=bool))
+        return Centerline(rows=np.array(rows), forward=zero + 5.0, lateral=zero, height=zero, lateral_raw=zero,
+                          forward_axis='y', forward_raw=zero, point_count=zero, crest=zero, ridge_count=np.array(ridges),
+                          neighbour=np.array(neighbour, dtype=np.float64), shadowed=np.zeros(len(rows), dtype=bool))
 
     first = line([0, 2, 3], [2, 2, 1], [-3.4, -3.5, np.nan])
     kept = with_neighbours(line([0, 1, 3, 4], [1, 1, 1, 1], [np.nan] * 4), first)

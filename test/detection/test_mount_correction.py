@@ -41,7 +41,8 @@ def field(slope_lateral: float = 0.01, slope_forward: float = -0.02, step: float
 
 def line_on(points: np.ndarray) -> Centerline:
     """A centerline with one point per row at the given (lateral, forward, height)."""
-    return Centerline(ROWS.copy(), points[:, 1].copy(), points[:, 0].copy(), points[:, 2].copy(), points[:, 0].copy())
+    return Centerline(rows=ROWS.copy(), forward=points[:, 1].copy(), lateral=points[:, 0].copy(),
+                      height=points[:, 2].copy(), lateral_raw=points[:, 0].copy())
 
 
 def windrow_line() -> np.ndarray:

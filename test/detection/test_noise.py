@@ -22,8 +22,9 @@ def test_fit_weighs_each_row_by_its_noise_and_gives_its_sigma():
     # weight, so it bends the line less. A row's noise counts at most MAX_RELATIVE_NOISE (2) times.
     forward = np.arange(4.5, 10.0, 1.0)
     raw = np.where(forward > 9.0, 0.06, 0.0)
-    line = Centerline(np.arange(6), forward, raw, np.full(6, 0.4), raw, 'y', forward, np.full(6, 200.0),
-                      np.full(6, 0.4))
+    line = Centerline(rows=np.arange(6), forward=forward, lateral=raw, height=np.full(6, 0.4), lateral_raw=raw,
+                      forward_axis='y', forward_raw=forward, point_count=np.full(6, 200.0),
+                      crest=np.full(6, 0.4))
     settings = DetectorSettings(centerline_fit='line', fit_residual_sigma=0.0)
     lidar, stereo = fit_line(line, settings), fit_line(line, replace(settings, stereo=True))
     np.testing.assert_allclose(lidar.sigma, settings.row_sigma)

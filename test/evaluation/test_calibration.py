@@ -47,9 +47,9 @@ def drive_clouds(zed: ZedModel) -> list[BagCloud]:
     clouds = []
     for scheduled in frame_schedule(6.0, {'ouster': 2.0, 'zed': 2.0}):
         frame = renderer.render(scheduled.sensor, scheduled.time, rng)
-        clouds.append(BagCloud(scheduled.sensor, scheduled.sensor, frame.time, int(frame.time * 1e9),
-                               np.array(xyz_view(frame.layout, frame.data)), frame.mount, None, b'',
-                               alpha_view(frame.layout, frame.data), FRAMES[scheduled.sensor]))
+        clouds.append(BagCloud(topic=scheduled.sensor, sensor=scheduled.sensor, stamp=frame.time, recorded_ns=int(frame.time * 1e9),
+                               points=np.array(xyz_view(frame.layout, frame.data)), mount=frame.mount, truth=None, raw=b'',
+                               alpha=alpha_view(frame.layout, frame.data), frame_id=FRAMES[scheduled.sensor]))
     return clouds
 
 
@@ -60,8 +60,10 @@ def drive():
 
 def with_stereo_mount(clouds: list[BagCloud], mount) -> list[BagCloud]:
     """The clouds as a rig URDF with this stereo mount would read them."""
-    return [c if c.sensor != 'zed' else BagCloud(c.topic, c.sensor, c.stamp, c.recorded, c.points, mount, None, b'',
-                                                 c.alpha, c.frame_id) for c in clouds]
+    return [c if c.sensor != 'zed' else BagCloud(topic=c.topic, sensor=c.sensor, stamp=c.stamp,
+                                                 recorded_ns=c.recorded_ns, points=c.points, mount=mount, truth=None,
+                                                 raw=b'',
+                                                 alpha=c.alpha, frame_id=c.frame_id) for c in clouds]
 
 
 def assert_within_tolerance(found: MountCorrection, wanted: MountCorrection, start) -> None:
@@ -116,8 +118,9 @@ def real_clouds(real_dir: Path, urdf: str) -> list[BagCloud]:
     out = []
     for sensor, name, recorded in (('ouster', 'ouster_frame_000.pcd', 0), ('zed', 'zed2i_frame_000.pcd', 10_000_000)):
         points = read_pcd(real_dir / name).xyz()
-        out.append(BagCloud(sensor, sensor, 0.0, recorded, points, tree.transform('base_link', FRAMES[sensor]), None,
-                            b'', None, FRAMES[sensor]))
+        out.append(BagCloud(topic=sensor, sensor=sensor, stamp=0.0, recorded_ns=recorded, points=points,
+                            mount=tree.transform('base_link', FRAMES[sensor]), truth=None,
+                            raw=b'', alpha=None, frame_id=FRAMES[sensor]))
     return out
 
 

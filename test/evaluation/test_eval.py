@@ -37,10 +37,10 @@ def line(lateral, forward=ROWS):
     return np.column_stack([lateral, forward, np.full(len(forward), 0.3)])
 
 
-def frame(lateral, forward=ROWS, sensor='ouster', stamp=0.0, recorded=0.0, truth=None):
+def frame(lateral, forward=ROWS, sensor='ouster', stamp=0.0, recorded_s=0.0, truth=None):
     """A FrameLine on the default grid (rows of 1 m from 4 m): each point in the row it lies in."""
     rows = np.floor(np.asarray(forward, dtype=np.float64) - 4.0).astype(np.int64)
-    return FrameLine(sensor, stamp, recorded, line(lateral, forward), rows, truth)
+    return FrameLine(sensor=sensor, stamp=stamp, recorded_s=recorded_s, line=line(lateral, forward), rows=rows, truth=truth)
 
 
 def test_paper_score_by_hand():
@@ -62,7 +62,8 @@ def test_paper_score_by_hand():
     assert paper_score_of(frame(on_line(a), forward=a), frame(on_line(b), forward=b)) == pytest.approx(1.0)
     assert paper_score_of(frame(on_line(a) + 0.03, forward=a), frame(on_line(b), forward=b)) == pytest.approx(0.97)
     # two rows' points at one forward position (degenerate: on their common boundary): no NaN
-    degenerate = FrameLine('zed', 0.0, 0.0, line([0.0, 0.1], forward=(5.0, 5.0)), np.array([0, 1]), None)
+    degenerate = FrameLine(sensor='zed', stamp=0.0, recorded_s=0.0, line=line([0.0, 0.1], forward=(5.0, 5.0)),
+                           rows=np.array([0, 1]), truth=None)
     assert paper_score_of(frame([0.0, 0.1], forward=(4.9, 5.1)), degenerate) == pytest.approx(1.0)
 
 
@@ -77,9 +78,9 @@ def test_analyzer_score_by_hand():
 def frames_with_offsets(offsets, ouster_lateral=0.2):
     lines = []
     for k, offset in enumerate(offsets):
-        recorded = 100.0 + k * 0.1
-        lines.append(frame(ouster_lateral, sensor='ouster', stamp=1.0 + k * 0.1, recorded=recorded + 0.012))
-        lines.append(frame(ouster_lateral - offset, sensor='zed', stamp=50.0 + k * 0.1, recorded=recorded + 0.040))
+        recorded_s = 100.0 + k * 0.1
+        lines.append(frame(ouster_lateral, sensor='ouster', stamp=1.0 + k * 0.1, recorded_s=recorded_s + 0.012))
+        lines.append(frame(ouster_lateral - offset, sensor='zed', stamp=50.0 + k * 0.1, recorded_s=recorded_s + 0.040))
     return lines
 
 
@@ -104,7 +105,7 @@ def test_summary_statistics_on_known_frames():
 def test_pairing_is_by_recording_time_not_stamps():
     # the ZED stamps above are 49 s off the Ouster's (another clock); recording times pair them
     lines = frames_with_offsets([0.0] * 4)
-    lines.append(frame(0.0, sensor='zed', stamp=60.0, recorded=200.0))  # recorded far from any Ouster frame
+    lines.append(frame(0.0, sensor='zed', stamp=60.0, recorded_s=200.0))  # recorded far from any Ouster frame
     assert agreement_summary(lines)['frames'] == 4
 
 
@@ -218,10 +219,13 @@ def test_section_tells_an_irregular_windrow_from_a_regular_one(slices, tmp_path)
 
 def test_rows_in_shadow_are_counted_per_sensor():
     # three Ouster clouds (one without a line) and one ZED cloud; 2 of the Ouster's 8 rows in shadow
-    lines = [FrameLine('ouster', 0.0, 0.0, line(0.0), np.arange(6), None, np.array([0, 1, 0, 0, 0, 1], bool)),
-             FrameLine('ouster', 0.1, 0.1, line(0.0, (4.5, 5.5)), np.arange(2), None, np.zeros(2, bool)),
-             FrameLine('ouster', 0.2, 0.2, np.empty((0, 3)), np.empty(0, np.int64), None, np.zeros(0, bool)),
-             frame(0.0, sensor='zed', recorded=0.01)]  # made without the flags: none counted
+    lines = [FrameLine(sensor='ouster', stamp=0.0, recorded_s=0.0, line=line(0.0), rows=np.arange(6), truth=None,
+                       shadowed=np.array([0, 1, 0, 0, 0, 1], bool)),
+             FrameLine(sensor='ouster', stamp=0.1, recorded_s=0.1, line=line(0.0, (4.5, 5.5)), rows=np.arange(2),
+                       truth=None, shadowed=np.zeros(2, bool)),
+             FrameLine(sensor='ouster', stamp=0.2, recorded_s=0.2, line=np.empty((0, 3)), rows=np.empty(0, np.int64),
+                       truth=None, shadowed=np.zeros(0, bool)),
+             frame(0.0, sensor='zed', recorded_s=0.01)]  # made without the flags: none counted
     rows = rows_summary(lines)
     assert rows['ouster'] == {'frames': 3, 'frames_with_line': 2, 'rows': 8, 'rows_in_shadow': 2}
     assert rows['zed'] == {'frames': 1, 'frames_with_line': 1, 'rows': 6, 'rows_in_shadow': 0}

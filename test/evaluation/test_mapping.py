@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from windrow_centerline.evaluation.mapping import FrameLine, map_drive, map_error, place_frames
+from windrow_centerline.evaluation.mapping import StampedLine, map_drive, map_error, place_frames
 from windrow_centerline.poses import PoseTrack, frame_yaw_of_heading, quaternion_yaw, to_world
 
 FORWARD = np.arange(4.0, 10.01, 0.5)  # the rows ahead, as the grid gives them
@@ -42,13 +42,13 @@ def true_line(track: PoseTrack, stamp: float) -> np.ndarray:
     return np.column_stack([lateral, FORWARD, np.zeros_like(FORWARD)])
 
 
-def frames(track: PoseTrack, noise: float, seed: int = 0, rate: float = 18.0, sensor: str = 'ouster') -> list[FrameLine]:
+def frames(track: PoseTrack, noise: float, seed: int = 0, rate: float = 18.0, sensor: str = 'ouster') -> list[StampedLine]:
     rng = np.random.default_rng(seed)
     out = []
     for stamp in np.arange(0.05, track.times[-1] - 0.05, 1.0 / rate):
         line = true_line(track, stamp)
         line[:, 0] += rng.normal(0.0, noise, line.shape[0])
-        out.append(FrameLine(sensor, float(stamp), line))
+        out.append(StampedLine(sensor, float(stamp), line))
     return out
 
 
@@ -90,7 +90,7 @@ def test_consistency_is_the_lines_noise_and_the_map_its_consensus():
     assert figures['ouster']['all']['rmse_m'] == pytest.approx(0.01, rel=0.15)
     assert figures['zed']['all']['rmse_m'] == pytest.approx(0.02, rel=0.15)
     assert set(figures['zed']) == {'4-6 m', '6-8 m', '8-10 m', 'all'}
-    truth = [FrameLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0)[::5]]
+    truth = [StampedLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0)[::5]]
     assert map_error(mapped.windrow, track, truth)['rmse_m'] < 0.004
 
 
@@ -108,7 +108,7 @@ def test_frames_in_a_pose_gap_or_outside_the_pose_are_counted_not_placed():
     track = drive(seconds=10.0)
     keep = (track.times < 4.0) | (track.times > 5.0)  # a 1 s gap
     gappy = PoseTrack(track.times[keep], track.position[keep], track.yaw[keep], 'odom', 'gappy')
-    lines = frames(track, 0.0) + [FrameLine('ouster', 50.0, true_line(track, 9.0)), FrameLine('ouster', 2.0, np.empty((0, 3)))]
+    lines = frames(track, 0.0) + [StampedLine('ouster', 50.0, true_line(track, 9.0)), StampedLine('ouster', 2.0, np.empty((0, 3)))]
     rows = place_frames(gappy, lines, max_gap=0.5)
     stamps = np.array([f.stamp for f in lines[:-2]])
     last, first = gappy.times[gappy.times < 4.5].max(), gappy.times[gappy.times > 4.5].min()  # the poses either side
@@ -118,7 +118,7 @@ def test_frames_in_a_pose_gap_or_outside_the_pose_are_counted_not_placed():
 
 
 def _error_to_truth(track: PoseTrack, mapped, rate: float) -> float:
-    truth = [FrameLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0, rate=rate)]
+    truth = [StampedLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0, rate=rate)]
     return map_error(mapped.windrow, track, truth)['rmse_m']
 
 
@@ -164,7 +164,7 @@ def test_a_stretch_without_frames_is_a_gap_in_the_map_not_its_end():
 
 def test_too_thin_a_drive_says_how_far_apart_its_rows_are_and_what_to_change():
     track = drive(speed=20 / 3.6)
-    lines = [FrameLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, noise=0.01, rate=0.5)]  # 1 row in 4
+    lines = [StampedLine(f.sensor, f.stamp, f.line[::4]) for f in frames(track, noise=0.01, rate=0.5)]  # 1 row in 4
     mapped = map_drive(track, lines)
     assert not np.isfinite(mapped.windrow.offset).any()
     message = mapped.windrow.binning.too_thin(len(lines))
@@ -179,8 +179,8 @@ def test_too_thin_a_drive_says_how_far_apart_its_rows_are_and_what_to_change():
 def test_the_truth_is_placed_on_the_rig_s_forward_axis():
     track = drive(seconds=10.0)
     mapped = map_drive(track, frames(track, noise=0.0))
-    truth = [FrameLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0)[::5]]
+    truth = [StampedLine('truth', f.stamp, true_line(track, f.stamp)) for f in frames(track, 0.0)[::5]]
     x_forward_track = PoseTrack(track.times, track.position, track.yaw + math.pi / 2, 'odom', 'x forward')
-    x_forward = [FrameLine(f.sensor, f.stamp, np.column_stack([f.line[:, 1], -f.line[:, 0], f.line[:, 2]]))
+    x_forward = [StampedLine(f.sensor, f.stamp, np.column_stack([f.line[:, 1], -f.line[:, 0], f.line[:, 2]]))
                  for f in truth]
     assert map_error(mapped.windrow, x_forward_track, x_forward, forward_axis='x')['rmse_m'] < 0.002

@@ -60,8 +60,8 @@ def test_a_chunk_edge_between_an_ouster_frame_and_its_zed_frame(slices):
     from windrow_centerline.evaluation.bags import pairs  # noqa: PLC0415
 
     # a pair whose ZED frame was recorded after the Ouster frame, and lent its ground (stamped near it)
-    ouster, zed = next((o, z) for o, z in pairs(lines) if z.recorded > o.recorded + 0.002 and o.recorded > lines[3].recorded)
-    edge = int(round((ouster.recorded + zed.recorded) / 2 * 1e9))
+    ouster, zed = next((o, z) for o, z in pairs(lines) if z.recorded_s > o.recorded_s + 0.002 and o.recorded_s > lines[3].recorded_s)
+    edge = int(round((ouster.recorded_s + zed.recorded_s) / 2 * 1e9))
     whole = plan_chunks(bag, 0)[0]
     split = [replace(whole, stop_ns=edge), replace(whole, start_ns=edge)]
     got = through_chunks(bag, split, [{}])

@@ -8,8 +8,8 @@ from dataclasses import dataclass, replace
 import pytest
 
 from windrow_centerline.guidance.contract import COMMANDING, DISENGAGED, HOLDING, RigStatus, SteeringContract
-from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, UNCERTAIN
 from windrow_centerline.guidance.steering import SteeringCommand
+from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.settings import GuidanceSettings
 
 SETTINGS = GuidanceSettings()
@@ -26,7 +26,7 @@ class Row:
 
     name: str
     command: SteeringCommand | None = command()
-    state: str = DETECTED
+    state: str = State.DETECTED
     newest_stamp: float = 10.0
     engaged: bool = True
     odometry_configured: bool = False
@@ -42,10 +42,10 @@ ROWS = (
     Row('engaged and detected, odometry configured and fresh', odometry_configured=True, odometry_fresh=True,
         commands=True, status=COMMANDING),
     Row('disengaged', engaged=False, status=DISENGAGED, reason='not engaged'),
-    Row('uncertain', state=UNCERTAIN, reason='uncertain'),
-    Row('switching without a target yet', command=None, state=SWITCHING, reason='switching'),
-    Row('switching (a command given anyway)', state=SWITCHING, reason='switching'),
-    Row('lost before the first command (engaged, waiting for a windrow)', command=None, state=LOST,
+    Row('uncertain', state=State.UNCERTAIN, reason='uncertain'),
+    Row('switching without a target yet', command=None, state=State.SWITCHING, reason='switching'),
+    Row('switching (a command given anyway)', state=State.SWITCHING, reason='switching'),
+    Row('lost before the first command (engaged, waiting for a windrow)', command=None, state=State.LOST,
         reason='waiting for a windrow'),
     Row('a stale sensor\'s cloud (no guidance from it)', command=None, reason='stale'),
     Row('odometry configured and stale', odometry_configured=True, odometry_fresh=False, reason='odometry stale'),
@@ -80,36 +80,36 @@ def test_contract_row(row: Row) -> None:
 def test_every_forbidding_row_holds_back_even_after_commands() -> None:
     """A forbidding row after commanding: nothing goes out, and commanding resumes after it."""
     for row in ROWS:
-        if row.commands or not row.engaged or row.skipped or row.state == LOST:
+        if row.commands or not row.engaged or row.skipped or row.state == State.LOST:
             continue
         contract = contract_for(row)
-        assert contract.decide(command(stamp=9.0), DETECTED, 9.0, row.odometry_configured, True) is not None
+        assert contract.decide(command(stamp=9.0), State.DETECTED, 9.0, row.odometry_configured, True) is not None
         situation = replace(row.command, stamp=row.command.stamp) if row.command is not None else None
         assert contract.decide(situation, row.state, row.newest_stamp, row.odometry_configured,
                                row.odometry_fresh) is None, row.name
         assert contract.status == HOLDING and row.reason in contract.reason, row.name
-        assert contract.decide(command(stamp=11.0), DETECTED, 11.0, row.odometry_configured, True) is not None, row.name
+        assert contract.decide(command(stamp=11.0), State.DETECTED, 11.0, row.odometry_configured, True) is not None, row.name
 
 
 def test_never_the_same_command_twice_nor_an_older_one() -> None:
     contract = contract_for(Row('x'))
     first = command(stamp=10.0)
-    assert contract.decide(first, DETECTED, 10.0, False, False) is first
-    assert contract.decide(first, DETECTED, 10.0, False, False) is None
+    assert contract.decide(first, State.DETECTED, 10.0, False, False) is first
+    assert contract.decide(first, State.DETECTED, 10.0, False, False) is None
     # the ZED's cloud stamped 30 ms behind the Ouster's, arriving after it
-    assert contract.decide(command(stamp=9.97), DETECTED, 10.0, False, False) is None
+    assert contract.decide(command(stamp=9.97), State.DETECTED, 10.0, False, False) is None
     assert contract.commands == 1 and contract.skipped == 2
     assert contract.status == COMMANDING  # the command sent stands: no flapping of the status
 
 
 def test_lost_after_steering_disengages_and_the_next_windrow_needs_engaging() -> None:
     contract = contract_for(Row('x'))
-    assert contract.decide(command(stamp=10.0), DETECTED, 10.0, False, False) is not None
-    assert contract.decide(None, LOST, 10.05, False, False) is None
+    assert contract.decide(command(stamp=10.0), State.DETECTED, 10.0, False, False) is not None
+    assert contract.decide(None, State.LOST, 10.05, False, False) is None
     assert not contract.engaged and contract.status == DISENGAGED and 'engage again' in contract.reason
-    assert contract.decide(command(stamp=12.0), DETECTED, 12.0, False, False) is None  # the next windrow
+    assert contract.decide(command(stamp=12.0), State.DETECTED, 12.0, False, False) is None  # the next windrow
     assert contract.engage(True, RIG)[0]
-    assert contract.decide(command(stamp=12.1), DETECTED, 12.1, False, False) is not None
+    assert contract.decide(command(stamp=12.1), State.DETECTED, 12.1, False, False) is not None
 
 
 def test_the_packaged_rig_never_engages() -> None:
@@ -117,7 +117,7 @@ def test_the_packaged_rig_never_engages() -> None:
     accepted, text = contract.engage(True, RigStatus(known=True, fallback=True))
     assert not accepted and 'packaged fallback' in text
     assert not contract.engaged
-    assert contract.decide(command(), DETECTED, 10.0, False, False) is None
+    assert contract.decide(command(), State.DETECTED, 10.0, False, False) is None
 
 
 def test_no_rig_yet_never_engages() -> None:
@@ -131,7 +131,7 @@ def test_disengaged_at_start_and_on_request() -> None:
     assert not contract.engaged and contract.status == DISENGAGED
     assert contract.engage(True, RIG) == (True, 'engaged: commanding from the next detected cloud on')
     assert contract.engage(False, RIG)[0]
-    assert not contract.engaged and contract.decide(command(), DETECTED, 10.0, False, False) is None
+    assert not contract.engaged and contract.decide(command(), State.DETECTED, 10.0, False, False) is None
 
 
 def test_the_clock_jumping_back_disengages() -> None:
@@ -142,14 +142,14 @@ def test_the_clock_jumping_back_disengages() -> None:
     jumped = contract.on_clock(40.0)
     assert jumped is not None and 'jumped back' in jumped
     assert not contract.engaged and contract.status == DISENGAGED
-    assert contract.decide(command(), DETECTED, 10.0, False, False) is None
+    assert contract.decide(command(), State.DETECTED, 10.0, False, False) is None
 
 
 def test_the_stamps_going_back_disengages() -> None:
     """A bag looping without sim time: the clock runs on, the stamps go back (the follower restarted)."""
     contract = contract_for(Row('x'))
-    assert contract.decide(command(stamp=50.0), DETECTED, 50.0, False, False) is not None
-    assert contract.decide(command(stamp=1.0), DETECTED, 1.0, False, False) is None
+    assert contract.decide(command(stamp=50.0), State.DETECTED, 50.0, False, False) is not None
+    assert contract.decide(command(stamp=1.0), State.DETECTED, 1.0, False, False) is None
     assert not contract.engaged and 'went back' in contract.reason
 
 
@@ -157,7 +157,7 @@ def test_every_sensor_stale_holds_and_with_the_windrow_lost_disengages() -> None
     contract = contract_for(Row('x'))
     contract.hold('every sensor stale (no cloud yet)', lost=True)  # engaged before the clouds come
     assert contract.engaged and contract.status == HOLDING and 'waiting for a windrow' in contract.reason
-    assert contract.decide(command(), DETECTED, 10.0, False, False) is not None
+    assert contract.decide(command(), State.DETECTED, 10.0, False, False) is not None
     contract.hold('every sensor stale (ouster: last cloud 0.60 s ago)')
     assert contract.engaged and contract.status == HOLDING and 'stale' in contract.reason
     contract.hold('every sensor stale (ouster: last cloud 1.10 s ago)', lost=True)

@@ -14,9 +14,11 @@ from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.evaluation.guidance_truth import follow, guidance_summary, scenario_frames
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import DETECTED, LOST, UNCERTAIN, Follower, GridRows, WindrowState, lookahead
+from windrow_centerline.guidance.follower import Follower
 from windrow_centerline.guidance.fusion import fuse
+from windrow_centerline.guidance.tracked_line import GridRows, lookahead
 from windrow_centerline.guidance.tracking import LineTracker
+from windrow_centerline.guidance.windrow_state import State, WindrowState
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import RidgeScene
@@ -28,8 +30,10 @@ FORWARD = np.arange(4.5, 10.0, 1.0)
 def line(lateral, points=100.0, crest=0.4, forward=FORWARD) -> Centerline:
     lateral = np.broadcast_to(np.asarray(lateral, dtype=np.float64), forward.shape).copy()
     n = forward.size
-    return Centerline((forward - 4.0).astype(np.int64), forward, lateral, np.full(n, 0.4), lateral, 'y', forward,
-                      np.full(n, points), np.full(n, crest), np.ones(n, dtype=np.int64), np.full(n, np.nan))
+    return Centerline(rows=(forward - 4.0).astype(np.int64), forward=forward, lateral=lateral, height=np.full(n, 0.4),
+                      lateral_raw=lateral, forward_axis='y', forward_raw=forward,
+                      point_count=np.full(n, points), crest=np.full(n, crest), ridge_count=np.ones(n, dtype=np.int64),
+                      neighbour=np.full(n, np.nan))
 
 
 def test_row_sigmas_grow_with_stereo_range_few_points_and_a_low_ridge():
@@ -95,12 +99,12 @@ def test_windrow_state_hysteresis_by_frames_and_distance():
     settings = GuidanceSettings(confirm_frames=3, lost_distance=1.0, lost_timeout=10.0)
     state = WindrowState(settings)
     odometer = lambda k: 0.28 * k  # noqa: E731 - 10 km/h, 10 frames a second
-    assert [state.on_frame(0.1 * k, odometer(k), True, 0.01) for k in range(3)] == [LOST, LOST, DETECTED]
-    assert state.on_frame(0.3, odometer(3), True, 0.5) == UNCERTAIN  # look-ahead too uncertain
+    assert [state.on_frame(0.1 * k, odometer(k), True, 0.01) for k in range(3)] == [State.LOST, State.LOST, State.DETECTED]
+    assert state.on_frame(0.3, odometer(3), True, 0.5) == State.UNCERTAIN  # look-ahead too uncertain
     seen = [state.on_frame(0.1 * k, odometer(k), False, 0.01) for k in range(4, 9)]
     # last seen at 0.84 m; 1.12 m travel later (frame 7) it is lost
-    assert seen == [UNCERTAIN, UNCERTAIN, UNCERTAIN, LOST, LOST]
-    assert state.on_frame(1.0, odometer(10), True, 0.01) == LOST  # one frame does not bring it back
+    assert seen == [State.UNCERTAIN, State.UNCERTAIN, State.UNCERTAIN, State.LOST, State.LOST]
+    assert state.on_frame(1.0, odometer(10), True, 0.01) == State.LOST  # one frame does not bring it back
 
 
 def ridges(*centres: float, lateral_span=(-6.0, 6.0)) -> np.ndarray:
@@ -141,14 +145,14 @@ def test_follower_with_one_sensor_going_quiet():
     for k in range(5):
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
         result = follower.on_line('zed', line(0.2), 0.1 * k + 0.05, 0.1 * k + 0.05)
-    assert result.fused_sensors == ('ouster', 'zed') and result.state == DETECTED
+    assert result.fused_sensors == ('ouster', 'zed') and result.state == State.DETECTED
     for k in range(5, 10):  # the ZED stops
         result = follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
     assert result.fused_sensors == ('ouster',) and 'zed' in follower.stats.stale
     np.testing.assert_allclose(result.fused.lateral, 0.1)
-    assert result.state == DETECTED and abs(result.guidance.lateral - 0.1) < 0.03
-    assert follower.check_inputs(0.95) == DETECTED
-    assert follower.check_inputs(5.0) == LOST  # nothing from anyone: lost, said so
+    assert result.state == State.DETECTED and abs(result.guidance.lateral - 0.1) < 0.03
+    assert follower.check_inputs(0.95) == State.DETECTED
+    assert follower.check_inputs(5.0) == State.LOST  # nothing from anyone: lost, said so
     assert 'no sensor is sending' in follower.windrow.reason
 
 
@@ -161,7 +165,7 @@ def test_rows_in_shadow_do_not_reach_the_track():
     result = follower.on_line('ouster', replace(hidden, shadowed=ROWS == 3), 0.5, 0.5)
     np.testing.assert_array_equal(result.fused.rows, [0, 1, 2, 4, 5])
     assert follower.stats.rows_in_shadow == 1 and follower.stats.rows_rejected == 0
-    np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=1e-3)
+    np.testing.assert_allclose(follower.track.tracker.lateral_at(FORWARD), 0.1, atol=1e-3)
 
 
 @pytest.mark.slow  # a long simulated drive rendered frame by frame
@@ -171,7 +175,7 @@ def test_hundred_metres_of_empty_field_never_detected():
     records = follow(scenario_frames(scenario, {'ouster': 3.0, 'zed': 3.0}, seed=8),
                      DetectorSettings(), GuidanceSettings())
     assert len(records) >= 210
-    assert all(r.state == LOST for r in records)
+    assert all(r.state == State.LOST for r in records)
     assert all(np.isnan(r.raw) for r in records), 'a frame had a centerline on the empty field'
     assert guidance_summary(records, scenario.drive.speed)['not_lost_without_windrow'] == 0
 
@@ -184,20 +188,20 @@ def test_headland_turn_is_lost_and_detected_guidance_stays_on_the_windrow(odomet
     records = follow(scenario_frames(scenario, {'ouster': 6.0, 'zed': 6.0}, seed=9, odometry=odometry),
                      DetectorSettings(), GuidanceSettings())
     summary = guidance_summary(records, scenario.drive.speed)
-    assert records[-1].state == LOST and summary['lost_after_m'] <= 2.0, summary
+    assert records[-1].state == State.LOST and summary['lost_after_m'] <= 2.0, summary
     # while it says 'detected' the look-ahead is on the windrow (a quarter of its 1.3-1.8 m width);
     # in the turn it says 'uncertain' when rows stop agreeing with the track, and then 'lost'
-    detected = np.array([r.lateral - r.truth for r in records if r.state == DETECTED and np.isfinite(r.truth)])
+    detected = np.array([r.lateral - r.truth for r in records if r.state == State.DETECTED and np.isfinite(r.truth)])
     assert detected.size > 10 and np.max(np.abs(detected)) < 0.3
     assert summary['not_lost_without_windrow'] <= 2  # frames of lost_distance, not more
 
 
 def test_odometry_is_used_while_fresh_then_the_assumed_speed():
     follower = Follower(['ouster'], GridRows.of(DetectorSettings()), GuidanceSettings(vehicle_speed=2.8))
-    assert follower.motion(0.0) == (2.8, 0.0)
-    follower.on_odometry(1.5, 0.2, received=10.0)
-    assert follower.motion(10.5) == (1.5, 0.2)
-    assert follower.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted
+    assert follower.track.motion(0.0) == (2.8, 0.0)
+    follower.track.on_odometry(1.5, 0.2, received=10.0)
+    assert follower.track.motion(10.5) == (1.5, 0.2)
+    assert follower.track.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted
 
 
 @pytest.mark.slow  # a long simulated drive rendered frame by frame
@@ -213,9 +217,9 @@ def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
     frames = [f if f.stamp - first < 1.0 else replace(f, stamp=f.stamp + jump) for f in frames]
     records = follow(frames, DetectorSettings(x_min=-6.0, x_max=6.0), GuidanceSettings())
     at_jump = next(k for k, r in enumerate(records) if abs(r.stamp - first) >= 1.0)
-    assert records[at_jump - 1].state == DETECTED and records[at_jump].state == LOST
+    assert records[at_jump - 1].state == State.DETECTED and records[at_jump].state == State.LOST
     # confirm_frames (3) frames later it is detected again, and on the followed windrow throughout
-    assert records[at_jump + 2].state == DETECTED
+    assert records[at_jump + 2].state == State.DETECTED
     errors = np.array([r.lateral - r.truth for r in records if np.isfinite(r.lateral)])
     assert errors.size > 60 and np.max(np.abs(errors)) < 0.1
 
@@ -230,10 +234,10 @@ def test_the_prior_is_not_carried_across_a_jump_of_the_stamps():
     changes = follower.windrow.changes
     result = follower.on_line('ouster', line(0.1), 3600.0, 1.0)
     # lost at the jump (one change of state), and this frame the first of confirm_frames again
-    assert result.state == LOST and follower.windrow.changes == changes + 1
+    assert result.state == State.LOST and follower.windrow.changes == changes + 1
     assert follower.windrow.reason == 'confirming: 1 of 3 frames'
     # the track starts anew from this frame, where the frame puts it
-    np.testing.assert_allclose(follower.tracker.lateral_at(FORWARD), 0.1, atol=0.01)
+    np.testing.assert_allclose(follower.track.tracker.lateral_at(FORWARD), 0.1, atol=0.01)
 
 
 def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
@@ -244,7 +248,7 @@ def test_a_sensor_whose_clock_runs_off_the_others_has_not_jumped():
         follower.on_line('ouster', line(0.1), 0.1 * k, 0.1 * k)
         result = follower.on_line('zed', line(0.1), 0.1 * k - 5.0, 0.1 * k + 0.05)
     assert not follower.jumped(0.95 - 5.0, 'zed') and follower.jumped(0.95 - 5.0)
-    assert result.state == DETECTED and follower.windrow.changes == 1
+    assert result.state == State.DETECTED and follower.windrow.changes == 1
     assert result.fused_sensors == ('ouster',) and 'behind' in follower.stats.stale['zed']
     assert result.guidance is None  # its frames move neither the track nor the state
     assert follower.on_line('ouster', line(0.1), 1.0, 1.05).guidance.lateral == pytest.approx(0.1, abs=0.01)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from windrow_centerline.detection.centerline import Centerline
-from windrow_centerline.guidance.follower import LOST, SWITCHING, Follower, FollowResult, GridRows
+from windrow_centerline.guidance.follower import Follower, FollowResult
 from windrow_centerline.guidance.fusion import fuse
 from windrow_centerline.guidance.steering import (
     MAX_APPROACH,
@@ -22,6 +22,8 @@ from windrow_centerline.guidance.steering import (
     unwound_heading,
     vehicle_curvature,
 )
+from windrow_centerline.guidance.tracked_line import GridRows
+from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 
@@ -137,8 +139,8 @@ def test_the_limits_keep_the_maximum_and_the_rate():
 
 def _line(lateral: float, rows: GridRows) -> Centerline:
     forward = rows.centres
-    return Centerline(np.arange(forward.size), forward, np.full(forward.size, lateral), np.zeros(forward.size),
-                      np.full(forward.size, lateral), 'y', sigma=np.full(forward.size, 0.01))
+    return Centerline(rows=np.arange(forward.size), forward=forward, lateral=np.full(forward.size, lateral), height=np.zeros(forward.size),
+                      lateral_raw=np.full(forward.size, lateral), forward_axis='y', sigma=np.full(forward.size, 0.01))
 
 
 def test_no_curvature_while_lost_or_switching_and_the_trail_starts_anew():
@@ -149,10 +151,10 @@ def test_no_curvature_while_lost_or_switching_and_the_trail_starts_anew():
     command = None
     for k in range(20):
         result = follower.on_line('lidar', _line(0.1, rows), 0.05 * k, 0.05 * k)
-        command = steering.on_frame(result, follower.tracker, 0.05 * k, 2.78, 0.0, odometry=False)
+        command = steering.on_frame(result, follower.track.tracker, 0.05 * k, 2.78, 0.0, odometry=False)
     assert command is not None and command.source in ('trail', 'tracked')
     assert steering.trail.points.size
-    for state in (LOST, SWITCHING):
+    for state in (State.LOST, State.SWITCHING):
         none = FollowResult(fuse([]), (), state, None)
-        assert steering.on_frame(none, follower.tracker, 1.1, 2.78, 0.0, odometry=False) is None
+        assert steering.on_frame(none, follower.track.tracker, 1.1, 2.78, 0.0, odometry=False) is None
         assert not steering.trail.points.size

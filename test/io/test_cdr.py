@@ -10,7 +10,14 @@ from std_msgs.msg import Header
 from windrow_centerline.errors import CloudFormatError
 from windrow_centerline.io.bagwrite import TYPESTORE, cloud_msg
 from windrow_centerline.io.cdr import parse_pointcloud2
-from windrow_centerline.io.cloud import OUSTER_FIELDS, OUSTER_POINT_STEP, CloudLayout, Field, encode_points, xyz_view
+from windrow_centerline.io.cloud import (
+    OUSTER_FIELDS,
+    OUSTER_POINT_STEP,
+    CloudField,
+    CloudLayout,
+    encode_points,
+    xyz_view,
+)
 from windrow_centerline.ros.rclpy_messages import cloud_message
 
 RNG = np.random.default_rng(5)
@@ -37,7 +44,7 @@ def test_rclpy_serialized_cloud(frame_id):
 
 
 def test_rosbags_serialized_cloud_with_padding_and_odd_fields():
-    fields = (Field('x', 0, 7), Field('y', 4, 7), Field('z', 8, 7), Field('ok', 12, 2, 3))
+    fields = (CloudField('x', 0, 7), CloudField('y', 4, 7), CloudField('z', 8, 7), CloudField('ok', 12, 2, 3))
     layout = CloudLayout(fields, 16, 16 * 5 + 4, 2, 5, is_bigendian=False)
     data = bytes(layout.row_step * 2)
     raw = TYPESTORE.serialize_cdr(cloud_msg(layout, data, 12.5, 'f'), 'sensor_msgs/msg/PointCloud2')

@@ -15,8 +15,8 @@ from windrow_centerline.io.cloud import (
     XYZ_POINT_STEP,
     ZED_FIELDS,
     ZED_POINT_STEP,
+    CloudField,
     CloudLayout,
-    Field,
     decode_xyz,
     encode_points,
     record_dtype,
@@ -58,7 +58,7 @@ def test_ouster_extra_fields_do_not_leak_into_xyz():
 
 
 def test_float64_fields():
-    fields = (Field('x', 0, FLOAT64), Field('y', 8, FLOAT64), Field('z', 16, FLOAT64))
+    fields = (CloudField('x', 0, FLOAT64), CloudField('y', 8, FLOAT64), CloudField('z', 16, FLOAT64))
     xyz = RNG.uniform(-5, 5, (30, 3))
     layout, data = packed(fields, 24, xyz)
     np.testing.assert_allclose(decode_xyz(layout, data), xyz.astype(np.float32))
@@ -74,7 +74,7 @@ def test_big_endian_is_converted():
 
 
 def test_xyz_in_other_order_and_offsets():
-    fields = (Field('z', 0, FLOAT32), Field('intensity', 4, FLOAT32), Field('x', 8, FLOAT32), Field('y', 16, FLOAT32))
+    fields = (CloudField('z', 0, FLOAT32), CloudField('intensity', 4, FLOAT32), CloudField('x', 8, FLOAT32), CloudField('y', 16, FLOAT32))
     xyz = xyz_values((10,))
     layout, data = packed(fields, 20, xyz)
     np.testing.assert_array_equal(decode_xyz(layout, data), xyz)
@@ -136,11 +136,11 @@ def test_rclpy_message_data_is_read_in_place():
     (CloudLayout.packed(XYZ_FIELDS, 12, 1, 4), 47, 'data is 47 bytes but height 1 x row_step 48 claims 48'),
     (CloudLayout.packed(XYZ_FIELDS, 12, 1000, 1000), 48, 'claims 12000000'),
     (CloudLayout(XYZ_FIELDS, 12, 40, 2, 4), 96, 'row_step 40 is less than width 4 x point_step 12'),
-    (CloudLayout.packed((*XYZ_FIELDS[:2], Field('z', 10, FLOAT32)), 12, 1, 4), 48,
+    (CloudLayout.packed((*XYZ_FIELDS[:2], CloudField('z', 10, FLOAT32)), 12, 1, 4), 48,
      "field 'z' at offset 10 (4 bytes) does not fit in point_step 12"),
-    (CloudLayout.packed((*XYZ_FIELDS, Field('x', 0, FLOAT32)), 12, 1, 4), 48, "2 fields named 'x'"),
-    (CloudLayout.packed((*XYZ_FIELDS[:2], Field('z', 8, 9)), 12, 1, 4), 48, "unknown datatype 9"),
-    (CloudLayout.packed((*XYZ_FIELDS[:2], Field('z', 8, FLOAT32, 0)), 12, 1, 4), 48, "count 0"),
+    (CloudLayout.packed((*XYZ_FIELDS, CloudField('x', 0, FLOAT32)), 12, 1, 4), 48, "2 fields named 'x'"),
+    (CloudLayout.packed((*XYZ_FIELDS[:2], CloudField('z', 8, 9)), 12, 1, 4), 48, "unknown datatype 9"),
+    (CloudLayout.packed((*XYZ_FIELDS[:2], CloudField('z', 8, FLOAT32, 0)), 12, 1, 4), 48, "count 0"),
 ])
 def test_bad_clouds_are_rejected_with_the_reason(layout, size, message):
     with pytest.raises(CloudFormatError, match=message.replace('(', r'\(').replace(')', r'\)')):

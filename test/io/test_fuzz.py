@@ -11,12 +11,12 @@ import numpy as np
 
 from windrow_centerline.errors import CloudFormatError, UrdfError
 from windrow_centerline.io.cdr import parse_pointcloud2
-from windrow_centerline.io.cloud import CloudLayout, Field, xyz_view
+from windrow_centerline.io.cloud import CloudField, CloudLayout, xyz_view
 from windrow_centerline.io.urdf import parse_urdf
 
 BUDGET = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 NAMES = st.sampled_from(['x', 'y', 'z', 'rgb', 'intensity', 'X', ''])
-FIELDS = st.lists(st.builds(Field, NAMES, st.integers(-4, 80), st.integers(-1, 10), st.integers(-1, 3)), max_size=6)
+FIELDS = st.lists(st.builds(CloudField, NAMES, st.integers(-4, 80), st.integers(-1, 10), st.integers(-1, 3)), max_size=6)
 HUGE = st.one_of(st.integers(0, 70), st.sampled_from([2**31 - 1, 2**32 - 1, 10**9]))
 
 

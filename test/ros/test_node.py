@@ -15,7 +15,7 @@ from windrow_centerline import params, topics
 from windrow_centerline.detection.agreement import paper_score
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.mount_correction import MountCheck, MountCorrection
-from windrow_centerline.io.cloud import XYZ_FIELDS, CloudLayout, Field, alpha_view, decode_xyz, xyz_view
+from windrow_centerline.io.cloud import XYZ_FIELDS, CloudField, CloudLayout, alpha_view, decode_xyz, xyz_view
 from windrow_centerline.io.urdf import load_urdf, with_joint_origin
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.compat import SIMULATE_HUMBLE
@@ -509,7 +509,7 @@ def test_unused_field_layouts_are_fine(node):
     # A plain float64 XYZ cloud (no driver layout) is converted and processed like any other.
     probe, _ = node
     points = into_sensor(RidgeScene(offset=-0.2).lattice(0.05, 0.05), TREE.transform('base_link', 'os_sensor'))
-    fields = (Field('x', 0, 8), Field('y', 8, 8), Field('z', 16, 8))
+    fields = (CloudField('x', 0, 8), CloudField('y', 8, 8), CloudField('z', 16, 8))
     layout = CloudLayout.packed(fields, 24, 1, points.shape[0])
     data = points.astype('<f8').tobytes()
     _, path = send(probe, 'ouster', layout, data)

@@ -67,7 +67,7 @@ RATIOS = ('core', 'paper', 'core_without_centroid', 'paper_without_centroid')
 
 
 @dataclass(frozen=True)
-class Frame:
+class BenchmarkFrame:
     name: str
     sensor: str
     layout: CloudLayout
@@ -76,7 +76,7 @@ class Frame:
     frame_id: str
 
 
-def frames(real_dir: FilePath | None) -> list[Frame]:
+def frames(real_dir: FilePath | None) -> list[BenchmarkFrame]:
     """The real frame pair (with ``real_dir``) and the full-size simulated ones."""
     out = []
     if real_dir is not None:
@@ -84,20 +84,20 @@ def frames(real_dir: FilePath | None) -> list[Frame]:
         for name, sensor, file in (('real Ouster', 'ouster', 'ouster_frame_000.pcd'),
                                    ('real ZED', 'zed', 'zed2i_frame_000.pcd')):
             cloud = read_pcd(real_dir / file)
-            out.append(Frame(f'{name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf,
+            out.append(BenchmarkFrame(f'{name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf,
                              DEFAULT_SENSOR_FRAMES[sensor]))
     urdf = str(config_file(DEFAULT_URDF))
     scenario = build('straight', 2.0, seed=1)
     layout, data = sensor_cloud(scenario, 'ouster')
-    out.append(Frame('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf, DEFAULT_SENSOR_FRAMES['ouster']))
+    out.append(BenchmarkFrame('sim Ouster 128x1024 (131072 pts)', 'ouster', layout, data, urdf, DEFAULT_SENSOR_FRAMES['ouster']))
     layout, data = sensor_cloud(scenario, 'zed', model=zed_model_for(230_000))
-    out.append(Frame(f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
+    out.append(BenchmarkFrame(f'sim ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
     layout, data = sensor_cloud(scenario, 'zed', model=zed_model_for(230_000, raw=True))
-    out.append(Frame(f'sim raw ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
+    out.append(BenchmarkFrame(f'sim raw ZED ({layout.n_points} pts)', 'zed', layout, data, urdf, DEFAULT_SENSOR_FRAMES['zed']))
     return out
 
 
-def pcd_frames(paths: list[FilePath], frame_id: str, urdf: str, sensor: str | None) -> list[Frame]:
+def pcd_frames(paths: list[FilePath], frame_id: str, urdf: str, sensor: str | None) -> list[BenchmarkFrame]:
     """Frames from PCD files whose points are in ``frame_id``; ``sensor``: whose settings they
     are detected with (default: the sensor that frame belongs to on the rig, else ouster)."""
     if sensor is None:
@@ -105,7 +105,7 @@ def pcd_frames(paths: list[FilePath], frame_id: str, urdf: str, sensor: str | No
     out = []
     for path in paths:
         cloud = read_pcd(path)
-        out.append(Frame(f'{path.name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf, frame_id))
+        out.append(BenchmarkFrame(f'{path.name} ({cloud.layout.n_points} pts)', sensor, cloud.layout, cloud.data, urdf, frame_id))
     return out
 
 
@@ -139,7 +139,7 @@ def time_core(pipeline: CloudPipeline, sensor: str, raw: bytes, transform: Rigid
             samples.setdefault(prefix + stage, []).append(value)
 
 
-def time_callback(samples: dict[str, list[float]], frame: Frame, raw: bytes, overrides: list,
+def time_callback(samples: dict[str, list[float]], frame: BenchmarkFrame, raw: bytes, overrides: list,
                   lidar_first: tuple[str, bytes] | None, repeats: int) -> WindrowCenterlineNode:
     """Add 'callback': the node's whole cloud callback, with a subscriber on its outputs, after
     ``lidar_first`` (sensor, cloud) gave it a LiDAR ground to lend. Returns the node, destroyed."""
@@ -190,14 +190,14 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
     return args
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Plan:
     """What a benchmark run times: the frames with their mounts, the settings, the C++ core."""
 
     values: dict  # the detector values of --params
     settings: DetectorSettings
     paper: DetectorSettings  # the paper's method on the same grid, as the C++ core runs it
-    frames: list[Frame]
+    frames: list[BenchmarkFrame]
     mounts: list[RigidTransform]
     program: FilePath | None  # the C++ core, built; None: left out
     why_not: str  # why it was left out ('' when built)
@@ -216,8 +216,9 @@ def plan_of(args: argparse.Namespace) -> Plan:
         chosen = frames(args.real)
     mounts = [load_urdf(frame.urdf).transform('base_link', frame.frame_id) for frame in chosen]
     program, why_not = (None, 'left out (--no-reference)') if args.no_reference else reference_core.build()
-    return Plan(values, DetectorSettings.from_values(values), paper, chosen, mounts, program, why_not or '',
-                max(1, args.repeats // args.rounds), args.rounds)
+    return Plan(values=values, settings=DetectorSettings.from_values(values), paper=paper, frames=chosen, mounts=mounts,
+                program=program, why_not=why_not or '',
+                per_round=max(1, args.repeats // args.rounds), rounds=args.rounds)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -250,7 +251,7 @@ def run_benchmark(plan: Plan, json_path: FilePath | None) -> int:
     return 0
 
 
-def time_frame(plan: Plan, frame: Frame, transform: RigidTransform, sensors: tuple[str, ...],
+def time_frame(plan: Plan, frame: BenchmarkFrame, transform: RigidTransform, sensors: tuple[str, ...],
                lidar_of_scene: dict[str, tuple[str, bytes, CloudPipeline]]) -> tuple[str, dict[str, Any], str]:
     """One frame's stages, core, callback, paper and C++ times: (its name, its figures, its table line).
     A LiDAR frame's pipeline is kept in ``lidar_of_scene`` to lend its ground to its scene's stereo frames."""
@@ -316,7 +317,7 @@ def _paired_ratio(ours: list[float], reference: list[float], rounds: int) -> flo
     return float(np.median([np.median(a) / np.median(b) for a, b in zip(ours_rounds, reference_rounds)]))
 
 
-def _agreement(pipeline: CloudPipeline, frame: Frame, raw: bytes, transform: RigidTransform,
+def _agreement(pipeline: CloudPipeline, frame: BenchmarkFrame, raw: bytes, transform: RigidTransform,
                reference: reference_core.ReferenceRun) -> float | None:
     """Largest distance [m] between the paper settings' centerline and the C++ core's on this
     frame (None: not the same rows): the two run the same method, so this is a check."""

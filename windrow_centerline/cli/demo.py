@@ -89,7 +89,7 @@ def guidance_figures(recorder: Recorder, truths: dict) -> dict:
             'states': ' -> '.join(recorder.states)}
 
 
-def replay_through_node(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorder] | None:
+def replay_sample(bag: Path, urdf: Path, out: Path) -> tuple[dict, Recorder] | None:
     """The node in its own process on loopback DDS, the slice replayed through it at 1x after a 1 s
     warm-up: (HIL report, recorder), or None when the node stopped (its log printed)."""
     print(f'node starting (log: {out / NodeProcess.LOG_NAME}); replaying {bag} at 1x ...')
@@ -160,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         bag, urdf = ensure_slice(args.out, args.real)
     except (WindrowError, OSError) as err:
         return refuse(PROG, err)
-    replayed = replay_through_node(bag, urdf, args.out)
+    replayed = replay_sample(bag, urdf, args.out)
     if replayed is None:
         return 1
     report, recorder = replayed

@@ -84,7 +84,7 @@ def replay_scenarios() -> list[tuple[str, bool]]:
     return list(dict.fromkeys((case.scenario, case.raw_zed) for case in CASES))
 
 
-def replay_through_node(folder: Path) -> list[str]:
+def replay_every_rig(folder: Path) -> list[str]:
     """Each scenario's slice replayed at 1x through a node of each rig (``sensors`` set to it);
     returns what failed: a cloud not answered, a node that stopped."""
     failed = []
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
             runner.announce()
             if args.replay:
                 args.replay.mkdir(parents=True, exist_ok=True)
-                replay_failed = replay_through_node(args.replay)
+                replay_failed = replay_every_rig(args.replay)
                 print('\n'.join(replay_failed) or 'every cloud of every replay answered')
                 if args.no_drives:
                     return 1 if replay_failed else 0

@@ -28,11 +28,11 @@ from windrow_centerline.cli_support.arguments import values_from
 from windrow_centerline.cli_support.cluster import CLUSTER_HELP, Progress, Runner
 from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import WindrowError
-from windrow_centerline.evaluation.bags import FrameLine as BagFrameLine
+from windrow_centerline.evaluation.bags import FrameLine
 from windrow_centerline.evaluation.mapping import (
     MAX_POSE_GAP,
     DriveMap,
-    FrameLine,
+    StampedLine,
     map_drive,
     map_error,
     on_reference,
@@ -88,7 +88,7 @@ def check_output(out: Path, inputs: list[Path]) -> None:
         raise WindrowError(msg)
 
 
-def results_lines(results: Path, node_name: str) -> tuple[list[FrameLine], list[FrameLine]]:
+def results_lines(results: Path, node_name: str) -> tuple[list[StampedLine], list[StampedLine]]:
     """Each sensor's lines from a results bag (its ~/<sensor>/centerline topics), and its truth Paths if any."""
     pattern = re.compile(rf'^/{re.escape(node_name)}/([^/]+)/centerline$')
     with open_reader(results) as reader:
@@ -99,19 +99,19 @@ def results_lines(results: Path, node_name: str) -> tuple[list[FrameLine], list[
             msg = (f"{results} has no centerlines: no /{node_name}/<sensor>/centerline Path (record the node's, or "
                    'leave out --results to compute them from the clouds)')
             raise BagReadError(msg)
-        lines = [FrameLine(sensor, stamp, line) for topic, sensor in sensors.items()
+        lines = [StampedLine(sensor, stamp, line) for topic, sensor in sensors.items()
                  for stamp, line in read_paths(reader, topic).items()]
-        truth = [FrameLine('truth', stamp, line) for stamp, line in read_paths(reader, topics.TRUTH).items()]
+        truth = [StampedLine('truth', stamp, line) for stamp, line in read_paths(reader, topics.TRUTH).items()]
     return sorted(lines, key=lambda f: f.stamp), truth
 
 
 def chunked_lines(runner: Runner, bags: list[Path], combos: list[dict[str, Any]], urdf: str | None = None
-                  ) -> dict[str, list[list[BagFrameLine]]]:
+                  ) -> dict[str, list[list[FrameLine]]]:
     """Per bag and setting, each cloud's line (with its truth), in recording order: the bags in
     chunks through the detector on ``runner`` (evaluation/sweep.py)."""
     chunks = [chunk for bag in bags for chunk in runner.submit(plan_chunks, str(bag), None, runner.workers).result()]
     jobs = {runner.submit(evaluate_chunk, chunk, combos, urdf, 'paper', True): chunk for chunk in chunks}
-    lines: dict[str, list[list[BagFrameLine]]] = {str(bag): [[] for _ in combos] for bag in bags}
+    lines: dict[str, list[list[FrameLine]]] = {str(bag): [[] for _ in combos] for bag in bags}
     progress = Progress(sum(chunk.clouds for chunk in chunks), 'clouds')
     for future in runner.as_completed(jobs):
         result = future.result()
@@ -122,14 +122,14 @@ def chunked_lines(runner: Runner, bags: list[Path], combos: list[dict[str, Any]]
     return {bag: [sorted(setting, key=lambda f: f.stamp) for setting in settings] for bag, settings in lines.items()}
 
 
-def cloud_lines(args: argparse.Namespace) -> tuple[list[FrameLine], list[FrameLine]]:
+def cloud_lines(args: argparse.Namespace) -> tuple[list[StampedLine], list[StampedLine]]:
     """Each cloud's line through the detector, in chunks on the runner; and the bag's truth per cloud."""
     with Runner(args.cluster) as runner:
         runner.announce()
         frames = chunked_lines(runner, [args.bag], [values_from(args.params, args.set)],
                                str(args.urdf) if args.urdf else None)[str(args.bag)][0]
-    return ([FrameLine(f.sensor, f.stamp, f.line) for f in frames],
-            [FrameLine('truth', f.stamp, f.truth) for f in frames if f.truth is not None])
+    return ([StampedLine(f.sensor, f.stamp, f.line) for f in frames],
+            [StampedLine('truth', f.stamp, f.truth) for f in frames if f.truth is not None])
 
 
 def truth_track(bag: Path, track: PoseTrack) -> PoseTrack | None:

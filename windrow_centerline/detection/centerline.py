@@ -7,8 +7,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, kw_only=True)
 class Centerline:
     """One centerline point per forward row that has a windrow, near to far."""
 
@@ -34,7 +36,7 @@ class Centerline:
     def xyz(self) -> np.ndarray:
         """(K, 3) float64 points in the target frame."""
         out = np.empty((len(self), 3))
-        lateral_index, forward_index = (0, 1) if self.forward_axis == 'y' else (1, 0)
+        lateral_index, forward_index = (0, 1) if self.forward_axis == ForwardAxis.Y else (1, 0)
         out[:, lateral_index] = self.lateral
         out[:, forward_index] = self.forward
         out[:, 2] = self.height
@@ -50,5 +52,7 @@ class Centerline:
     def empty(cls, forward_axis: str = 'y') -> Centerline:
         nothing = np.empty(0)
         no_rows = np.empty(0, dtype=np.int64)
-        return cls(no_rows, nothing, nothing, nothing, nothing, forward_axis, nothing, nothing, nothing, no_rows, nothing,
-                   np.empty(0, dtype=bool), nothing, np.empty((0, 2)))
+        return cls(rows=no_rows, forward=nothing, lateral=nothing, height=nothing, lateral_raw=nothing,
+                   forward_axis=forward_axis, forward_raw=nothing, point_count=nothing, crest=nothing,
+                   ridge_count=no_rows, neighbour=nothing, shadowed=np.empty(0, dtype=bool), sigma=nothing,
+                   neighbours=np.empty((0, 2)))

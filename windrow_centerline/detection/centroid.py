@@ -4,6 +4,8 @@ the centre, and the tilt of the ground just outside the ridge's edges (edge_grou
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from windrow_centerline.detection.grid import HeightGrid, RegionPoints, clamped, grown_labels, nearest_marked
@@ -33,6 +35,30 @@ _EDGE_MAX_TILT = 0.15
 _EDGE_MAX_LEAN = 2.5
 
 
+@dataclass(frozen=True)
+class RidgeExtents:
+    """Per ridge label, the cells its points centroid may use and the lateral interval they span."""
+
+    labels: np.ndarray  # (rows, cells) each cell's ridge: its own cells, the sparse cells beside, one more each side
+    low: np.ndarray  # (labels,) [m] the extent's lateral bounds
+    high: np.ndarray
+
+
+@dataclass(frozen=True)
+class RidgePoints:
+    """Points of the ridges' extents (as arrays over the points): each one's ridge label, grid
+    row, lateral [m], forward [m] and relief [m] (height above the row's ground reference)."""
+
+    label: np.ndarray
+    row: np.ndarray
+    lateral: np.ndarray
+    forward: np.ndarray
+    relief: np.ndarray
+
+    def take(self, keep: np.ndarray) -> RidgePoints:
+        return RidgePoints(self.label[keep], self.row[keep], self.lateral[keep], self.forward[keep], self.relief[keep])
+
+
 def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, reference: np.ndarray,
                     threshold: np.ndarray, cell_lateral: np.ndarray, start: np.ndarray,
                     settings: DetectorSettings, passes: int = 4) -> tuple[np.ndarray, np.ndarray]:
@@ -48,8 +74,31 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
     edges (see _edge_tilts, which also reads the next cell out) and the passes run again.
     ``start``: the cell-level centroids, kept for ridges without weight (forward: NaN for those).
     """
-    n_labels = start.size
-    lateral, forward = start.copy(), np.full(n_labels, np.nan)
+    lateral, forward = start.copy(), np.full(start.size, np.nan)
+    extents = ridge_extents(labels, grid, cell_lateral, start.size, settings)
+    # the points of the extent and, for the ground beside the edges, of one cell more
+    reach = grown_labels(extents.labels) if settings.edge_ground_tilt else extents.labels
+    beside, in_extent = _points_of(region, grid, reach, extents.labels, reference, cell_lateral, settings)
+    if beside.label.size == 0:
+        return lateral, forward
+    points = beside.take(in_extent)
+    windows = _SymmetricWindows(points, threshold, start, extents, settings, passes)
+    lateral, forward = windows.centres(points.relief)
+    if not settings.edge_ground_tilt:
+        return lateral, forward
+    tilt = _edge_tilts(beside.relief - threshold[beside.row], beside.lateral, beside.label, lateral, settings)
+    if not np.any(tilt != 0.0):
+        return lateral, forward
+    tilted, tilted_forward = windows.centres(points.relief - tilt[points.label] * (points.lateral - lateral[points.label]))
+    # a centre the tilt moves further than a windrow's section leans (_EDGE_MAX_LEAN) is not a
+    # whole section seen (a low, flat or half-hidden row): it keeps the untilted centre
+    leans = np.abs(tilted - lateral) <= _EDGE_MAX_LEAN * np.abs(tilt) + 1e-3
+    return np.where(leans, tilted, lateral), np.where(leans, tilted_forward, forward)
+
+
+def ridge_extents(labels: np.ndarray, grid: HeightGrid, cell_lateral: np.ndarray, n_labels: int,
+                  settings: DetectorSettings) -> RidgeExtents:
+    """Each ridge's extent: its cells, the sparse cells up to where the ground shows, one more each side."""
     n_rows, n_cells = labels.shape
     # each sparse cell takes the label of the nearest cell with points enough or a label, left
     # first, then right: a ridge's extent reaches through shadow up to where the ground shows
@@ -70,65 +119,87 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
     column_lateral = cell_lateral[on.nonzero()[0] % n_cells]
     np.minimum.at(low, flat[on], column_lateral - half)
     np.maximum.at(high, flat[on], column_lateral + half)
+    return RidgeExtents(extended, low, high)
 
-    # the points of the extent and, for the ground beside the edges, of one cell more
-    reach_labels = (grown_labels(extended) if settings.edge_ground_tilt else extended).ravel()
+
+def _points_of(region: RegionPoints, grid: HeightGrid, reach: np.ndarray, extent: np.ndarray, reference: np.ndarray,
+               cell_lateral: np.ndarray, settings: DetectorSettings) -> tuple[RidgePoints, np.ndarray]:
+    """The points of the cells labelled in ``reach`` (the extents, or one cell more), and which
+    of them lie in ``extent``."""
+    n_rows, n_cells = reach.shape
     point = (grid.cell_of_point >= 0).nonzero()[0]
     cell = grid.cell_of_point[point]
-    label = reach_labels[cell]
+    label = reach.ravel()[cell]
     point, cell, label = point[label >= 0], cell[label >= 0], label[label >= 0]
-    if label.size == 0:
-        return lateral, forward
     row, column = np.divmod(cell, n_cells)
     x = region.lateral[point]
     # the reference is a straight line across each row: read it at the point, not the cell centre
     cross_slope = (reference[:, 1] - reference[:, 0]) / settings.lateral_resolution if n_cells > 1 else np.zeros(n_rows)
     relief = region.height[point] - reference[row, column] - cross_slope[row] * (x - cell_lateral[column])
-    beside = relief, row, x, label  # with the next cell out, for _edge_tilts
-    in_extent = flat[cell] >= 0
-    point, row, x, label, relief = point[in_extent], row[in_extent], x[in_extent], label[in_extent], relief[in_extent]
-    point_forward = region.forward[point]
-    # a strip counts once however densely the sensor sampled it (range, shadow): the sampling
-    # pattern does not move the centre
-    strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
-    n_strips = n_cells * _STRIPS_PER_CELL
-    strip = clamped(((x - settings.lateral_min) / strip_width).astype(np.int64), 0, n_strips - 1)
-    key = label * n_strips + strip
-    count = np.bincount(key, minlength=n_labels * n_strips)
-    # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
-    # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
-    n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
-    bin_key = label * n_bins + clamped(((x - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, n_bins - 1)
-    size = n_labels * n_bins
+    return RidgePoints(label, row, x, region.forward[point], relief), extent.ravel()[cell] >= 0
 
-    def centres(relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        weight = np.maximum(relief - threshold[row], 0.0) / count[key]
+
+class _SymmetricWindows:
+    """The window passes of point_centroids over one set of points, for any relief of them."""
+
+    def __init__(self, points: RidgePoints, threshold: np.ndarray, start: np.ndarray, extents: RidgeExtents,
+                 settings: DetectorSettings, passes: int) -> None:
+        self.points, self.threshold, self.start, self.extents = points, threshold, start, extents
+        self.settings, self.passes = settings, passes
+        n_labels, n_cells = start.size, extents.labels.shape[1]
+        # a strip counts once however densely the sensor sampled it (range, shadow): the sampling
+        # pattern does not move the centre
+        self.strip_width = settings.lateral_resolution / _STRIPS_PER_CELL
+        self.n_strips = n_cells * _STRIPS_PER_CELL
+        strip = clamped(((points.lateral - settings.lateral_min) / self.strip_width).astype(np.int64), 0,
+                        self.n_strips - 1)
+        self.key = points.label * self.n_strips + strip
+        self.count = np.bincount(self.key, minlength=n_labels * self.n_strips)
+        # the passes run over 1 cm bins of the weighted points (their weighted mean lateral decides
+        # whether a bin is in the window), not over every point: the ZED puts tens of thousands there
+        self.n_bins = int(np.ceil((settings.lateral_max - settings.lateral_min) / _BIN_WIDTH)) + 2
+        self.bin_key = points.label * self.n_bins + clamped(
+            ((points.lateral - settings.lateral_min) / _BIN_WIDTH).astype(np.int64), 0, self.n_bins - 1)
+
+    def _bin_sums(self, relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per occupied bin and interpolated hole: its label and the four sums a pass takes
+        (weight, weight * lateral, weight seen, weight seen * forward; forward: points seen only)."""
+        points, n_labels, n_bins = self.points, self.start.size, self.n_bins
+        weight = np.maximum(relief - self.threshold[points.row], 0.0) / self.count[self.key]
         weight[~(weight < np.inf)] = 0.0  # NaN and inf (rows without a threshold) weigh nothing
         # a strip without points between two with points (the flank behind a nearer part of the
         # windrow, a crest in shadow) counts with the height interpolated across the hole, at its
         # centre; else the visible side alone would pull the centre over
         with np.errstate(invalid='ignore', divide='ignore'):
-            strip_relief = (np.bincount(key, weights=relief, minlength=n_labels * n_strips) / count).reshape(n_labels, -1)
-        hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, threshold, label, row, settings, strip_width)
-        seen_weight = np.bincount(bin_key, weights=weight, minlength=size)
-        seen_x = np.bincount(bin_key, weights=weight * x, minlength=size)
-        seen_y = np.bincount(bin_key, weights=weight * point_forward, minlength=size)
+            strip_relief = (np.bincount(self.key, weights=relief, minlength=n_labels * self.n_strips)
+                            / self.count).reshape(n_labels, -1)
+        hole_x, hole_label, hole_weight = _interpolated_holes(strip_relief, self.threshold, points.label, points.row,
+                                                              self.settings, self.strip_width)
+        size = n_labels * n_bins
+        seen_weight = np.bincount(self.bin_key, weights=weight, minlength=size)
+        seen_x = np.bincount(self.bin_key, weights=weight * points.lateral, minlength=size)
+        seen_y = np.bincount(self.bin_key, weights=weight * points.forward, minlength=size)
         occupied = (seen_weight > 0).nonzero()[0]
         bin_label = np.concatenate([occupied // n_bins, hole_label])
-        # the four sums a pass takes per label, (weight, weight * lateral, weight seen, weight
-        # seen * forward; forward: points seen only), in one bincount keyed (sum, label)
         sums = np.empty((4, bin_label.size))
         sums[0] = np.concatenate([seen_weight[occupied], hole_weight])
         sums[1] = np.concatenate([seen_x[occupied], hole_weight * hole_x])
         sums[2, :occupied.size], sums[2, occupied.size:] = sums[0, :occupied.size], 0.0
         sums[3, :occupied.size], sums[3, occupied.size:] = seen_y[occupied], 0.0
+        return bin_label, sums
+
+    def centres(self, relief: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(lateral, forward) per label with the points' heights ``relief``."""
+        n_labels, low, high = self.start.size, self.extents.low, self.extents.high
+        bin_label, sums = self._bin_sums(relief)
+        # the four sums per label in one bincount keyed (sum, label)
         sum_key = (bin_label + np.arange(0, 4 * n_labels, n_labels)[:, None]).ravel()
         with np.errstate(invalid='ignore', divide='ignore'):
             bin_x = sums[1] / sums[0]
         found = np.empty((2, n_labels))  # (centre, along)
-        found[0], found[1] = start, np.nan
+        found[0], found[1] = self.start, np.nan
         reach = np.full(n_labels, np.inf)  # the first pass takes the whole extent
-        for done in range(passes):
+        for done in range(self.passes):
             inside = np.abs(bin_x - found[0][bin_label]) <= reach[bin_label]
             # (the sums are finite: a product with the mask is np.where's answer at a fifth of its cost)
             per_label = np.bincount(sum_key, weights=(sums * inside).ravel(), minlength=4 * n_labels).reshape(4, n_labels)
@@ -141,19 +212,6 @@ def point_centroids(region: RegionPoints, grid: HeightGrid, labels: np.ndarray, 
             reach = np.minimum(found[0] - low, high - found[0])
         centre, along = found
         return centre, along
-
-    lateral, forward = centres(relief)
-    if not settings.edge_ground_tilt:
-        return lateral, forward
-    beside_relief, beside_row, beside_x, beside_label = beside
-    tilt = _edge_tilts(beside_relief - threshold[beside_row], beside_x, beside_label, lateral, settings)
-    if not np.any(tilt != 0.0):
-        return lateral, forward
-    tilted, tilted_forward = centres(relief - tilt[label] * (x - lateral[label]))
-    # a centre the tilt moves further than a windrow's section leans (_EDGE_MAX_LEAN) is not a
-    # whole section seen (a low, flat or half-hidden row): it keeps the untilted centre
-    leans = np.abs(tilted - lateral) <= _EDGE_MAX_LEAN * np.abs(tilt) + 1e-3
-    return np.where(leans, tilted, lateral), np.where(leans, tilted_forward, forward)
 
 
 def _edge_tilts(relief: np.ndarray, x: np.ndarray, label: np.ndarray, centre: np.ndarray,

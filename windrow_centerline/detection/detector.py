@@ -25,6 +25,7 @@ from typing import Callable, MutableMapping
 
 import numpy as np
 
+from windrow_centerline.choices import CenterlineFit, GroundModel, RidgeSelection, RowCentroid
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.centroid import point_centroids
 from windrow_centerline.detection.cloud_filter import FilterCounts, filter_region
@@ -121,8 +122,50 @@ def _ridge_runs(above: np.ndarray, usable: np.ndarray) -> np.ndarray:
     return np.where(bridged, labels, -1)
 
 
-def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+@dataclass(frozen=True)
+class RowThresholds:
+    """Per row, the height threshold; per cell, whether it lies above it and by how much."""
+
+    threshold: np.ndarray  # (rows,) [m] above the height reference; inf: the row has no usable cell
+    above: np.ndarray  # (rows, cells) bool
+    weights: np.ndarray  # (rows, cells) [m] relief - threshold where above, else 0
+
+
+@dataclass(frozen=True)
+class RidgeCells:
+    """The cells above the thresholds grouped into ridges."""
+
+    labels: np.ndarray  # (rows, cells) the ridge of each cell, -1: none; counting up row by row
+    above: np.ndarray  # (rows, cells) the cells above that belong to a ridge
+    weights: np.ndarray  # (rows, cells) their weights, 0 elsewhere
+    cut_off: np.ndarray | None  # (rows, cells) ridge cells at the grid's sides (ridge_selection all: None)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ridges:
+    """Per ridge (a label of RidgeCells): its row and what was read of it."""
+
+    row: np.ndarray  # grid row
+    lateral: np.ndarray  # [m] centroid
+    forward: np.ndarray  # [m] where along the row its weight lies
+    height: np.ndarray  # [m] weighted mean cell height
+    point_count: np.ndarray  # points in its cells above the threshold
+    crest: np.ndarray | None  # [m] its highest cell above the row's ground line; None: no ground line
+    kept: np.ndarray  # whether it counts as a windrow (weight, crest height, not cut off at a side)
+
+
+@dataclass(frozen=True)
+class ChosenRidges:
+    """Per row that has a kept ridge: the one followed and what lies beside it."""
+
+    rows: np.ndarray  # grid rows, near to far
+    ridge: np.ndarray  # the chosen ridge's label
+    ridge_count: np.ndarray  # how many kept ridges the row has
+    neighbour: np.ndarray  # [m] lateral of the nearest other ridge; NaN: none
+    neighbours: np.ndarray  # (K, 2) [m] laterals of the next ridge below and above the chosen one; NaN: none
+
+
+def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float) -> RowThresholds:
     """Per row, the ``percentile`` of its usable cells' ``relief`` (heights above the reference),
     the cells above it and their weights (relief - threshold); rows without usable cells have
     an infinite threshold and no cell above it."""
@@ -134,18 +177,17 @@ def _row_thresholds(relief: np.ndarray, usable: np.ndarray, percentile: float
     above = usable & (n_usable > 0)[:, None] & (heights > threshold[:, None])
     with np.errstate(invalid='ignore'):  # inf - inf in rows without usable cells; masked out
         weights = np.where(above, heights - threshold[:, None], 0.0)
-    return threshold, above, weights
+    return RowThresholds(threshold, above, weights)
 
 
-def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarray | None, usable: np.ndarray,
-                  settings: DetectorSettings) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-    """(labels, above, weights, cut_off) of the cells above the row thresholds: ridge_selection
-    all (the paper) labels each row's cells as one ridge; nearest labels each run of them
-    (_ridge_runs), keeps of ``above`` and ``weights`` only the cells that stand out of the
-    ground and their flanks, and marks in ``cut_off`` the ridge cells at the grid's sides (all:
-    None)."""
-    if settings.ridge_selection == 'all':
-        return np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None
+def _ridge_cells(thresholds: RowThresholds, above_ground: np.ndarray | None, usable: np.ndarray,
+                 settings: DetectorSettings) -> RidgeCells:
+    """The cells above the row thresholds as ridges: ridge_selection all (the paper) labels each
+    row's cells as one ridge; nearest labels each run of them (_ridge_runs), keeps only the cells
+    that stand out of the ground and their flanks, and marks the ridge cells at the grid's sides."""
+    above, weights = thresholds.above, thresholds.weights
+    if settings.ridge_selection == RidgeSelection.ALL:
+        return RidgeCells(np.where(above, np.arange(above.shape[0])[:, None], -1), above, weights, None)
     if above_ground is None:  # made where the settings use it (uses_ground_line)
         raise ValueError('ridge_selection nearest needs the ground line')
     # On a wide grid the threshold falls to the ground: a ridge is the cells that stand out
@@ -160,14 +202,48 @@ def _ridge_labels(above: np.ndarray, weights: np.ndarray, above_ground: np.ndarr
     # lies inward of the windrow's centre (a windrow leaving the grid in a turn): not used
     edge = np.zeros_like(core)
     edge[:, [0, -2, -1]] = True  # the last column only takes points on the bound itself
-    return _ridge_runs(above, usable), above, weights, above & edge
+    return RidgeCells(_ridge_runs(above, usable), above, weights, above & edge)
 
 
-def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.ndarray, prior: np.ndarray | None,
-                    n_rows: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Of the ``kept`` ridges, per row that has one: (rows, the ridge nearest ``prior`` (NaN or
-    None: the vehicle's centre), how many ridges the row has, the lateral of the nearest other
-    one or NaN, the laterals of the next ridge below and above the chosen one (K, 2) or NaN)."""
+def _ridges(grid: HeightGrid, cells: RidgeCells, above_ground: np.ndarray | None, cell_lateral: np.ndarray,
+            settings: DetectorSettings) -> Ridges:
+    """Each ridge's cell-weighted centroid, height and forward position, its crest, and whether it counts."""
+    labels, above = cells.labels, cells.above
+    inside = labels >= 0
+    label = labels[inside]
+    n_labels = int(label.max()) + 1 if label.size else 0
+    cell_weight = cells.weights[inside]
+
+    def per_ridge(values: np.ndarray) -> np.ndarray:
+        return np.bincount(label, weights=values, minlength=n_labels)
+
+    weight_sum = per_ridge(cell_weight)
+    ridge_row = np.full(n_labels, -1, dtype=np.int64)
+    ridge_row[label] = inside.nonzero()[0]
+    crest = None
+    if above_ground is not None:
+        crest = np.full(n_labels, -np.inf)
+        np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
+    kept = weight_sum > 0
+    if settings.min_ridge_height > 0 and crest is not None:  # a crest height needs the ground line
+        kept &= crest >= settings.min_ridge_height
+    if cells.cut_off is not None and above_ground is not None and crest is not None:
+        at_side = np.full(n_labels, -np.inf)
+        np.maximum.at(at_side, label, np.where(cells.cut_off[inside], above_ground[inside], -np.inf))
+        kept &= ~(at_side > 0.6 * crest)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        lateral = per_ridge(cell_weight * cell_lateral[inside.nonzero()[1]]) / weight_sum
+        height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
+        forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
+    point_count = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
+    return Ridges(row=ridge_row, lateral=lateral, forward=forward, height=height, point_count=point_count, crest=crest, kept=kept)
+
+
+def _nearest_ridges(ridges: Ridges, prior: np.ndarray | None, n_rows: int) -> ChosenRidges:
+    """Of the kept ridges, per row that has one: the ridge nearest ``prior`` (NaN or None: the
+    vehicle's centre), how many the row has, the nearest other one and the ones either side."""
+    kept = ridges.kept.nonzero()[0]
+    ridge_row, ridge_lateral = ridges.row, ridges.lateral
     rows_of_kept = ridge_row[kept]
     if prior is None:
         wanted = np.zeros(n_rows)
@@ -182,10 +258,10 @@ def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.n
     starts[1:] = sorted_rows[1:] != sorted_rows[:-1]
     first = starts.nonzero()[0]
     rows = sorted_rows[first]
-    ridges = np.diff(np.append(first, sorted_rows.size))
+    ridge_count = np.diff(np.append(first, sorted_rows.size))
     # the nearest other ridge of each row: a neighbouring windrow, reported, never followed
     neighbour = np.full(rows.size, np.nan)
-    has_second = ridges > 1
+    has_second = ridge_count > 1
     neighbour[has_second] = ridge_lateral[kept[order[first[has_second] + 1]]]
     # the ridges beside the chosen one on either side: the windrows a switch may move to
     lateral_of_kept = ridge_lateral[kept]
@@ -198,7 +274,7 @@ def _nearest_ridges(kept: np.ndarray, ridge_row: np.ndarray, ridge_lateral: np.n
         beside = np.clip(at + step, 0, max(across.size - 1, 0))
         same_row = (at + step >= 0) & (at + step < across.size) & (rows_of_kept[across[beside]] == rows)
         sides[same_row, column] = lateral_of_kept[across[beside[same_row]]]
-    return rows, kept[order[first]], ridges, neighbour, sides
+    return ChosenRidges(rows, kept[order[first]], ridge_count, neighbour, sides)
 
 
 def row_centroids(grid: HeightGrid, settings: DetectorSettings,
@@ -218,7 +294,6 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
     grid_slope_ground(grid, settings), if already at hand.
     """
     usable = grid.counts >= settings.min_points_per_cell
-    n_rows, n_cells = usable.shape
     cell_lateral = cell_centres(settings)
     # The ground line across each row: the reference for the crest height whatever ground_model
     # says, so a cross slope is not taken for a ridge.
@@ -226,56 +301,37 @@ def row_centroids(grid: HeightGrid, settings: DetectorSettings,
         ground_line = ground_lines(grid, settings)
     above_ground = None if ground_line is None else grid.heights - ground_line
     reference = height_reference(grid, ground_line, settings, lent_tilt, slope_ground)
-    threshold, above, weights = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
-
-    labels, above, weights, cut_off = _ridge_labels(above, weights, above_ground, usable, settings)
-    inside = labels >= 0
-    label = labels[inside]
-    n_labels = int(label.max()) + 1 if label.size else 0
-    row_index = inside.nonzero()[0]  # the row of each labelled cell
-    cell_weight = weights[inside]
-
-    def per_ridge(values: np.ndarray) -> np.ndarray:
-        return np.bincount(label, weights=values, minlength=n_labels)
-
-    weight_sum = per_ridge(cell_weight)
-    ridge_row = np.full(n_labels, -1, dtype=np.int64)
-    ridge_row[label] = row_index
-    crest = None
-    if above_ground is not None:
-        crest = np.full(n_labels, -np.inf)
-        np.maximum.at(crest, label, np.where(above[inside], above_ground[inside], -np.inf))
-    keep = weight_sum > 0
-    if settings.min_ridge_height > 0 and crest is not None:  # a crest height needs the ground line
-        keep &= crest >= settings.min_ridge_height
-    if cut_off is not None and above_ground is not None and crest is not None:
-        at_side = np.full(n_labels, -np.inf)
-        np.maximum.at(at_side, label, np.where(cut_off[inside], above_ground[inside], -np.inf))
-        keep &= ~(at_side > 0.6 * crest)
-    with np.errstate(invalid='ignore', divide='ignore'):
-        ridge_lateral = per_ridge(cell_weight * cell_lateral[inside.nonzero()[1]]) / weight_sum
-        ridge_height = per_ridge(cell_weight * np.where(above, grid.heights, 0.0)[inside]) / weight_sum
-        ridge_forward = per_ridge(cell_weight * np.where(above, grid.forward_mean, 0.0)[inside]) / weight_sum
-    ridge_points = per_ridge(np.where(above, grid.counts, 0)[inside].astype(np.float64))
-    if settings.row_centroid == 'points' and region is not None:
-        ridge_lateral, point_forward = point_centroids(region, grid, labels, reference, threshold, cell_lateral,
-                                                       ridge_lateral, settings)
-        ridge_forward = np.where(np.isnan(point_forward), ridge_forward, point_forward)
-
-    rows, chosen, ridges, neighbour, sides = _nearest_ridges(keep.nonzero()[0], ridge_row, ridge_lateral, prior, n_rows)
-    if rows.size < settings.min_line_rows:
+    thresholds = _row_thresholds(grid.heights - reference, usable, settings.height_threshold_percentile)
+    cells = _ridge_cells(thresholds, above_ground, usable, settings)
+    ridges = _ridges(grid, cells, above_ground, cell_lateral, settings)
+    from_points = settings.row_centroid == RowCentroid.POINTS and region is not None
+    if from_points and region is not None:
+        lateral, point_forward = point_centroids(region, grid, cells.labels, reference, thresholds.threshold,
+                                                 cell_lateral, ridges.lateral, settings)
+        ridges = replace(ridges, lateral=lateral, forward=np.where(np.isnan(point_forward), ridges.forward,
+                                                                   point_forward))
+    chosen = _nearest_ridges(ridges, prior, usable.shape[0])
+    if chosen.rows.size < settings.min_line_rows:
         return Centerline.empty(settings.forward_axis)
-    lateral = ridge_lateral[chosen]
+    return _centerline_of(grid, ridges, chosen, cell_lateral, from_points, settings)
+
+
+def _centerline_of(grid: HeightGrid, ridges: Ridges, chosen: ChosenRidges, cell_lateral: np.ndarray,
+                   from_points: bool, settings: DetectorSettings) -> Centerline:
+    """The chosen ridges as the cloud's centerline (not yet fitted)."""
+    rows, ridge = chosen.rows, chosen.ridge
+    lateral = ridges.lateral[ridge]
     # a row's points are not spread evenly along it (rings, range, shadow): its centre is read
     # where they lie, not at the row's middle (the paper's cells keep the middle)
-    forward = ridge_forward[chosen] if settings.row_centroid == 'points' and region is not None \
-        else settings.row_centres[rows]
+    forward = ridges.forward[ridge] if from_points else settings.row_centres[rows]
     # only a fit has something better to give a shadowed row (the moving average is the paper's)
-    shadow_ratio = 0.0 if settings.centerline_fit == 'moving_average' else settings.shadow_point_ratio
+    shadow_ratio = 0.0 if settings.centerline_fit == CenterlineFit.MOVING_AVERAGE else settings.shadow_point_ratio
     shadowed = shadowed_rows(grid.counts[rows], lateral, cell_lateral, shadow_ratio, settings.min_points_per_cell)
-    return Centerline(rows, forward, lateral, ridge_height[chosen], lateral, settings.forward_axis,
-                      ridge_forward[chosen], ridge_points[chosen], None if crest is None else crest[chosen], ridges,
-                      neighbour, shadowed, neighbours=sides)
+    return Centerline(rows=rows, forward=forward, lateral=lateral, height=ridges.height[ridge], lateral_raw=lateral,
+                      forward_axis=settings.forward_axis, forward_raw=ridges.forward[ridge],
+                      point_count=ridges.point_count[ridge], crest=None if ridges.crest is None else ridges.crest[ridge],
+                      ridge_count=chosen.ridge_count, neighbour=chosen.neighbour, shadowed=shadowed,
+                      neighbours=chosen.neighbours)
 
 
 def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.ndarray, ratio: float,
@@ -296,7 +352,7 @@ def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.
     return (ground_mean > 0) & (crest_mean < ratio * ground_mean)  # NaN (no such cells) compares False
 
 
-def ridge_points(
+def find_ridge_points(
     region: RegionPoints, grid: HeightGrid, centerline: Centerline, settings: DetectorSettings
 ) -> np.ndarray:
     """Points within ridge_radius (in the ground plane) of a centerline point and at least as
@@ -431,7 +487,7 @@ def detect(
     # only a LiDAR cloud's tilts are lent, and only to a stereo ground_model lidar_rows
     tilt = row_tilts(grid, ground_line, settings) if ground_line is not None and lends_ground(settings) else None
     clock.lap('centroid')
-    ridge = ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
+    ridge = find_ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
     return Detection(centerline, ridge, points_in_grid, tilt, filtered)
 
@@ -440,13 +496,13 @@ def uses_ground_line(settings: DetectorSettings) -> bool:
     """Whether the settings need each row's ground line: as the height reference, to tell a ridge
     from the ground, for the crest height, or for the row tilts a LiDAR lends. The paper's do not
     (its crest is then not measured)."""
-    return (settings.ground_model == 'row_line' or settings.ridge_selection == 'nearest'
+    return (settings.ground_model == GroundModel.ROW_LINE or settings.ridge_selection == RidgeSelection.NEAREST
             or settings.min_ridge_height > 0 or lends_ground(settings))
 
 
 def lends_ground(settings: DetectorSettings) -> bool:
     """Whether a LiDAR cloud's row tilts may be lent (a stereo ground_model lidar_rows)."""
-    return 'lidar_rows' in (settings.ground_model, settings.stereo_ground_model)
+    return GroundModel.LIDAR_ROWS in (settings.ground_model, settings.stereo_ground_model)
 
 
 def grid_key(settings: DetectorSettings) -> tuple:

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from windrow_centerline.choices import CenterlineFit
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.detection.noise import row_sigmas
 from windrow_centerline.settings import DetectorSettings
@@ -124,10 +125,10 @@ def fit_line(centerline: Centerline, settings: DetectorSettings) -> Centerline:
     """
     raw = centerline.lateral_raw
     sigma_rows = row_sigmas(centerline, settings.row_sigma, settings.stereo)
-    if settings.centerline_fit == 'moving_average':
+    if settings.centerline_fit == CenterlineFit.MOVING_AVERAGE:
         lateral = moving_average(raw, settings.smoothing_window)
     else:
-        degree = 2 if settings.centerline_fit == 'quadratic' and raw.size >= 4 else 1
+        degree = 2 if settings.centerline_fit == CenterlineFit.QUADRATIC and raw.size >= 4 else 1
         if raw.size >= degree + 1:
             along = centerline.forward_raw if centerline.forward_raw is not None else centerline.forward
             relative = sigma_rows / settings.row_sigma

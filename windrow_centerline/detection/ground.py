@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from windrow_centerline.choices import GroundModel
 from windrow_centerline.detection.grid import HeightGrid, cell_centres
 from windrow_centerline.settings import DetectorSettings
 
@@ -142,14 +143,14 @@ def height_reference(grid: HeightGrid, ground_line: np.ndarray | None, settings:
     grid_slope: one cross slope for the grid (``slope_ground``: grid_slope_ground, if already at
     hand); lidar_rows: that slope with each row tilted by ``lent_tilt`` (a LiDAR cloud's
     row_tilts; grid_slope without it)."""
-    if settings.ground_model == 'row_line':
+    if settings.ground_model == GroundModel.ROW_LINE:
         if ground_line is None:  # the callers make it where the settings use it (uses_ground_line)
             raise ValueError('ground_model row_line needs the ground line')
         return ground_line
     if not uses_grid_slope(settings):
         return np.zeros_like(grid.heights)
     reference = grid_slope_ground(grid, settings) if slope_ground is None else slope_ground
-    if settings.ground_model == 'lidar_rows' and lent_tilt is not None:
+    if settings.ground_model == GroundModel.LIDAR_ROWS and lent_tilt is not None:
         # each row tilted as the LiDAR saw its ground tilt against the mean (a constant per row
         # does not matter: the threshold is per row)
         reference = reference + np.where(np.isnan(lent_tilt), 0.0, lent_tilt)[:, None] * cell_centres(settings)[None, :]

@@ -33,11 +33,11 @@ from windrow_centerline.settings import DetectorSettings
 SCORES = ('paper', 'analyzer')
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FrameLine:
     sensor: str
     stamp: float
-    recorded: float
+    recorded_s: float
     line: np.ndarray  # (K, 3) in the target frame: x lateral, y forward
     rows: np.ndarray  # (K,) the grid row of each point: the sensors' points are paired by it
     truth: np.ndarray | None
@@ -60,8 +60,9 @@ def bag_lines(bag: Path, settings: DetectorSettings, urdf_path: Path | None = No
     for cloud in BagClouds(bag, urdf_path, target_frame):
         line = lender.detect(cloud.points, cloud.mount, settings, cloud.sensor, cloud.stamp, with_ridge=False,
                              alpha=cloud.alpha).centerline
-        out.append(FrameLine(cloud.sensor, cloud.stamp, cloud.recorded * 1e-9, line.xyz(), line.rows, cloud.truth,
-                             line.shadowed, line.crest))
+        out.append(FrameLine(sensor=cloud.sensor, stamp=cloud.stamp, recorded_s=cloud.recorded_ns * 1e-9,
+                             line=line.xyz(), rows=line.rows, truth=cloud.truth,
+                             shadowed=line.shadowed, crest=line.crest))
     return out
 
 
@@ -81,24 +82,25 @@ def paper_score_of(a: FrameLine, b: FrameLine) -> float | None:
 
 def _as_centerline(frame: FrameLine) -> Centerline:
     points = np.asarray(frame.line, dtype=np.float64).reshape(-1, 3)
-    return Centerline(np.asarray(frame.rows), points[:, 1], points[:, 0], points[:, 2], points[:, 0])
+    return Centerline(rows=np.asarray(frame.rows), forward=points[:, 1], lateral=points[:, 0], height=points[:, 2],
+                      lateral_raw=points[:, 0])
 
 
 def pairs(lines: list[FrameLine], first: str = 'ouster', second: str = 'zed') -> list[tuple[FrameLine, FrameLine]]:
     """Each ``first`` frame with the nearest ``second`` frame in recording time, within 50 ms."""
     a = [f for f in lines if f.sensor == first]
     b = [f for f in lines if f.sensor == second]
-    return [(a[i], b[j]) for i, j in pair_by_time([f.recorded for f in a], [f.recorded for f in b], PAIR_MAX_DIFF)]
+    return [(a[i], b[j]) for i, j in pair_by_time([f.recorded_s for f in a], [f.recorded_s for f in b], PAIR_MAX_DIFF)]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FrameFigures:
     """What the summaries need of one frame's line: kept instead of the line and its truth, so a
     long bag's results stay small."""
 
     sensor: str
     stamp: float
-    recorded: float
+    recorded_s: float
     rows: int  # centerline points
     rows_in_shadow: int | None  # None: the detector did not say
     lateral: np.ndarray  # (K,) the points' lateral positions
@@ -109,10 +111,10 @@ class FrameFigures:
 
 
 @dataclass(frozen=True)
-class PairFigures:
+class PairScore:
     """One Ouster frame and the ZED frame paired with it: the score, and the paper's per band."""
 
-    recorded: float  # the Ouster frame's
+    recorded_s: float  # the Ouster frame's
     ouster_stamp: float
     zed_stamp: float
     score: float
@@ -122,15 +124,16 @@ class PairFigures:
 def frame_figures(frame: FrameLine) -> FrameFigures:
     line = frame.line.reshape(-1, 3)
     variation = None if frame.crest is None else crest_variation(line[:, 1], frame.crest)
-    return FrameFigures(frame.sensor, frame.stamp, frame.recorded, len(line),
-                        None if frame.shadowed is None else int(np.count_nonzero(frame.shadowed)),
-                        line[:, 0].copy(), line[:, 1].copy(),
-                        None if frame.truth is None else lateral_errors(line, frame.truth),
-                        None if variation is None or frame.crest is None else float(np.nanmean(frame.crest)), variation)
+    return FrameFigures(sensor=frame.sensor, stamp=frame.stamp, recorded_s=frame.recorded_s, rows=len(line),
+                        rows_in_shadow=None if frame.shadowed is None else int(np.count_nonzero(frame.shadowed)),
+                        lateral=line[:, 0].copy(), forward=line[:, 1].copy(),
+                        errors=None if frame.truth is None else lateral_errors(line, frame.truth),
+                        crest_height=None if variation is None or frame.crest is None else float(np.nanmean(frame.crest)),
+                        crest_variation=variation)
 
 
 def pair_figures(lines: list[FrameLine], score: str = 'paper',
-                 keep: Callable[[FrameLine], bool] | None = None) -> list[PairFigures]:
+                 keep: Callable[[FrameLine], bool] | None = None) -> list[PairScore]:
     """The scored pairs of ``lines`` (pairs without a score are left out; with ``keep``, only the
     pairs of the Ouster frames it keeps)."""
     out = []
@@ -140,7 +143,7 @@ def pair_figures(lines: list[FrameLine], score: str = 'paper',
         value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
         if value is not None:
             bands = tuple(paper_score_of(ouster.in_band(low, high), zed.in_band(low, high)) for low, high in DISTANCE_BANDS)
-            out.append(PairFigures(ouster.recorded, ouster.stamp, zed.stamp, value, bands))
+            out.append(PairScore(ouster.recorded_s, ouster.stamp, zed.stamp, value, bands))
     return out
 
 
@@ -152,12 +155,12 @@ def _stats(values: list[float]) -> dict[str, float]:
             'min': float(array.min()), 'max': float(array.max())}
 
 
-def agreement_of(frames: list[FrameFigures], scored: list[PairFigures], score: str = 'paper',
+def agreement_of(frames: list[FrameFigures], scored: list[PairScore], score: str = 'paper',
                  extremes: int = 3) -> dict:
     """The paper's Section 4.2 summary over the scored pairs."""
     ranked = sorted(scored, key=lambda pair: pair.score)
-    start = min((f.recorded for f in frames), default=0.0)
-    describe = lambda pair: {'score': pair.score, 'time': pair.recorded - start, 'recorded': pair.recorded,  # noqa: E731
+    start = min((f.recorded_s for f in frames), default=0.0)
+    describe = lambda pair: {'score': pair.score, 'time': pair.recorded_s - start, 'recorded': pair.recorded_s,  # noqa: E731
                              'ouster_stamp': pair.ouster_stamp, 'zed_stamp': pair.zed_stamp}
     summary: dict[str, Any] = {'score': score, 'frames': len(scored), **_stats([p.score for p in scored]),
                'worst': [describe(p) for p in ranked[:extremes]],
@@ -170,7 +173,7 @@ def agreement_of(frames: list[FrameFigures], scored: list[PairFigures], score: s
                                                'std': float(lateral.std()) if lateral.size else float('nan')}
     for band, (low, high) in enumerate(DISTANCE_BANDS):
         summary['bands'][f'{low:g}-{high:g} m'] = _stats([value for p in scored if (value := p.bands[band]) is not None])
-    summary['series'] = [(p.recorded, p.score) for p in scored]
+    summary['series'] = [(p.recorded_s, p.score) for p in scored]
     return summary
 
 
@@ -213,7 +216,7 @@ def truth_of(frames: list[FrameFigures]) -> dict[str, dict]:
     return out
 
 
-def summaries(frames: list[FrameFigures], scored: list[PairFigures], score: str = 'paper') -> dict:
+def summaries(frames: list[FrameFigures], scored: list[PairScore], score: str = 'paper') -> dict:
     """A bag's results under one setting: agreement (with the rows), truth and section."""
     return {'agreement': agreement_of(frames, scored, score), 'truth': truth_of(frames), 'section': section_of(frames)}
 
@@ -252,24 +255,24 @@ def write_results_bag(destination: Path, bag: Path, lines: list[FrameLine], scor
         out.add(topics.of_node(topics.AGREEMENT, node_name), 'std_msgs/msg/Float64', bagwrite.qos(True, 10))
         for cloud in clouds:
             if topics.TF_STATIC not in out.connections and clouds.tree is not None:  # known once reading has begun
-                out.add_rig(clouds.tree, clouds.urdf_text, cloud.recorded * 1e-9)
+                out.add_rig(clouds.tree, clouds.urdf_text, cloud.recorded_ns * 1e-9)
             if cloud.topic not in out.connections:
                 out.add(cloud.topic, CLOUD_TYPE, bagwrite.qos(False, 10))
-            out.write_raw(cloud.topic, cloud.recorded, cloud.raw)
+            out.write_raw(cloud.topic, cloud.recorded_ns, cloud.raw)
             frame = by_stamp.get((cloud.sensor, round(cloud.stamp, 6)))
             if frame is None:
                 continue
             stamped = messages.header_at(types, cloud.stamp, 'base_link')
-            out.write(topics.of_node(topics.centerline(cloud.sensor), node_name), cloud.recorded,
+            out.write(topics.of_node(topics.centerline(cloud.sensor), node_name), cloud.recorded_ns,
                       messages.path(types, frame.line, stamped))
-            out.write(topics.of_node(topics.MARKERS, node_name), cloud.recorded, messages.marker_array(
+            out.write(topics.of_node(topics.MARKERS, node_name), cloud.recorded_ns, messages.marker_array(
                 types, messages.centerline_markers(types, cloud.sensor, sensors.index(cloud.sensor), frame.line,
                                                    stamped, 0.5)))
             written += 2
         for ouster, zed in pairs(lines):
             value = paper_score_of(ouster, zed) if score == 'paper' else analyzer_score(zed.line, ouster.line)
             if value is not None:
-                out.write(topics.of_node(topics.AGREEMENT, node_name), int(max(ouster.recorded, zed.recorded) * 1e9),
+                out.write(topics.of_node(topics.AGREEMENT, node_name), int(max(ouster.recorded_s, zed.recorded_s) * 1e9),
                           messages.float64(types, value))
                 written += 1
         _copy_truth_and_pose(bag, out)
@@ -285,8 +288,8 @@ def _copy_truth_and_pose(bag: Path, out: bagwrite.BagOutput) -> None:
                                                                            or c.topic == TF_TOPIC))]
         for connection in kept:
             out.add(connection.topic, connection.msgtype, bagwrite.qos(True, 10))
-        for topic, recorded, raw in raw_messages(reader, kept):
-            out.write_raw(topic, recorded, raw)
+        for topic, recorded_ns, raw in raw_messages(reader, kept):
+            out.write_raw(topic, recorded_ns, raw)
 
 
 def combined_rmse(result: dict) -> float:

@@ -40,7 +40,7 @@ class CloudView:
     """What the calibration needs of one cloud: its line and ground plane in the target frame."""
 
     sensor: str
-    recorded: float  # [s]
+    recorded_s: float
     line: Centerline
     plane: GroundPlane | NoGround
     mount: RigidTransform  # the mount it was seen with
@@ -52,7 +52,7 @@ def view_of(cloud: BagCloud, settings: DetectorSettings, mount: RigidTransform) 
     own) with ``mount``, and its ground beside that line."""
     sensor_settings = settings.for_sensor(cloud.sensor)
     line = detect(cloud.points, mount, sensor_settings, with_ridge=False, alpha=cloud.alpha).centerline
-    return CloudView(cloud.sensor, cloud.recorded * 1e-9, line, ground_plane(mount.apply(cloud.points), settings, line),
+    return CloudView(cloud.sensor, cloud.recorded_ns * 1e-9, line, ground_plane(mount.apply(cloud.points), settings, line),
                      mount, cloud.frame_id)
 
 
@@ -73,11 +73,11 @@ def view_pairs(views: Sequence[CloudView], reference: str, stereo: str) -> list[
     """Each reference view with the stereo view nearest in recording time, within 50 ms."""
     a = [v for v in views if v.sensor == reference]
     b = [v for v in views if v.sensor == stereo]
-    return [(a[i], b[j]) for i, j in pair_by_time([v.recorded for v in a], [v.recorded for v in b], PAIR_MAX_DIFF)]
+    return [(a[i], b[j]) for i, j in pair_by_time([v.recorded_s for v in a], [v.recorded_s for v in b], PAIR_MAX_DIFF)]
 
 
 @dataclass(frozen=True)
-class PairFigures:
+class AgreementFigures:
     """How well the two sensors agree over the pairs: medians."""
 
     pairs: int
@@ -91,7 +91,7 @@ def estimates_of(pairs: Sequence[tuple[CloudView, CloudView]], settings: Detecto
     return [pair_correction(a.plane, b.plane, a.line, b.line, b.mount.translation, settings) for a, b in pairs]
 
 
-def figures_of(pairs: Sequence[tuple[CloudView, CloudView]], estimates: Sequence[PairEstimate]) -> PairFigures:
+def figures_of(pairs: Sequence[tuple[CloudView, CloudView]], estimates: Sequence[PairEstimate]) -> AgreementFigures:
     """The pairs' agreement and offsets (``estimates``: estimates_of the pairs)."""
     scores = [s for s in (paper_score(a.line, b.line) for a, b in pairs) if s is not None]
     ground = [e.ground_offset for e in estimates if e.correction is not None]
@@ -99,10 +99,10 @@ def figures_of(pairs: Sequence[tuple[CloudView, CloudView]], estimates: Sequence
 
     def median(values: list[float]) -> float:
         return float(np.median(values)) if values else math.nan
-    return PairFigures(len(pairs), median(scores), median(ground), median(lateral))
+    return AgreementFigures(len(pairs), median(scores), median(ground), median(lateral))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Calibration:
     """The correction of the stereo camera's mount, with what it did."""
 
@@ -110,8 +110,8 @@ class Calibration:
     uncertainty: np.ndarray  # standard error per component (mount_correction.COMPONENTS)
     pairs_used: int
     pairs_refused: dict[str, int]
-    before: PairFigures
-    after: PairFigures
+    before: AgreementFigures
+    after: AgreementFigures
     mount: RigidTransform  # the stereo camera's mount it started from (target <- camera)
     axes: tuple[int, int]  # the target frame's lateral and forward axis
     frame_id: str  # the stereo camera's frame
@@ -157,7 +157,7 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
     no pair gives a correction."""
     axes = (settings.lateral_axis_index, settings.forward_axis_index)
     correction = MountCorrection()
-    before: PairFigures | None = None
+    before: AgreementFigures | None = None
     combined: CombinedCorrection | None = None
     start_mount: RigidTransform | None = None  # the stereo camera's mount as given
     for _ in range(passes):
@@ -186,10 +186,11 @@ def calibrate(clouds_of: Callable[[], Iterable[BagCloud]], settings: DetectorSet
         raise CalibrationError(msg)
     pairs = view_pairs(views_of(clouds_of(), settings, reference, stereo, correction), reference, stereo)
     after = figures_of(pairs, estimates_of(pairs, settings))
-    return Calibration(correction, combined.uncertainty, combined.pairs_used, combined.pairs_refused, before, after,
-                       start_mount, axes, frame_id)
+    return Calibration(correction=correction, uncertainty=combined.uncertainty, pairs_used=combined.pairs_used,
+                       pairs_refused=combined.pairs_refused, before=before, after=after,
+                       mount=start_mount, axes=axes, frame_id=frame_id)
 
 
-__all__ = ['PASSES', 'Calibration', 'CloudView', 'PairFigures', 'calibrate', 'estimates_of', 'figures_of',
+__all__ = ['PASSES', 'Calibration', 'CloudView', 'AgreementFigures', 'calibrate', 'estimates_of', 'figures_of',
            'total_correction',
            'view_of', 'view_pairs', 'views_of']

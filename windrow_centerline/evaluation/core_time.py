@@ -55,8 +55,8 @@ def _core_ms(bag: Path, urdf: Path | None, settings: DetectorSettings, sensors: 
         if cloud.sensor not in sensors:
             continue
         if paced:
-            first = first or (cloud.recorded, time.monotonic())
-            time.sleep(max(0.0, first[1] + (cloud.recorded - first[0]) * 1e-9 - time.monotonic()))
+            first = first or (cloud.recorded_ns, time.monotonic())
+            time.sleep(max(0.0, first[1] + (cloud.recorded_ns - first[0]) * 1e-9 - time.monotonic()))
         timings: dict[str, float] = {}
         started = time.perf_counter()
         run_core(pipeline, cloud.sensor, cloud.raw, cloud.mount, cloud.stamp, timings, with_ridge=False)

@@ -32,8 +32,8 @@ from windrow_centerline.evaluation.steering_truth import (
     cross_track,
     tractor_figures,
 )
-from windrow_centerline.guidance.follower import DETECTED, LOST, NO_GUIDANCE
 from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.guidance.windrow_state import NO_GUIDANCE, State
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.params import SPECS
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
@@ -131,7 +131,7 @@ CASE_BY_NAME = {case.name: case for case in CASES}
 CASE_NAMES = tuple(CASE_BY_NAME)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class DriveFrame:
     sensor: str
     stamp: float
@@ -240,7 +240,7 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
                 switch_asked = scheduled.time
         frame = renderer.render(scheduled.sensor, scheduled.time, rng)
         if case.odometry:
-            pipeline.follower.on_odometry(steered.speed, steered.yaw_rate(frame.time, scenario.surface), frame.time)
+            pipeline.follower.track.on_odometry(steered.speed, steered.yaw_rate(frame.time, scenario.surface), frame.time)
         points = xyz_view(frame.layout, frame.data)
         mount = given_mount[frame.sensor]
         processed = pipeline.process(frame.sensor, points, mount, frame.time, frame.time, with_ridge=False,
@@ -261,13 +261,14 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
         course, hay = cross_track(windrows[case.windrow], scenario.surface, frame.vehicle)
         if driver_turns and frame.time >= base.turn_start:  # the driver's turn off the windrow is not scored
             course = hay = math.nan
-        frames.append(DriveFrame(frame.sensor, frame.time, follow.state,
-                                 guidance.lateral if guidance is not None else math.nan,
-                                 guidance.heading if guidance is not None else math.nan, truths,
-                                 followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
-                                 steered.speed * frame.time, course, hay, command is not None))
+        frames.append(DriveFrame(sensor=frame.sensor, stamp=frame.time, state=follow.state,
+                                 guidance=guidance.lateral if guidance is not None else math.nan,
+                                 heading=guidance.heading if guidance is not None else math.nan, truths=truths,
+                                 in_view=followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
+                                 odometer=steered.speed * frame.time, cross_track=course, hay_cross_track=hay,
+                                 commanded=command is not None))
         result.switch_asked_s = switch_asked if switch_asked is not None else math.nan
-        if switch_asked is not None and math.isnan(result.switch_s) and follow.state == DETECTED:
+        if switch_asked is not None and math.isnan(result.switch_s) and follow.state == State.DETECTED:
             result.switch_s = frame.time - switch_asked
     score_cell(case, frames, result, mount_check)
     return frames, result
@@ -293,7 +294,7 @@ def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mou
     in_view = np.array([f.in_view for f in frames])
     if in_view.any() and not in_view[-1]:
         last_in_view = int(np.flatnonzero(in_view)[-1])
-        lost = [f for f in frames[last_in_view:] if f.state == LOST]
+        lost = [f for f in frames[last_in_view:] if f.state == State.LOST]
         result.lost_after_m = lost[0].odometer - frames[last_in_view].odometer if lost else math.inf
     for sensor in ('zed',):
         offset, _ = mount_check.estimate(sensor)

@@ -13,9 +13,10 @@ from typing import Any, Iterable, Iterator, Sequence
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import LOST
 from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.io.bagread import BagClouds
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
@@ -26,7 +27,7 @@ from windrow_centerline.sim.truth import lateral_at
 
 
 @dataclass(frozen=True)
-class Frame:
+class GuidanceFrame:
     sensor: str
     stamp: float
     points: np.ndarray  # (..., 3) float32, sensor frame
@@ -36,7 +37,7 @@ class Frame:
     alpha: np.ndarray | None = None  # colour alpha per point, if the cloud has colour
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class GuidanceRecord:
     sensor: str
     stamp: float
@@ -58,7 +59,7 @@ def line_at(forward: np.ndarray, lateral: np.ndarray, at: float) -> float:
 def windrow_in_grid(truth: np.ndarray, detector: DetectorSettings) -> bool:
     """Whether the truth centre (x lateral, y forward) crosses the grid."""
     centre = np.asarray(truth, dtype=np.float64).reshape(-1, 3)
-    lateral, forward = (centre[:, 0], centre[:, 1]) if detector.forward_axis == 'y' else (centre[:, 1], centre[:, 0])
+    lateral, forward = (centre[:, 0], centre[:, 1]) if detector.forward_axis == ForwardAxis.Y else (centre[:, 1], centre[:, 0])
     inside = ((forward >= detector.forward_min) & (forward <= detector.forward_max)
               & (lateral >= detector.lateral_min) & (lateral <= detector.lateral_max))
     return bool(inside.any())
@@ -77,7 +78,7 @@ def lookahead_errors(lateral_by_stamp: dict[float, float], truths: dict[float, n
     return np.array(errors)
 
 
-def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: GuidanceSettings,
+def follow(frames: Iterable[GuidanceFrame], detector: DetectorSettings, settings: GuidanceSettings,
            sensors: Sequence[str] = ('ouster', 'zed')) -> list[GuidanceRecord]:
     """Every frame through detector and Follower as the node does (received = stamp)."""
     pipeline = CloudPipeline(sensors, detector, settings)
@@ -85,7 +86,7 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
     out = []
     for frame in frames:
         if frame.motion is not None:
-            pipeline.follower.on_odometry(*frame.motion, frame.stamp)
+            pipeline.follower.track.on_odometry(*frame.motion, frame.stamp)
         processed = pipeline.process(frame.sensor, frame.points, frame.mount, frame.stamp, frame.stamp, with_ridge=False,
                                      alpha=frame.alpha)
         line, result = processed.detection.centerline, processed.follow
@@ -95,18 +96,18 @@ def follow(frames: Iterable[Frame], detector: DetectorSettings, settings: Guidan
             truth = float(lateral_at(frame.truth, np.array([distance]))[0])
             in_view = windrow_in_grid(frame.truth, detector)
         out.append(GuidanceRecord(
-            frame.sensor, frame.stamp, result.state,
-            result.guidance.lateral if result.guidance else np.nan,
-            line_at(line.forward, line.lateral, distance),
-            line_at(result.fused.forward, result.fused.lateral, distance),
-            truth, in_view))
+            sensor=frame.sensor, stamp=frame.stamp, state=result.state,
+            lateral=result.guidance.lateral if result.guidance else np.nan,
+            raw=line_at(line.forward, line.lateral, distance),
+            fused=line_at(result.fused.forward, result.fused.lateral, distance),
+            truth=truth, in_view=in_view))
     return out
 
 
-def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'base_link') -> Iterator[Frame]:
+def bag_frames(bag: Path, urdf_path: Path | None = None, target_frame: str = 'base_link') -> Iterator[GuidanceFrame]:
     """The clouds of a bag in recording order, with their truth where the bag has it."""
     for cloud in BagClouds(bag, urdf_path, target_frame):
-        yield Frame(cloud.sensor, cloud.stamp, cloud.points, cloud.mount, cloud.truth, alpha=cloud.alpha)
+        yield GuidanceFrame(cloud.sensor, cloud.stamp, cloud.points, cloud.mount, cloud.truth, alpha=cloud.alpha)
 
 
 def drive_motion(scenario: Scenario, t: float, step: float = 0.01) -> tuple[float, float]:
@@ -122,14 +123,14 @@ def drive_motion(scenario: Scenario, t: float, step: float = 0.01) -> tuple[floa
 
 
 def scenario_frames(scenario: Scenario, rates: dict[str, float], seed: int = 0, ouster_columns: int = 512,
-                    off: dict[str, float] | None = None, odometry: bool = False) -> Iterator[Frame]:
+                    off: dict[str, float] | None = None, odometry: bool = False) -> Iterator[GuidanceFrame]:
     """A simulated drive rendered frame by frame (sensor rates in Hz; ``off``: sensor -> time it
     stops; ``odometry``: each frame carries the tractor's true speed and yaw rate)."""
     renderer = Renderer(scenario, {'ouster': OusterModel(columns=ouster_columns), 'zed': ZedModel()})
     rng = np.random.default_rng(seed)
     for scheduled in frame_schedule(scenario.seconds, rates, off):
         frame = renderer.render(scheduled.sensor, scheduled.time, rng)
-        yield Frame(frame.sensor, frame.time, xyz_view(frame.layout, frame.data), frame.mount, frame.truth.centre,
+        yield GuidanceFrame(frame.sensor, frame.time, xyz_view(frame.layout, frame.data), frame.mount, frame.truth.centre,
                     drive_motion(scenario, frame.time) if odometry else None, alpha_view(frame.layout, frame.data))
 
 
@@ -159,7 +160,7 @@ def guidance_summary(records: Sequence[GuidanceRecord], speed: float) -> dict:
     raw = np.array([r.raw for r in records]) - np.array([r.truth for r in records])
     fused = np.array([r.fused for r in records]) - np.array([r.truth for r in records])
     in_view = np.array([r.in_view for r in records])
-    lost = np.array([r.state == LOST for r in records])
+    lost = np.array([r.state == State.LOST for r in records])
 
     def rmse(values: np.ndarray) -> float:
         finite = values[np.isfinite(values)]

@@ -16,8 +16,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from windrow_centerline.evaluation.bags import FrameLine as BagFrameLine
-from windrow_centerline.evaluation.mapping import FrameLine, map_drive
+from windrow_centerline.evaluation.bags import FrameLine
+from windrow_centerline.evaluation.mapping import StampedLine, map_drive
 from windrow_centerline.evaluation.metrics import lateral_errors
 from windrow_centerline.poses import PoseTrack
 
@@ -46,11 +46,11 @@ def _pooled(per_sensor: dict[str, float]) -> float:
     return float(np.sqrt(np.mean(np.square(values)))) if values else float('nan')
 
 
-def drive_figures(track: PoseTrack, lines: Sequence[BagFrameLine]) -> tuple[dict[str, tuple[float, int]],
+def drive_figures(track: PoseTrack, lines: Sequence[FrameLine]) -> tuple[dict[str, tuple[float, int]],
                                                                              dict[str, tuple[float, int]]]:
     """Per sensor (sum of squares, rows) of the consistency to the map and of the error against the
     truth, rows 4-10 m ahead, for one drive's lines under one setting."""
-    mapped = map_drive(track, [FrameLine(f.sensor, f.stamp, f.line) for f in lines])
+    mapped = map_drive(track, [StampedLine(f.sensor, f.stamp, f.line) for f in lines])
     consistency = {sensor: (bands['all']['rmse_m'] ** 2 * bands['all']['rows'], bands['all']['rows'])
                    for sensor, bands in mapped.consistency.items()}
     truth: dict[str, tuple[float, int]] = {}

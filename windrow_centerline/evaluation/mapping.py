@@ -21,6 +21,7 @@ from typing import Iterable
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.evaluation.metrics import DISTANCE_BANDS
 from windrow_centerline.poses import PoseTrack, to_world
 
@@ -42,7 +43,7 @@ MAX_POSE_GAP = 0.5  # [s] default: a frame whose stamp falls in a longer gap of 
 
 
 @dataclass(frozen=True)
-class FrameLine:
+class StampedLine:
     """One frame's centerline: (K, 3) points in base_link, near to far."""
 
     sensor: str
@@ -50,7 +51,7 @@ class FrameLine:
     line: np.ndarray
 
 
-@dataclass
+@dataclass(kw_only=True)
 class PlacedRows:
     """Every row placed, as columns: which sensor, its frame's stamp, how far ahead it was, where it lies."""
 
@@ -63,11 +64,11 @@ class PlacedRows:
     skipped: dict[str, int] = field(default_factory=dict)  # frames not placed, by why
 
 
-def place_frames(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str = 'y',
+def place_frames(track: PoseTrack, frames: Iterable[StampedLine], forward_axis: str = 'y',
                  max_gap: float = MAX_POSE_GAP) -> PlacedRows:
     """Each frame's rows in the track's frame at the pose of its stamp; frames outside the track or
     in a gap of it longer than ``max_gap`` are skipped and counted. Streams: only rows are kept."""
-    forward_index = 1 if forward_axis == 'y' else 0
+    forward_index = 1 if forward_axis == ForwardAxis.Y else 0
     sensors: list[str] = []
     parts: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
     placed: dict[str, int] = {}
@@ -89,9 +90,10 @@ def place_frames(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: st
         parts.append((np.full(line.shape[0], sensors.index(frame.sensor), dtype=np.int16),
                       np.full(line.shape[0], frame.stamp), line[:, forward_index], to_world(line, position[0], float(yaw[0]))))
     if not parts:
-        return PlacedRows(sensors, np.empty(0, np.int16), np.empty(0), np.empty(0), np.empty((0, 3)), placed, skipped)
+        return PlacedRows(sensors=sensors, sensor=np.empty(0, np.int16), stamp=np.empty(0), forward=np.empty(0),
+                          world=np.empty((0, 3)), frames=placed, skipped=skipped)
     sensor, stamp, forward, world = (np.concatenate(column) for column in zip(*parts))
-    return PlacedRows(sensors, sensor, stamp, forward, world, placed, skipped)
+    return PlacedRows(sensors=sensors, sensor=sensor, stamp=stamp, forward=forward, world=world, frames=placed, skipped=skipped)
 
 
 @dataclass(frozen=True)
@@ -357,7 +359,7 @@ class DriveMap:
     vehicle: dict
 
 
-def map_drive(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str = 'y',
+def map_drive(track: PoseTrack, frames: Iterable[StampedLine], forward_axis: str = 'y',
               max_gap: float = MAX_POSE_GAP, bin_m: float | None = None) -> DriveMap:
     """The map and its figures for ``frames`` seen from ``track`` (``bin_m``: else from the rows)."""
     rows = place_frames(track, frames, forward_axis, max_gap)
@@ -369,7 +371,7 @@ def map_drive(track: PoseTrack, frames: Iterable[FrameLine], forward_axis: str =
     return DriveMap(windrow, projected, consistency(projected, windrow), driven)
 
 
-def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[FrameLine], max_gap: float = MAX_POSE_GAP,
+def map_error(windrow: WindrowMap, truth_track: PoseTrack, truth: Iterable[StampedLine], max_gap: float = MAX_POSE_GAP,
               forward_axis: str = 'y') -> dict[str, float | int]:
     """The map against the true centreline: the truth's lines placed with the true pose, each
     point's offset against the map's at its station (a simulated drive)."""

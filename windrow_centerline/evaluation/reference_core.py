@@ -30,7 +30,7 @@ GRID_VALUES = ('x_min', 'x_max', 'y_min', 'y_max', 'x_grid_resolution', 'y_grid_
 class ReferenceRun:
     times_ms: list[float]  # one per repeat, timed inside the process
     line: np.ndarray  # (K, 3) the centerline, target frame
-    ridge_points: int
+    ridge_point_count: int
 
 
 def compiler() -> str | None:

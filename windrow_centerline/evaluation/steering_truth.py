@@ -13,8 +13,9 @@ import numpy as np
 
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import Follower, GridRows
+from windrow_centerline.guidance.follower import Follower
 from windrow_centerline.guidance.steering import Steering
+from windrow_centerline.guidance.tracked_line import GridRows
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.field import Field, Windrow, Wobble
 from windrow_centerline.sim.motion import Drive, SteeredDrive, SteeringActuator
@@ -103,13 +104,14 @@ def truth_loop(scenario_name: str, settings: GuidanceSettings, seconds: float = 
         lateral = truth.lateral_at(rows.centres) + rng.normal(0.0, ROW_NOISE, rows.centres.size)
         seen = np.isfinite(lateral)
         forward = rows.centres[seen]
-        line = Centerline(np.flatnonzero(seen), forward, lateral[seen], np.zeros(forward.size), lateral[seen], 'y',
+        line = Centerline(rows=np.flatnonzero(seen), forward=forward, lateral=lateral[seen],
+                          height=np.zeros(forward.size), lateral_raw=lateral[seen], forward_axis='y',
                           sigma=np.full(forward.size, ROW_NOISE))
         if odometry:
-            follower.on_odometry(steered.speed, steered.yaw_rate(t, surface), t)
+            follower.track.on_odometry(steered.speed, steered.yaw_rate(t, surface), t)
         result = follower.on_line('lidar', line, t, t)
-        speed, yaw_rate = follower.motion(t)
-        command = steering.on_frame(result, follower.tracker, t, speed, yaw_rate, follower.odometry_fresh(t))
+        speed, yaw_rate = follower.track.motion(t)
+        command = steering.on_frame(result, follower.track.tracker, t, speed, yaw_rate, follower.track.odometry_fresh(t))
         if command is not None:
             steering.commanded(command)
             steered.steer(t, command.curvature, surface)

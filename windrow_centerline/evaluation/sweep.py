@@ -23,7 +23,7 @@ from windrow_centerline.evaluation.bags import (
     PAIR_MAX_DIFF,
     FrameFigures,
     FrameLine,
-    PairFigures,
+    PairScore,
     frame_figures,
     pair_figures,
     summaries,
@@ -56,7 +56,7 @@ class ChunkResult:
     chunk: Chunk
     clouds: int  # clouds it owns, read
     frames: list[list[FrameFigures]]
-    pairs: list[list[PairFigures]]
+    pairs: list[list[PairScore]]
     lines: list[list[FrameLine]] | None = None
     peak_memory_mb: float = 0.0  # of the process that ran it, so far
 
@@ -89,17 +89,18 @@ def evaluate_chunk(chunk: Chunk, combos: Sequence[dict[str, Any]], urdf: str | N
         for index, setting in enumerate(settings):
             line = lenders[index].detect(cloud.points, cloud.mount, setting, cloud.sensor, cloud.stamp,
                                          with_ridge=False, grids=grids, alpha=cloud.alpha).centerline
-            lines[index].append(FrameLine(cloud.sensor, cloud.stamp, cloud.recorded * 1e-9, line.xyz(), line.rows,
-                                          cloud.truth, line.shadowed, line.crest))
-        owned.append(chunk.start_ns <= cloud.recorded < chunk.stop_ns)  # in ns: seconds as floats round
+            lines[index].append(FrameLine(sensor=cloud.sensor, stamp=cloud.stamp, recorded_s=cloud.recorded_ns * 1e-9,
+                                          line=line.xyz(), rows=line.rows,
+                                          truth=cloud.truth, shadowed=line.shadowed, crest=line.crest))
+        owned.append(chunk.start_ns <= cloud.recorded_ns < chunk.stop_ns)  # in ns: seconds as floats round
 
     clouds = BagClouds(chunk.bag, urdf, start_ns=max(0, chunk.start_ns - int(READ_BEFORE * 1e9)),
                        stop_ns=chunk.stop_ns + int(READ_AFTER * 1e9))
     for cloud in clouds:
-        if cloud.recorded < chunk.start_ns:
+        if cloud.recorded_ns < chunk.start_ns:
             before[cloud.sensor] = cloud
             continue
-        for earlier in sorted(before.values(), key=lambda c: c.recorded):  # what the lenders hold at the start
+        for earlier in sorted(before.values(), key=lambda c: c.recorded_ns):  # what the lenders hold at the start
             run(earlier)
         before.clear()
         run(cloud)
@@ -129,7 +130,7 @@ class BagResults:
 
     bag: str
     frames: list[list[FrameFigures]] = field(default_factory=list)
-    pairs: list[list[PairFigures]] = field(default_factory=list)
+    pairs: list[list[PairScore]] = field(default_factory=list)
     lines: list[list[FrameLine]] | None = None
 
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 
-from windrow_centerline.guidance.follower import DETECTED, LOST, SWITCHING, UNCERTAIN
 from windrow_centerline.guidance.steering import SteeringCommand
+from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.settings import GuidanceSettings
 
 # What the steering does, the first word of its status.
@@ -109,7 +109,7 @@ class SteeringContract:
                            'command: tracker reset, disengaged')
             self.last_stamp = None
             return None
-        if state == LOST:
+        if state == State.LOST:
             self.refused += 1
             self._lost('windrow lost')
             return None
@@ -132,11 +132,11 @@ class SteeringContract:
                    odometry_fresh: bool) -> str | None:
         """Which row of the contract holds ``command`` back, or None."""
         s = self.settings
-        if state == SWITCHING:
+        if state == State.SWITCHING:
             return 'switching windrow: no target yet'
-        if state == UNCERTAIN:
+        if state == State.UNCERTAIN:
             return 'windrow uncertain'
-        if state != DETECTED:
+        if state != State.DETECTED:
             return f'windrow {state}'
         if odometry_configured and not odometry_fresh:
             return f'odometry stale (none within odometry_timeout {s.odometry_timeout:g} s)'

@@ -11,7 +11,7 @@ import numpy as np
 from windrow_centerline.detection.centerline import Centerline
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class FusedLine:
     """The sensors' centerlines combined per grid row, near to far."""
 
@@ -28,7 +28,8 @@ class FusedLine:
         return int(self.rows.size)
 
     def as_centerline(self, forward_axis: str) -> Centerline:
-        return Centerline(self.rows, self.forward, self.lateral, self.height, self.lateral, forward_axis, sigma=self.sigma)
+        return Centerline(rows=self.rows, forward=self.forward, lateral=self.lateral, height=self.height,
+                          lateral_raw=self.lateral, forward_axis=forward_axis, sigma=self.sigma)
 
 
 def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
@@ -36,8 +37,9 @@ def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
     present = [(line, sigma) for line, sigma in lines if len(line)]
     if not present:
         nothing = np.empty(0)
-        return FusedLine(np.empty(0, dtype=np.int64), nothing, nothing, nothing, nothing, np.empty(0, dtype=np.int64),
-                         nothing, nothing)
+        return FusedLine(rows=np.empty(0, dtype=np.int64), forward=nothing, lateral=nothing, height=nothing,
+                         sigma=nothing, sensors=np.empty(0, dtype=np.int64),
+                         lateral_raw=nothing, forward_raw=nothing)
     rows = np.concatenate([line.rows for line, _ in present])
     weight = np.concatenate([1.0 / sigma**2 for _, sigma in present])
     lateral = np.concatenate([line.lateral for line, _ in present])
@@ -53,6 +55,6 @@ def fuse(lines: Sequence[tuple[Centerline, np.ndarray]]) -> FusedLine:
         return np.bincount(index, weights=weight * values) / weight_sum
 
     # forward weighed as lateral: the fused point lies on the chord between the sensors' points
-    return FusedLine(unique, weighted_mean(forward), weighted_mean(lateral),
-                     weighted_mean(height), 1.0 / np.sqrt(weight_sum), np.bincount(index),
-                     weighted_mean(lateral_raw), weighted_mean(forward_raw))
+    return FusedLine(rows=unique, forward=weighted_mean(forward), lateral=weighted_mean(lateral),
+                     height=weighted_mean(height), sigma=1.0 / np.sqrt(weight_sum), sensors=np.bincount(index),
+                     lateral_raw=weighted_mean(lateral_raw), forward_raw=weighted_mean(forward_raw))

@@ -13,8 +13,9 @@ import numpy as np
 from windrow_centerline.detection.detector import Detection
 from windrow_centerline.detection.lending import GroundLender
 from windrow_centerline.geometry import RigidTransform
-from windrow_centerline.guidance.follower import Follower, FollowResult, GridRows
+from windrow_centerline.guidance.follower import Follower, FollowResult
 from windrow_centerline.guidance.steering import Steering, SteeringCommand
+from windrow_centerline.guidance.tracked_line import GridRows
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 
 
@@ -48,7 +49,7 @@ class CloudPipeline:
         """Everything of another time forgotten (the node's clock jumped back): the follower's
         track, lines and odometry (received on the old clock), the steering's trail and limits."""
         self.follower.restart(reason)
-        self.follower.odometry = None
+        self.follower.track.odometry = None
         self.steering.reset()
 
     def process(self, sensor: str, points: np.ndarray, mount: RigidTransform, stamp: float, received: float,
@@ -76,9 +77,9 @@ class CloudPipeline:
         law's curvature after it (``FollowResult.steering``; the caller decides whether it is sent)."""
         started = time.perf_counter()
         follow = self.follower.on_line(sensor, detection.centerline, stamp, received)
-        speed, yaw_rate = self.follower.motion(received)
-        command = self.steering.on_frame(follow, self.follower.tracker, stamp, speed, yaw_rate,
-                                         self.follower.odometry_fresh(received))
+        speed, yaw_rate = self.follower.track.motion(received)
+        command = self.steering.on_frame(follow, self.follower.track.tracker, stamp, speed, yaw_rate,
+                                         self.follower.track.odometry_fresh(received))
         follow = replace(follow, steering=command)
         if timings is not None:
             timings['guidance'] = (time.perf_counter() - started) * 1e3

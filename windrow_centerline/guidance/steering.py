@@ -22,13 +22,15 @@ of stamps (``CurvatureLimits``).
 from __future__ import annotations
 
 from dataclasses import dataclass
-import enum
 import math
 
 import numpy as np
 
-from windrow_centerline.guidance.follower import NO_GUIDANCE, FollowResult, GridRows
+from windrow_centerline.choices import SteeringLaw
+from windrow_centerline.guidance.follower import FollowResult
+from windrow_centerline.guidance.tracked_line import GridRows
 from windrow_centerline.guidance.tracking import LineTracker
+from windrow_centerline.guidance.windrow_state import NO_GUIDANCE
 from windrow_centerline.settings import GuidanceSettings
 
 # The trail keeps what it saw this long [s] and this far behind the tractor [m].
@@ -46,11 +48,6 @@ MAX_APPROACH = 0.5
 # Far from the line, turns are planned to be taken back at this share of the curvature rate limit,
 # and headings within this share of the offset (the rest: the actuator's lag, the line's noise).
 TURN_SHARE, OFFSET_SHARE = 0.7, 0.5
-
-
-class SteeringLaw(enum.Enum):
-    VEHICLE = 'vehicle'
-    PURE_PURSUIT = 'pure_pursuit'
 
 
 @dataclass(frozen=True)
@@ -250,7 +247,7 @@ class Steering:
         fused = follow.fused
         if len(fused):
             self.trail.add(fused.forward_raw, -tracker.lateral_sign * fused.lateral_raw, fused.sigma, stamp)
-        if SteeringLaw(s.steering_law) is SteeringLaw.PURE_PURSUIT:
+        if s.steering_law == SteeringLaw.PURE_PURSUIT:
             wanted, source = follow.guidance.curvature, 'pure_pursuit'
         else:
             at = speed * s.steering_lag

@@ -81,8 +81,8 @@ def raw_messages(reader: AnyReader, connections: list, start_ns: int | None = No
     if not connections:
         return
     try:
-        for connection, recorded, raw in reader.messages(connections=connections, start=start_ns, stop=stop_ns):
-            yield connection.topic, recorded, bytes(raw)
+        for connection, recorded_ns, raw in reader.messages(connections=connections, start=start_ns, stop=stop_ns):
+            yield connection.topic, recorded_ns, bytes(raw)
     except (ReaderError, OSError, ValueError, KeyError, EOFError) as err:
         msg = f'bag is damaged or truncated: {err}'
         raise BagReadError(msg) from err
@@ -178,14 +178,14 @@ def bag_extent(bag: str | Path) -> BagExtent:
         return BagExtent(int(reader.start_time), int(reader.end_time), clouds)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BagCloud:
     """One cloud of a bag, decoded (the points a view of ``raw``), with its sensor's mount."""
 
     topic: str
     sensor: str  # as the node names the sensor of that topic
     stamp: float  # header.stamp [s]
-    recorded: int  # recording time [ns]
+    recorded_ns: int  # recording time
     points: np.ndarray  # (..., 3) float32 in the cloud's frame
     mount: RigidTransform  # target frame <- the cloud's frame
     truth: np.ndarray | None  # (K, 3) the simulator's truth centre stamped like the cloud, if the bag has it
@@ -219,28 +219,28 @@ class BagClouds:
             # one pass: a cloud waits until the recording time moves on, for its truth recorded with it
             truths: dict[float, tuple[int, np.ndarray]] = {}
             waiting: list[tuple[str, int, bytes]] = []
-            for topic, recorded, raw in raw_messages(reader, clouds + truth, self.start_ns, self.stop_ns):
-                if waiting and recorded > waiting[-1][1]:
+            for topic, recorded_ns, raw in raw_messages(reader, clouds + truth, self.start_ns, self.stop_ns):
+                if waiting and recorded_ns > waiting[-1][1]:
                     yield from self._decoded(tree, waiting, truths, mounts)
                     waiting = []
                 if topic in cloud_topics:
-                    waiting.append((topic, recorded, raw))
+                    waiting.append((topic, recorded_ns, raw))
                 else:
                     stamp, points = path_of(reader, raw)
-                    truths[round(stamp, 6)] = recorded, points
+                    truths[round(stamp, 6)] = recorded_ns, points
             yield from self._decoded(tree, waiting, truths, mounts)
 
     def _decoded(self, tree: UrdfTree, waiting: list[tuple[str, int, bytes]], truths: dict[float, tuple[int, np.ndarray]],
                  mounts: dict[str, RigidTransform]) -> Iterator[BagCloud]:
-        for topic, recorded, raw in waiting:
+        for topic, recorded_ns, raw in waiting:
             cloud = parse_pointcloud2(raw)
             if cloud.frame_id not in mounts:
                 mounts[cloud.frame_id] = tree.transform(self.target_frame, cloud.frame_id)
             known = truths.get(round(cloud.stamp, 6))
-            yield BagCloud(topic, topics.sensor_for_topic(topic), cloud.stamp, recorded,
-                           xyz_view(cloud.layout, cloud.data), mounts[cloud.frame_id],
-                           None if known is None else known[1], raw, alpha_view(cloud.layout, cloud.data),
-                           cloud.frame_id)
+            yield BagCloud(topic=topic, sensor=topics.sensor_for_topic(topic), stamp=cloud.stamp, recorded_ns=recorded_ns,
+                           points=xyz_view(cloud.layout, cloud.data), mount=mounts[cloud.frame_id],
+                           truth=None if known is None else known[1], raw=raw, alpha=alpha_view(cloud.layout, cloud.data),
+                           frame_id=cloud.frame_id)
         if waiting:  # the truth of clouds read long ago is not needed again: memory stays flat
             old = waiting[-1][1] - _TRUTH_KEPT_NS
             for stamp in [k for k, (at, _) in truths.items() if at < old]:

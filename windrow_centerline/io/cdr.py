@@ -14,7 +14,7 @@ import struct
 import numpy as np
 
 from windrow_centerline.errors import CloudFormatError
-from windrow_centerline.io.cloud import CloudLayout, Field
+from windrow_centerline.io.cloud import CloudField, CloudLayout
 
 # Field names and lengths are short in every real driver; longer is damage, not data.
 _MAX_NAME = 256
@@ -103,7 +103,7 @@ def parse_pointcloud2(raw: bytes | bytearray | memoryview) -> CloudRecord:
         offset = cursor.number('I', f'fields[{index}].offset')
         datatype = cursor.number('B', f'fields[{index}].datatype')
         field_count = cursor.number('I', f'fields[{index}].count')
-        fields.append(Field(name, offset, datatype, field_count))
+        fields.append(CloudField(name, offset, datatype, field_count))
     is_bigendian = bool(cursor.number('B', 'is_bigendian'))
     point_step = cursor.number('I', 'point_step')
     row_step = cursor.number('I', 'row_step')

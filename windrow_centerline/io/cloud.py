@@ -39,7 +39,7 @@ _NATIVE_BIG_ENDIAN = sys.byteorder == 'big'
 
 
 @dataclass(frozen=True)
-class Field:
+class CloudField:
     """One sensor_msgs/PointField: ``count`` values of ``datatype`` at ``offset`` in a point."""
 
     name: str
@@ -52,7 +52,7 @@ class Field:
 class CloudLayout:
     """The header half of a PointCloud2: how points are laid out in ``data``."""
 
-    fields: tuple[Field, ...]
+    fields: tuple[CloudField, ...]
     point_step: int
     row_step: int
     height: int
@@ -64,7 +64,7 @@ class CloudLayout:
         """Read the layout of any PointCloud2-shaped object (rclpy or rosbags message)."""
         try:
             fields = tuple(
-                Field(str(f.name), int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields
+                CloudField(str(f.name), int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields
             )
             return cls(
                 fields,
@@ -79,7 +79,7 @@ class CloudLayout:
             raise CloudFormatError(msg_text) from err
 
     @classmethod
-    def packed(cls, fields: Sequence[Field], point_step: int, height: int, width: int) -> CloudLayout:
+    def packed(cls, fields: Sequence[CloudField], point_step: int, height: int, width: int) -> CloudLayout:
         """A little-endian layout with rows packed back to back (no row padding)."""
         return cls(tuple(fields), point_step, point_step * width, height, width, False)
 
@@ -87,7 +87,7 @@ class CloudLayout:
     def n_points(self) -> int:
         return self.height * self.width
 
-    def field(self, name: str) -> Field:
+    def field(self, name: str) -> CloudField:
         """The field called ``name``; a missing or repeated name is an error."""
         found = [f for f in self.fields if f.name == name]
         if not found:
@@ -100,7 +100,7 @@ class CloudLayout:
         return found[0]
 
 
-def field_dtype(field: Field, *, bigendian: bool = False) -> np.dtype:
+def field_dtype(field: CloudField, *, bigendian: bool = False) -> np.dtype:
     """The numpy scalar type of one value of ``field``, in the cloud's byte order."""
     base = POINT_FIELD_TYPES.get(field.datatype)
     if base is None:
@@ -234,30 +234,30 @@ def decode_xyz(layout: CloudLayout, data: Any) -> np.ndarray:
 
 
 # Layouts the sensors' ROS drivers publish; used to build test clouds and bag slices.
-OUSTER_FIELDS: tuple[Field, ...] = (
-    Field('x', 0, FLOAT32),
-    Field('y', 4, FLOAT32),
-    Field('z', 8, FLOAT32),
-    Field('intensity', 16, FLOAT32),
-    Field('t', 20, UINT32),
-    Field('reflectivity', 24, UINT16),
-    Field('ring', 26, UINT16),
-    Field('ambient', 28, UINT16),
-    Field('range', 32, UINT32),
+OUSTER_FIELDS: tuple[CloudField, ...] = (
+    CloudField('x', 0, FLOAT32),
+    CloudField('y', 4, FLOAT32),
+    CloudField('z', 8, FLOAT32),
+    CloudField('intensity', 16, FLOAT32),
+    CloudField('t', 20, UINT32),
+    CloudField('reflectivity', 24, UINT16),
+    CloudField('ring', 26, UINT16),
+    CloudField('ambient', 28, UINT16),
+    CloudField('range', 32, UINT32),
 )
 OUSTER_POINT_STEP = 48
-ZED_FIELDS: tuple[Field, ...] = (
-    Field('x', 0, FLOAT32),
-    Field('y', 4, FLOAT32),
-    Field('z', 8, FLOAT32),
-    Field('rgb', 12, FLOAT32),
+ZED_FIELDS: tuple[CloudField, ...] = (
+    CloudField('x', 0, FLOAT32),
+    CloudField('y', 4, FLOAT32),
+    CloudField('z', 8, FLOAT32),
+    CloudField('rgb', 12, FLOAT32),
 )
 ZED_POINT_STEP = 16
-XYZ_FIELDS: tuple[Field, ...] = (Field('x', 0, FLOAT32), Field('y', 4, FLOAT32), Field('z', 8, FLOAT32))
+XYZ_FIELDS: tuple[CloudField, ...] = (CloudField('x', 0, FLOAT32), CloudField('y', 4, FLOAT32), CloudField('z', 8, FLOAT32))
 XYZ_POINT_STEP = 12
 
 
-def record_dtype(fields: Sequence[Field], point_step: int, *, bigendian: bool = False) -> np.dtype:
+def record_dtype(fields: Sequence[CloudField], point_step: int, *, bigendian: bool = False) -> np.dtype:
     """A structured dtype of one point with every field at its offset, itemsize point_step."""
     return np.dtype(
         {
@@ -275,7 +275,7 @@ def record_dtype(fields: Sequence[Field], point_step: int, *, bigendian: bool = 
 
 
 def encode_points(
-    fields: Sequence[Field],
+    fields: Sequence[CloudField],
     point_step: int,
     values: Mapping[str, np.ndarray],
     *,

@@ -10,6 +10,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.geometry import rpy_from_rotation, yaw_quaternion
 from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP, CloudLayout, encode_xyz
 from windrow_centerline.io.urdf import UrdfTree
@@ -108,7 +109,7 @@ def line_yaw(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
     """Heading of a line at each of its points in the ground plane (from the neighbours); a
     single point faces forward."""
     if points.shape[0] < 2:
-        return np.full(points.shape[0], np.pi / 2 if forward_axis == 'y' else 0.0)
+        return np.full(points.shape[0], np.pi / 2 if forward_axis == ForwardAxis.Y else 0.0)
     # np.gradient's numbers (central differences inside, one-sided at the ends) for both axes at
     # once, without its wrapper: the node turns three Paths a cloud
     plane = points[:, :2]

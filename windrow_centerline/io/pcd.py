@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from windrow_centerline.errors import CloudFormatError
-from windrow_centerline.io.cloud import CloudLayout, Field, decode_xyz, encode_points
+from windrow_centerline.io.cloud import CloudField, CloudLayout, decode_xyz, encode_points
 
 _PCD_TYPES = {('F', 4): 7, ('F', 8): 8, ('I', 1): 1, ('U', 1): 2, ('I', 2): 3, ('U', 2): 4,
               ('I', 4): 5, ('U', 4): 6}
@@ -70,7 +70,7 @@ def read_pcd(path: str | Path) -> PcdCloud:
         if datatype is None:
             msg = f"{path}: field '{name}' has unsupported TYPE {kind} SIZE {size}"
             raise CloudFormatError(msg)
-        fields.append(Field(name, offset, datatype, count))
+        fields.append(CloudField(name, offset, datatype, count))
         offset += size * count
     layout = CloudLayout.packed(fields, offset, height, width)
     body = raw[position:]

@@ -12,8 +12,9 @@ import numpy as np
 from windrow_centerline.detection.mount_correction import MountCheck, mount_problems
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.contract import HOLDING, SteeringContract
-from windrow_centerline.guidance.follower import DETECTED, NO_GUIDANCE, Follower, FollowResult
+from windrow_centerline.guidance.follower import Follower, FollowResult
 from windrow_centerline.guidance.steering import Steering
+from windrow_centerline.guidance.windrow_state import NO_GUIDANCE, State
 from windrow_centerline.ros.monitor import SensorMonitor
 from windrow_centerline.ros.node_parameters import NodeSettings
 from windrow_centerline.ros.rclpy_messages import diagnostic_status
@@ -44,14 +45,14 @@ def guidance_status(prefix: str, state: str, follower: Follower, last: FollowRes
         'neighbour_rows': str(stats.neighbour_rows),
         'neighbour_lateral_m': 'none' if np.isnan(stats.neighbour_lateral) else f'{stats.neighbour_lateral:.3f}',
         'follow': settings.guidance.follow, 'last_selection': stats.selection or 'none',
-        'motion': (f'odometry {odometry_topic}' if follower.odometry_fresh(now)
+        'motion': (f'odometry {odometry_topic}' if follower.track.odometry_fresh(now)
                    else f'assumed {settings.guidance.vehicle_speed} m/s'),
     }
     if last is not None and last.guidance is not None and state not in NO_GUIDANCE:
         g = last.guidance
         values.update(lateral_error_m=f'{g.lateral:.4f}', heading_error_rad=f'{g.heading:.4f}',
                       curvature_per_m=f'{g.curvature:.5f}', lateral_sigma_m=f'{g.lateral_sigma:.4f}')
-    level = 0 if state == DETECTED else 1
+    level = 0 if state == State.DETECTED else 1
     return diagnostic_status(f'{prefix}: guidance', 'guidance', level, f'{state}: {windrow.reason}', values)
 
 

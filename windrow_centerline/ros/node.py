@@ -27,14 +27,16 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
 from windrow_centerline import params, topics
+from windrow_centerline.choices import GroundModel, QosReliability
 from windrow_centerline.detection.detector import detect
 from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, UrdfError, WindrowError
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.contract import RigStatus, SteeringContract
-from windrow_centerline.guidance.follower import LOST, FollowResult
+from windrow_centerline.guidance.follower import FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
+from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.ros import compat, diagnostics
@@ -144,7 +146,7 @@ class WindrowCenterlineNode(Node):
     def _subscribe_clouds(self, values: dict[str, Any]) -> None:
         qos = QoSProfile(
             history=QoSHistoryPolicy.KEEP_LAST, depth=values['qos_depth'],
-            reliability=(QoSReliabilityPolicy.BEST_EFFORT if values['qos_reliability'] == 'best_effort'
+            reliability=(QoSReliabilityPolicy.BEST_EFFORT if values['qos_reliability'] == QosReliability.BEST_EFFORT
                          else QoSReliabilityPolicy.RELIABLE),
             durability=QoSDurabilityPolicy.VOLATILE)
         detector = self.settings.detector
@@ -161,7 +163,7 @@ class WindrowCenterlineNode(Node):
             kind = 'stereo' if sensor in detector.stereo_sensors else 'LiDAR'
             self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
                                    f'{detector.for_sensor(sensor).ground_model})')
-        if detector.stereo_ground_model == 'lidar_rows' and not set(self.sensor_names) - set(detector.stereo_sensors):
+        if detector.stereo_ground_model == GroundModel.LIDAR_ROWS and not set(self.sensor_names) - set(detector.stereo_sensors):
             self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
 
     def _warm_up(self) -> None:
@@ -205,7 +207,7 @@ class WindrowCenterlineNode(Node):
             self.get_logger().warning(self.pipeline.follower.stats.selection)
 
     def on_odometry(self, message: Odometry) -> None:
-        self.pipeline.follower.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, self.now())
+        self.pipeline.follower.track.on_odometry(message.twist.twist.linear.x, message.twist.twist.angular.z, self.now())
 
     # ----- clouds ------------------------------------------------------------------------
 
@@ -266,8 +268,8 @@ class WindrowCenterlineNode(Node):
     def _steer(self, follow: FollowResult, stamp: Time, received: float) -> None:
         """The cloud's steering command, sent if the contract lets it through; the steering's status."""
         follower = self.pipeline.follower
-        command = self.contract.decide(follow.steering, follow.state, follower.stamp or 0.0,
-                                       bool(self.odometry_topic), follower.odometry_fresh(received))
+        command = self.contract.decide(follow.steering, follow.state, follower.track.stamp or 0.0,
+                                       bool(self.odometry_topic), follower.track.odometry_fresh(received))
         if command is not None:
             self.outputs.publish_command(command, stamp)
             self.pipeline.steering.commanded(command)
@@ -275,7 +277,7 @@ class WindrowCenterlineNode(Node):
 
     def _ground_note(self, settings: DetectorSettings) -> str:
         """The ground model the cloud was detected with, and whether a LiDAR lent it."""
-        if settings.ground_model != 'lidar_rows':
+        if settings.ground_model != GroundModel.LIDAR_ROWS:
             return settings.ground_model
         return ('lidar_rows (lent by a LiDAR)' if self.pipeline.lender.lent_last
                 else f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)')
@@ -295,7 +297,7 @@ class WindrowCenterlineNode(Node):
         follower = self.pipeline.follower
         if not follower.fresh_sensors(now):
             stale = '; '.join(f'{k}: {v}' for k, v in follower.stats.stale.items()) or 'no cloud yet'
-            self.contract.hold(f'every sensor stale ({stale})', lost=state == LOST)
+            self.contract.hold(f'every sensor stale ({stale})', lost=state == State.LOST)
         self._publish_status()
         prefix, wall = self.status_prefix, time.monotonic()  # the CPU share: of wall time, as the CPU runs
         array = DiagnosticArray()

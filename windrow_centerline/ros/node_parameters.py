@@ -52,7 +52,7 @@ def descriptor(spec: params.ParamSpec) -> ParameterDescriptor:
     return desc
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class NodeSettings:
     """Everything the running node reads of its parameters, built and validated as a whole; a
     parameter change replaces it."""
@@ -70,10 +70,12 @@ class NodeSettings:
     @classmethod
     def from_values(cls, values: dict[str, Any]) -> NodeSettings:
         """SettingsError names the first value or combination that is wrong."""
-        return cls(DetectorSettings.from_values(values), GuidanceSettings.from_values(values),
-                   values['agreement_max_stamp_diff'], values['marker_lifetime'], values['publish_ridge_points'],
-                   values['mount_check_period'], values['mount_check_pairs'], values['mount_warn_height'],
-                   values['mount_warn_angle'])
+        return cls(detector=DetectorSettings.from_values(values), guidance=GuidanceSettings.from_values(values),
+                   agreement_max_stamp_diff=values['agreement_max_stamp_diff'],
+                   marker_lifetime=values['marker_lifetime'], publish_ridge=values['publish_ridge_points'],
+                   mount_check_period=values['mount_check_period'], mount_check_pairs=values['mount_check_pairs'],
+                   mount_warn_height=values['mount_warn_height'],
+                   mount_warn_angle=values['mount_warn_angle'])
 
 
 def sensor_names(listed: list[str], input_topic: str, namespace: str) -> list[str]:

@@ -213,5 +213,5 @@ class Outputs:
     def publish_state(self, state: str) -> None:
         """The windrow state, when it changed (latched: late subscribers get the last)."""
         if state != self.published_state:
-            self.state.publish(String(data=state))
+            self.state.publish(String(data=str(state)))
             self.published_state = state

@@ -14,9 +14,10 @@ from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.detection.centerline import Centerline
 from windrow_centerline.geometry import yaw_quaternion
-from windrow_centerline.guidance.follower import Guidance
+from windrow_centerline.guidance.tracked_line import Guidance
 from windrow_centerline.io import message_builders as build
 from windrow_centerline.io.cdr import serialized_path, serialized_pose_stamped
 from windrow_centerline.io.cloud import CloudLayout
@@ -61,7 +62,7 @@ def serialized_guidance_pose(guidance: Guidance, stamp: Time, frame_id: str, for
 
 def _guidance_place(guidance: Guidance, forward_axis: str) -> tuple[tuple[float, float, float], float]:
     """The look-ahead target's position and yaw in the target frame."""
-    if forward_axis == 'y':
+    if forward_axis == ForwardAxis.Y:
         return (guidance.lateral, guidance.forward, 0.0), np.pi / 2 + guidance.heading
     return (guidance.forward, guidance.lateral, 0.0), guidance.heading
 

@@ -241,17 +241,17 @@ def _reader_thread(bag: Path, options: ReplayOptions, out: queue.Queue, stop: th
             start_ns = first_cloud[1] + int(options.start * 1e9)
             stop_ns = start_ns + int(options.duration * 1e9) if options.duration is not None else reader.end_time + 1
             out.put(('connections', clouds, statics, start_ns, stop_ns))
-            for topic, recorded, raw in raw_messages(reader, statics):
-                out.put(('static', topic, recorded, raw))
+            for topic, recorded_ns, raw in raw_messages(reader, statics):
+                out.put(('static', topic, recorded_ns, raw))
             if options.warmup > 0:
-                for topic, recorded, raw in raw_messages(reader, clouds, start_ns, start_ns + int(options.warmup * 1e9)):
-                    out.put(('warmup', topic, recorded, raw))
+                for topic, recorded_ns, raw in raw_messages(reader, clouds, start_ns, start_ns + int(options.warmup * 1e9)):
+                    out.put(('warmup', topic, recorded_ns, raw))
             passes = 0
             while not stop.is_set() and (options.loop == 0 or passes < options.loop):
-                for topic, recorded, raw in raw_messages(reader, clouds, start_ns, stop_ns):
+                for topic, recorded_ns, raw in raw_messages(reader, clouds, start_ns, stop_ns):
                     if stop.is_set():
                         break
-                    out.put(('cloud', passes, topic, recorded, raw))
+                    out.put(('cloud', passes, topic, recorded_ns, raw))
                 passes += 1
             out.put(('end',))
     except WindrowError as err:
@@ -340,11 +340,11 @@ class _PacedPublisher:
             if item[0] == 'static' and item[1] in self.publishers:
                 self.publishers[item[1]].publish(item[3])
             elif item[0] == 'warmup':
-                _, topic, recorded, raw = item
-                self._warm_up(topic, recorded, raw, stop)
+                _, topic, recorded_ns, raw = item
+                self._warm_up(topic, recorded_ns, raw, stop)
             elif item[0] == 'cloud':
-                _, passes, topic, recorded, raw = item
-                self._cloud(passes, topic, recorded, raw, stop)
+                _, passes, topic, recorded_ns, raw = item
+                self._cloud(passes, topic, recorded_ns, raw, stop)
         if self.options.progress:
             print(file=sys.stderr)
         seconds = time.perf_counter() - self.wall0
@@ -354,15 +354,15 @@ class _PacedPublisher:
         time.sleep(LINGER)
         return {'published': self.published, 'seconds': seconds}
 
-    def _warm_up(self, topic: str, recorded: int, raw: bytes, stop: threading.Event) -> None:
+    def _warm_up(self, topic: str, recorded_ns: int, raw: bytes, stop: threading.Event) -> None:
         # DDS maps a new writer's shared memory, and the node's first clouds are slow: warm both
         # up on the bag's first seconds before anything is timed.
         if topic in self.publishers:
-            due = self.wall0 + (recorded - self.start_ns) / 1e9 / max(self.options.rate, 1.0)
+            due = self.wall0 + (recorded_ns - self.start_ns) / 1e9 / max(self.options.rate, 1.0)
             stop.wait(max(0.0, due - time.perf_counter()))
             self.publishers[topic].publish(with_header_stamp(raw, header_stamp(raw) + WARMUP_STAMP_SHIFT))
 
-    def _cloud(self, passes: int, topic: str, recorded: int, raw: bytes, stop: threading.Event) -> None:
+    def _cloud(self, passes: int, topic: str, recorded_ns: int, raw: bytes, stop: threading.Event) -> None:
         options, recorder = self.options, self.recorder
         if not self.timing:
             self.timing = True
@@ -373,13 +373,13 @@ class _PacedPublisher:
             return
         offset = passes * self.window
         if options.rate > 0:
-            pause = self.wall0 + ((recorded - self.start_ns) / 1e9 + offset) / options.rate - time.perf_counter()
+            pause = self.wall0 + ((recorded_ns - self.start_ns) / 1e9 + offset) / options.rate - time.perf_counter()
             if pause > 0:
                 stop.wait(pause)
         if passes and not options.keep_stamps:
             raw = with_header_stamp(raw, header_stamp(raw) + offset)
         if self.clock is not None:
-            self.clock.publish(_clock(recorded + int(offset * 1e9)))
+            self.clock.publish(_clock(recorded_ns + int(offset * 1e9)))
         sensor = recorder.sensor_of_topic.get(topic) if recorder is not None else None
         stamp = header_stamp(raw)
         if recorder is not None and sensor is not None:
@@ -388,7 +388,7 @@ class _PacedPublisher:
         self.published[topic] += 1
         if options.rate == 0 and recorder is not None and sensor is not None:
             recorder.wait_answer(sensor, stamp, options.answer_timeout)
-        self._show_progress((recorded - self.start_ns) / 1e9 + offset)
+        self._show_progress((recorded_ns - self.start_ns) / 1e9 + offset)
 
     def _show_progress(self, at: float) -> None:
         now = time.perf_counter()

@@ -23,7 +23,7 @@ SensorModel = Union[OusterModel, ZedModel]
 SENSOR_PHASE = {'ouster': 0.0, 'zed': 0.013}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RenderedFrame:
     sensor: str
     time: float  # [s] since the drive started
@@ -63,7 +63,7 @@ class Renderer:
         vehicle, truth = self.pose(time)
         mount = self.mounts[sensor]
         layout, data = self.models[sensor].capture(self.scenario.surface, self.raster, vehicle @ mount, rng)
-        return RenderedFrame(sensor, time, layout, data, mount, vehicle, truth)
+        return RenderedFrame(sensor=sensor, time=time, layout=layout, data=data, mount=mount, vehicle=vehicle, truth=truth)
 
 
 @dataclass(frozen=True)

@@ -92,12 +92,12 @@ def write_scenario_slice(destination: Path, scenario: Scenario, seed: int = 0, f
                 if job.sensor == 'ouster' and options.sensor_clock_offset is not None:
                     sensor_stamp = stamp - options.sensor_clock_offset
                 mean, spread = LATENCY[job.sensor]
-                recorded = int(round((stamp + mean + rng.uniform(-spread, spread)) * 1e9))
-                bag.write(TOPICS[job.sensor], recorded,
+                recorded_ns = int(round((stamp + mean + rng.uniform(-spread, spread)) * 1e9))
+                bag.write(TOPICS[job.sensor], recorded_ns,
                           bagwrite.cloud_msg(frame.layout, frame.data, sensor_stamp, FRAMES[job.sensor]))
-                bag.write(topics.TRUTH, recorded, bagwrite.path_msg(frame.truth.centre, sensor_stamp, 'base_link'))
+                bag.write(topics.TRUTH, recorded_ns, bagwrite.path_msg(frame.truth.centre, sensor_stamp, 'base_link'))
                 for topic, edge in zip(topics.TRUTH_EDGES, (frame.truth.left, frame.truth.right)):
-                    bag.write(topic, recorded, bagwrite.path_msg(edge, sensor_stamp, 'base_link'))
+                    bag.write(topic, recorded_ns, bagwrite.path_msg(edge, sensor_stamp, 'base_link'))
                 counts[job.sensor] += 1
                 if progress is not None:
                     progress(done + 1, len(jobs))
@@ -118,17 +118,17 @@ def write_gnss(bag: bagwrite.BagOutput, scenario: Scenario, seed: int, model: Gn
         bag.add(topic, msgtype, bagwrite.qos(True, 10))
     for index, t in enumerate(truth.times):
         stamp = EPOCH + float(t)
-        recorded = int(round((stamp + GNSS_LATENCY) * 1e9))
+        recorded_ns = int(round((stamp + GNSS_LATENCY) * 1e9))
         xyz, yaw = measured.position[index].tolist(), float(measured.yaw[index])
-        bag.write(topics.GNSS_ODOMETRY, recorded, messages.odometry(
+        bag.write(topics.GNSS_ODOMETRY, recorded_ns, messages.odometry(
             types, messages.header_at(types, stamp, GNSS_FRAME), 'base_link', xyz, yaw, model.position_sigma,
             model.heading_sigma))
-        bag.write(topics.GNSS_FIX, recorded, messages.nav_sat_fix(
+        bag.write(topics.GNSS_FIX, recorded_ns, messages.nav_sat_fix(
             types, messages.header_at(types, stamp, 'gps'), float(latitude[index]), float(longitude[index]),
             float(altitude[index]), model.position_sigma))
-        bag.write(topics.GNSS_IMU, recorded, messages.imu_heading(types, messages.header_at(types, stamp, 'imu'), yaw,
+        bag.write(topics.GNSS_IMU, recorded_ns, messages.imu_heading(types, messages.header_at(types, stamp, 'imu'), yaw,
                                                                   model.heading_sigma))
-        bag.write(topics.TRUTH_POSE, recorded, messages.odometry(
+        bag.write(topics.TRUTH_POSE, recorded_ns, messages.odometry(
             types, messages.header_at(types, stamp, GNSS_FRAME), 'base_link', truth.position[index].tolist(),
             float(truth.yaw[index]), 0.0, 0.0))
     return int(truth.times.size)
@@ -157,7 +157,7 @@ def write_real_slice(destination: Path, real_dir: Path, seconds: float = 2.0, fm
         for job in frame_jobs(seconds, options):
             cloud = clouds[job.sensor]
             stamp = EPOCH + job.time
-            recorded = int(round((stamp + LATENCY[job.sensor][0]) * 1e9))
-            bag.write(TOPICS[job.sensor], recorded, bagwrite.cloud_msg(cloud.layout, cloud.data, stamp, FRAMES[job.sensor]))
+            recorded_ns = int(round((stamp + LATENCY[job.sensor][0]) * 1e9))
+            bag.write(TOPICS[job.sensor], recorded_ns, bagwrite.cloud_msg(cloud.layout, cloud.data, stamp, FRAMES[job.sensor]))
             counts[job.sensor] += 1
     return {'path': str(destination), 'scenario': 'real', 'seconds': seconds, 'format': fmt, 'frames': counts}

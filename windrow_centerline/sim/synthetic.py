@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from windrow_centerline.choices import ForwardAxis
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.io.cloud import (
     OUSTER_FIELDS,
@@ -77,7 +78,7 @@ class RidgeScene:
 
 def to_vehicle_axes(points: np.ndarray, forward_axis: str = 'y') -> np.ndarray:
     """(lateral, forward, up) -> target-frame (x, y, z): forward y (x lateral) or forward x (y left)."""
-    if forward_axis == 'y':
+    if forward_axis == ForwardAxis.Y:
         return points.copy()
     return np.column_stack([points[:, 1], points[:, 0], points[:, 2]])
 
