@@ -5,7 +5,7 @@ PYTHON ?= python3
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test check drives test-main test-ros2 test-kilted test-oldest benchmark hil soak guidance params clean
+.PHONY: demo test check drives test-main test-fast test-ros2 test-kilted test-oldest benchmark hil soak guidance params clean
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	$(PYTHON) -m venv $(VENV)
@@ -27,8 +27,17 @@ check: $(STAMP)
 	$(VENV)/bin/ruff check windrow_centerline test launch scripts
 	$(VENV)/bin/mypy
 
+# On both cores: a pytest-xdist worker per core, each test file on one worker (its module fixtures made once).
+XDIST := -n 2 --dist loadfile
+
 test-main: $(STAMP)
-	$(PY) -m pytest
+	$(PY) -m pytest $(XDIST)
+
+# The loop while changing the code (30 s): the tests that start no node process, replay no
+# slice and render no long drive, on both cores (test by test: none has a costly fixture); every
+# module of the package is imported by them.
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow" -n 2 --dist load
 
 # The package built with colcon and tested as ROS users run it: launch_testing, ros2 run / param /
 # topic, colcon test (scripts/test_ros2.sh; the workspace is built once into .ros2ws).
@@ -47,7 +56,7 @@ OLDEST := .venv-oldest
 	touch $@
 
 test-kilted: $(KILTED)/.installed
-	$(KILTED)/bin/python -m pytest test/ros/test_node.py test/ros/test_dds.py test/ros/test_reference_node.py \
+	$(KILTED)/bin/python -m pytest $(XDIST) test/ros/test_node.py test/ros/test_dds.py test/ros/test_reference_node.py \
 	    test/ros/test_steering_node.py
 
 # no ROS there: the layers below ros/ and the tests that need nothing of ROS

@@ -2,8 +2,8 @@
 # make test-ros2: the package as a ROS user builds, launches and tests it. The ROS 2 command line,
 # launch and launch_testing (no PyPI wheels) are built once from ../shared/ros2-cli into .ros2ws on
 # top of .venv-colcon (the pinned requirements); this package is built there with colcon, and
-# `colcon test` runs its tests: the quick part of the suite, the launch_testing tests of test/launch/
-# and the command line of test/ros2cli/.
+# `colcon test` runs what only a colcon workspace can: the launch_testing tests of test/launch/ and
+# the command line of test/ros2cli/ (the rest of the suite ran in make test-main).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=.venv-colcon
@@ -35,7 +35,7 @@ started=$(date +%s)
 status=0
 colcon test --base-paths . --packages-select windrow_centerline --build-base "$WS/build" \
     --install-base "$WS/install" --test-result-base "$WS/test_results" --event-handlers console_direct+ \
-    --pytest-args -m "not slow" || status=$?
+    --pytest-args test/launch test/ros2cli || status=$?
 colcon test-result --test-result-base "$WS/test_results" --all --verbose || status=$?
 echo "colcon test: $(( $(date +%s) - started )) s"
 exit "$status"

@@ -9,8 +9,11 @@ import pytest
 
 from windrow_centerline.ros.dds import apply_loopback_environment
 
-# A domain of this run's own, so that parallel runs on one machine do not hear each other.
-apply_loopback_environment(domain_id=int(os.environ.get('WINDROW_TEST_DOMAIN_ID', 1 + os.getpid() % 100)))
+# A domain of this run's own, so that parallel runs on one machine do not hear each other; under
+# pytest-xdist (make test -n 2) each worker one of its own too, so that their nodes never meet.
+_RUN_DOMAIN = int(os.environ.get('WINDROW_TEST_DOMAIN_ID', 1 + os.getpid() % 100))
+_WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)
+apply_loopback_environment(domain_id=1 + (_RUN_DOMAIN - 1 + 50 * _WORKER) % 100)
 assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
 
 REPO = Path(__file__).resolve().parent.parent

@@ -28,6 +28,7 @@ def package_version(repo) -> str:
     return ET.parse(repo / 'package.xml').getroot().findtext('version')
 
 
+@pytest.mark.slow  # a wheel built and installed
 def test_wheel_installs_share_files(wheel, repo):
     names = set(wheel.namelist())
     version = package_version(repo)

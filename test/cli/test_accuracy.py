@@ -75,6 +75,7 @@ def test_accuracy_command_scores_the_perfect_observation(tmp_path, capsys):
     assert all(band['points'] > 0 and band['rmse'] < 0.015 for band in bands.values())
 
 
+@pytest.mark.slow  # scenes rendered with and without depth noise
 def test_exact_depth_takes_only_the_stereo_depth_noise_away(monkeypatch, tmp_path, capsys):
     # --observation exact_depth renders the ZED without its disparity error and changes nothing
     # else: the Ouster's model and the ZED's others are those of the sensors observation.

@@ -38,6 +38,7 @@ def program(tmp_path_factory):
     return built
 
 
+@pytest.mark.slow  # the C++ core compiled and timed
 def test_a_pcd_file_timed_beside_the_reference(real_dir, tmp_path, program):
     out = tmp_path / 'figures.json'
     urdf = real_dir / 'vario700_sensorrig_msa.urdf'
@@ -60,6 +61,7 @@ def test_a_pcd_file_timed_beside_the_reference(real_dir, tmp_path, program):
     assert figures['reference_agrees_m'] < 1e-6
 
 
+@pytest.mark.slow  # the benchmark command run for each wrong input
 def test_wrong_input_is_named(real_dir, tmp_path):
     pcd = str(real_dir / 'ouster_frame_000.pcd')
     result = benchmark('--pcd', pcd)
@@ -75,6 +77,7 @@ def test_wrong_input_is_named(real_dir, tmp_path):
     assert not (tmp_path / 'figures.json').exists()
 
 
+@pytest.mark.slow  # the C++ core compiled
 @pytest.mark.parametrize('sensor, file', [('ouster', 'ouster_frame_000.pcd'), ('zed', 'zed2i_frame_000.pcd')])
 def test_the_reference_core_is_the_paper_method(real_dir, program, sensor, file):
     cloud = read_pcd(real_dir / file)

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 
+import pytest
 
+
+@pytest.mark.slow  # a guidance drive rendered frame by frame
 def test_guidance_command_drives_a_stereo_only_rig(tmp_path, capsys):
     # sensors: [zed], as a rig without a LiDAR runs the node: its own ground (lidar_rows has no
     # LiDAR to lend one, so grid_slope), the target reported on the regular scenarios only

@@ -81,6 +81,7 @@ def assert_within_tolerance(found: MountCorrection, wanted: MountCorrection, sta
     MountCorrection(math.radians(-1.0), math.radians(-1.5), math.radians(-2.0), -0.05, -0.10),
     MountCorrection(),
 ], ids=['off', 'off the other way', 'correct'])
+@pytest.mark.slow  # a calibration drive rendered frame by frame
 def test_a_stereo_mount_off_by_known_amounts_is_recovered(drive, off):
     # the URDF says the camera sits ``off`` from where it is; the correction takes it back
     true_mount = next(c.mount for c in drive if c.sensor == 'zed')
@@ -98,6 +99,7 @@ def test_a_stereo_mount_off_by_known_amounts_is_recovered(drive, off):
 SPEC_DISPARITY_NOISE = ZedModel().disparity_noise_px * 0.05 * 10.0 / float(ZedModel().depth_sigma(np.array(10.0)))
 
 
+@pytest.mark.slow  # a calibration drive rendered frame by frame
 def test_a_stereo_camera_at_its_specified_depth_noise_is_calibrated():
     # its ground scatters several centimetres (the limit was once 6 cm, and every pair was refused
     # as "no ground plane"); the plane through thousands of points still pins the mount: the

@@ -76,10 +76,10 @@ def test_every_rig_drives_every_case_it_applies_to():
     assert ('ZED mounted 2 deg off', 'ouster') not in pairs  # an Ouster alone has no stereo mount to check
 
 
-# The cells of `make test` (every cell: `make drives`): the two-sensor switch that once never
-# finished, a sensor's outage with both, the stereo camera alone, the Ouster after a headland.
-SUBSET = [('select left mid-row', 'both'), ('sensor stops and comes back', 'both'), ('curve', 'zed'),
-          ('next_windrow right', 'ouster')]
+# The cell of `make test`: both sensors, one of them silent for two seconds, the tractor steered
+# through it. Every cell (the switches, each sensor alone, the headland) is `make drives`' job: a
+# cell costs one to three minutes, the matrix 35.
+SUBSET = [('sensor stops and comes back', 'both')]
 
 
 @pytest.mark.slow  # closed-loop drives rendered frame by frame at the sensors' rates (1-3 minutes each)

@@ -71,6 +71,7 @@ def test_on_s_curves_the_vehicle_law_keeps_the_tractor_on_the_windrow_where_pure
     assert pure_pursuit.rmse > 2 * vehicle.rmse and pure_pursuit.max > 0.05, pure_pursuit  # cuts every bend
 
 
+@pytest.mark.slow  # two more closed-loop S-curve drives
 @pytest.mark.parametrize('name', ['vehicle, 5 km/h', 'vehicle, 15 km/h'])
 def test_the_vehicle_law_holds_from_5_to_15_km_h(name):
     figures = law_figures(ROWS[name])

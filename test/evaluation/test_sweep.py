@@ -69,6 +69,7 @@ def test_a_chunk_edge_between_an_ouster_frame_and_its_zed_frame(slices):
     assert got[0]['agreement']['frames'] == len(pairs(lines))  # no pair lost at the edge
 
 
+@pytest.mark.slow  # a long bag written and read twice
 def test_memory_does_not_grow_with_the_bag(real_dir, tmp_path):
     from windrow_centerline.sim.slices import write_real_slice  # noqa: PLC0415
 

@@ -4,6 +4,7 @@ windrow state's hysteresis, several ridges, and no windrow on an empty field."""
 from __future__ import annotations
 
 from dataclasses import replace
+import functools
 import math
 
 import numpy as np
@@ -170,11 +171,12 @@ def test_rows_in_shadow_do_not_reach_the_track():
 
 @pytest.mark.slow  # a long simulated drive rendered frame by frame
 def test_hundred_metres_of_empty_field_never_detected():
-    # 100 m at 10 km/h; both sensors at 3 Hz: 216 frames of stubble, 1 % cross slope, roughness
+    # 100 m at 10 km/h; both sensors at 1.5 Hz: 108 frames of stubble, 1 % cross slope, roughness
+    # (each a frame of its own: with no windrow no frame carries over; make drives samples it at the sensors' rates)
     scenario = build('empty', 100.0 / (10 / 3.6), seed=8)
-    records = follow(scenario_frames(scenario, {'ouster': 3.0, 'zed': 3.0}, seed=8),
+    records = follow(scenario_frames(scenario, {'ouster': 1.5, 'zed': 1.5}, seed=8),
                      DetectorSettings(), GuidanceSettings())
-    assert len(records) >= 210
+    assert len(records) >= 105
     assert all(r.state == State.LOST for r in records)
     assert all(np.isnan(r.raw) for r in records), 'a frame had a centerline on the empty field'
     assert guidance_summary(records, scenario.drive.speed)['not_lost_without_windrow'] == 0
@@ -204,6 +206,12 @@ def test_odometry_is_used_while_fresh_then_the_assumed_speed():
     assert follower.track.motion(11.5) == (2.8, 0.0)  # older than a second: not trusted
 
 
+@functools.cache
+def two_windrow_frames() -> tuple:
+    """3 s beside a neighbouring windrow 3.5 m left, the Ouster at 10 Hz and the ZED at 15 (rendered once)."""
+    return tuple(scenario_frames(build('two-windrows', 3.0, seed=8), {'ouster': 10.0, 'zed': 15.0}, seed=8))
+
+
 @pytest.mark.slow  # a long simulated drive rendered frame by frame
 @pytest.mark.parametrize('jump', [3600.0, -60.0])
 def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
@@ -211,8 +219,7 @@ def test_a_jump_of_the_stamps_starts_anew_never_on_the_neighbour(jump):
     # back); a wide grid with a neighbouring windrow 3.5 m left. Carried across the jump at the
     # vehicle's speed the track would be kilometres off, and the ridge nearest it the neighbour:
     # instead the windrow is lost at the jump, found again nearest the vehicle, and followed.
-    scenario = build('two-windrows', 3.0, seed=8)
-    frames = list(scenario_frames(scenario, {'ouster': 10.0, 'zed': 15.0}, seed=8))
+    frames = list(two_windrow_frames())
     first = frames[0].stamp
     frames = [f if f.stamp - first < 1.0 else replace(f, stamp=f.stamp + jump) for f in frames]
     records = follow(frames, DetectorSettings(x_min=-6.0, x_max=6.0), GuidanceSettings())

@@ -102,6 +102,7 @@ def test_compressed_bags_are_read(tmp_path, mode):
     assert [f.stamp for f in lines] == [5.0, 6.0, 7.0]
 
 
+@pytest.mark.slow  # a slice written with foreign types
 def test_unknown_message_types_are_passed_over(tmp_path):
     from windrow_centerline.evaluation.bags import bag_lines  # noqa: PLC0415
     from windrow_centerline.settings import DetectorSettings  # noqa: PLC0415

@@ -11,6 +11,7 @@ import pytest
 from rosbags.interfaces import QosReliability
 
 from windrow_centerline import topics
+from windrow_centerline.io import bagwrite
 from windrow_centerline.io.bagread import (
     CLOUD_TYPE,
     BagReadError,
@@ -22,7 +23,7 @@ from windrow_centerline.io.bagread import (
     read_paths,
     with_header_stamp,
 )
-from windrow_centerline.io.bagwrite import BagWriteError, open_bag
+from windrow_centerline.io.bagwrite import TYPESTORE, BagWriteError, cloud_msg, open_bag
 from windrow_centerline.io.cloud import CloudLayout, xyz_view
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.slices import EPOCH, LATENCY, SliceOptions, write_scenario_slice
@@ -146,7 +147,7 @@ def test_writer_never_overwrites_and_leaves_nothing_on_failure(tmp_path):
     target = tmp_path / 'broken'
     with pytest.raises(RuntimeError):
         with open_bag(target, 'db3') as bag:
-            bag.add('/x', 'std_msgs/msg/String', __import__('windrow_centerline.io.bagwrite').io.bagwrite.LATCHED)
+            bag.add('/x', 'std_msgs/msg/String', bagwrite.LATCHED)
             raise RuntimeError('interrupted')
     assert list(tmp_path.iterdir()) == [existing]
 
@@ -164,7 +165,6 @@ def test_unreadable_bags_say_why(tmp_path):
 def test_jazzy_version_9_bags_are_read(tmp_path):
     from rosbags.rosbag2 import Writer  # noqa: PLC0415
 
-    from windrow_centerline.io.bagwrite import TYPESTORE, cloud_msg  # noqa: PLC0415
     from windrow_centerline.io.cloud import XYZ_FIELDS, XYZ_POINT_STEP  # noqa: PLC0415
 
     layout = CloudLayout.packed(XYZ_FIELDS, XYZ_POINT_STEP, 1, 2)
@@ -175,3 +175,21 @@ def test_jazzy_version_9_bags_are_read(tmp_path):
     assert cloud_records(tmp_path / 'jazzy') == [(topics.OUSTER_TOPIC, 5.0, pytest.approx(4.99))]
 
 
+
+
+@pytest.mark.parametrize('fmt', ['mcap', 'db3'])
+def test_a_bag_written_twice_is_the_same_bytes_and_names_its_file_as_it_is(tmp_path, fmt):
+    # written in a hidden folder and moved into place: nothing of the writing process (its pid)
+    # is left in the bag, so outputs compare bit for bit between runs
+    written = []
+    for run in ('first', 'second'):
+        target = tmp_path / run / 'drive'
+        with open_bag(target, fmt) as bag:
+            bag.add('/path', 'nav_msgs/msg/Path', bagwrite.LATCHED)
+            bag.write('/path', 1_000, bagwrite.path_msg(np.zeros((3, 3)), 1.0, 'base_link'))
+        written.append({p.name: p.read_bytes() for p in sorted(target.iterdir())})
+        assert sorted(p.name for p in (tmp_path / run).iterdir()) == ['drive']  # no staging folder left
+    assert written[0].keys() == {'metadata.yaml', f'drive.{fmt}'}
+    if fmt == 'mcap':  # (sqlite3 pages need not repeat byte for byte; their rows do)
+        assert written[0] == written[1]
+    assert b'partial' not in b''.join(written[0].values())

@@ -249,6 +249,7 @@ def _paced_drive(tractor: Steered, clouds, pace: float) -> tuple[list, list[str]
     return commands, tractor.states, {v.key: v.value for v in ouster.values}
 
 
+@pytest.mark.slow  # the node on a slowed sim clock, 10 s of its time
 def test_at_a_tenth_of_real_time_the_node_does_what_it_does_at_real_time(steered, clouds):
     """A simulation slower than real time (sim time at 0.1 x): every age, rate and timeout reads
     the ROS clock, so the node commands the same, and its diagnostics show the simulated rates."""

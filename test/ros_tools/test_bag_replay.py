@@ -123,9 +123,11 @@ def test_simulated_slice_every_frame_answered_and_on_the_truth(node, slices, kin
         latency = row['latency_ms']
         assert 0 < latency['p50'] <= latency['p99'] <= latency['max'] < 1000
         assert 0 < row['node_processing_ms']['mean'] <= row['node_processing_ms']['max']
-        # the clouds' transport, from the node's diagnostics (this rclpy gives the message info)
-        assert 0 <= row['transport_ms_mean'] < latency['max']
-        assert 0 <= row['wait_ms_mean'] < latency['max']  # in the node, before its callback: part of the answer
+        # the clouds' transport and wait in the node before its callback, from the node's diagnostics
+        # (this rclpy gives the message info): means over the node's recent clouds, the warm-up's
+        # included, so they are held to a second (a busy machine takes tens of ms), not to this run's latency
+        assert 0 <= row['transport_ms_mean'] < 1000
+        assert 0 <= row['wait_ms_mean'] < 1000
         assert row['answer_ms_mean'] == pytest.approx(latency['mean'] - row['transport_ms_mean'])
     want = expected_lines(bag)
     with open_reader(bag) as reader:

@@ -220,6 +220,7 @@ def test_detector_on_a_simulated_frame_is_within_the_cell_bound():
     assert len(line) == 6 and summary['max'] < 0.1  # a quarter of a 0.4 m cell
 
 
+@pytest.mark.slow  # six sloped scenes through three settings
 def test_ground_model_and_fit_beat_the_paper_on_sloped_ground():
     # The paper's per-row threshold on raw z leans uphill on a 6 % cross slope (15 cm measured on
     # the scenario set); the row ground line and the robust quadratic take that out.

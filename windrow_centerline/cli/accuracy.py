@@ -142,7 +142,7 @@ def print_against_default(args: argparse.Namespace, compared: dict, width: int) 
             for sensor, per_scenario in per_sensor.items()))
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser_of() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='windrow_centerline_accuracy', description=__doc__.split('\n')[0])
     parser.add_argument('--scenarios', nargs='+', choices=NAMES, default=list(DEFAULT_SET))
     parser.add_argument('--seconds', type=float, default=6.0)
@@ -171,7 +171,11 @@ def main(argv: list[str] | None = None) -> int:
     add_irregularity_arguments(parser)
     parser.add_argument('--cluster', help=CLUSTER_HELP)
     parser.add_argument('--json', help='also write the figures here')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser_of().parse_args(argv)
     irregularity = {'meander': args.meander, 'section': args.section}
     try:
         check_irregularity(**irregularity)
@@ -203,14 +207,19 @@ def main(argv: list[str] | None = None) -> int:
         compared = against_default(results, args.scenarios, args.seeds, list(candidates))
         print_against_default(args, compared, width)
     if args.json:
-        write_atomically(Path(args.json), json.dumps(
-            {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
-             'irregularity': irregularity,
-             'settings': {label: changed_values(value) for label, value in candidates.items()},
-             'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
-             'set': dict(zip(candidates, whole)), 'targets': verdicts, 'against_default': compared},
-            indent=2) + '\n')
+        write_atomically(Path(args.json), json.dumps(figures_document(args, irregularity, candidates, summaries,
+                                                                      whole, verdicts, compared), indent=2) + '\n')
     return 0
+
+
+def figures_document(args: argparse.Namespace, irregularity: dict, candidates: dict, summaries: dict, whole: list,
+                     verdicts: dict, compared: dict) -> dict:
+    """What --json writes: the run, each candidate's settings and figures, the verdicts."""
+    return {'observation': args.observation, 'seeds': args.seeds, 'frames': args.frames, 'seconds': args.seconds,
+            'irregularity': irregularity,
+            'settings': {label: changed_values(value) for label, value in candidates.items()},
+            'scenarios': {name: dict(zip(candidates, rows)) for name, rows in summaries.items()},
+            'set': dict(zip(candidates, whole)), 'targets': verdicts, 'against_default': compared}
 
 
 def _set_text(sensor: str, summary: dict) -> str:

@@ -24,6 +24,7 @@ from windrow_centerline.errors import WindrowError
 from windrow_centerline.evaluation.guidance_truth import lookahead_errors
 from windrow_centerline.evaluation.hil import table, write_report
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET, error_summary, lateral_errors
+from windrow_centerline.evaluation.plots import demo_figure
 from windrow_centerline.io.bagread import open_reader, read_paths
 from windrow_centerline.io.cloud import CloudLayout, decode_xyz
 from windrow_centerline.io.urdf import load_urdf
@@ -141,8 +142,6 @@ def print_guidance(guidance: dict) -> None:
 def draw(figure: Path, bag: Path, urdf: Path, recorder: Recorder, truths: dict, errors_over_time: dict,
          latency_over_time: dict, start: float) -> None:
     """One frame from the middle of the replay with each sensor's line, and error and latency over time."""
-    from windrow_centerline.evaluation.plots import demo_figure  # noqa: PLC0415
-
     ouster = recorder.times.get('ouster')
     middle = sorted(ouster.answered)[len(ouster.answered) // 2] if ouster and ouster.answered else start
     lines = {sensor: times.lines[min(times.lines, key=lambda s: abs(s - middle))]

@@ -28,6 +28,7 @@ from windrow_centerline.cli_support.exits import refuse
 from windrow_centerline.errors import SettingsError, WindrowError
 from windrow_centerline.evaluation.bags import SCORES, rank, write_results_bag
 from windrow_centerline.evaluation.metrics import MAX_ERROR_TARGET
+from windrow_centerline.evaluation.plots import evaluation_figures
 from windrow_centerline.evaluation.sweep import CHUNK_SECONDS, bag_summaries, combine, evaluate_chunk, plan_chunks
 from windrow_centerline.io.files import write_atomically
 
@@ -96,7 +97,7 @@ def csv_rows(results: list[dict]) -> str:
     return out.getvalue()
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser_of() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog='windrow_centerline_eval', description=__doc__.split('\n')[0],
                                      formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     parser.add_argument('bags', nargs='+', type=Path)
@@ -117,7 +118,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--best-params', type=Path, metavar='YAML', help='with --sweep: write the best as a params file')
     parser.add_argument('--out', type=Path, metavar='BAG',
                         help='write the clouds, centerlines, markers and scores as a bag (one input bag, no sweep)')
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser_of().parse_args(argv)
     try:
         swept, combos = sweep_combinations(values_from(args.params, args.set), args.sweep)
         if args.out is not None and (len(args.bags) > 1 or swept):
@@ -136,6 +141,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f'windrow_centerline_eval: {bag} left out: {reason}', file=sys.stderr)
     if not results:
         return refuse('windrow_centerline_eval', 'no bag could be evaluated')
+    print_results(results, combos, swept, args.best_params)
+    written = write_outputs(args, results)
+    if written is not None:
+        return written
+    return 2 if failed else 0
+
+
+def print_results(results: list[dict], combos: list[dict], swept: list[str], best_params: Path | None) -> None:
+    """One setting: each bag's summary; a sweep: the settings ranked, the best (written as a params file)."""
     if len(combos) == 1:
         for result in results:
             print_summary(result)
@@ -146,9 +160,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f'{place:4d}  {rmse * 100:20.2f}  {score:9.3f}  {json.dumps({k: values[k] for k in swept})}')
         best = ranking[0][3]
         print(f'best: {json.dumps(best, sort_keys=True)}')
-        if args.best_params:
-            write_atomically(args.best_params, params.params_yaml(best))
-            print(f'wrote {args.best_params} (use it with --ros-args --params-file)')
+        if best_params:
+            write_atomically(best_params, params.params_yaml(best))
+            print(f'wrote {best_params} (use it with --ros-args --params-file)')
+
+
+def write_outputs(args: argparse.Namespace, results: list[dict]) -> int | None:
+    """The JSON, CSV, results bag and plots asked for; the exit code when one could not be written."""
     if args.json:
         write_atomically(args.json, json.dumps([{k: v for k, v in r.items() if k != 'lines'} for r in results],
                                                indent=2, default=float) + '\n')
@@ -164,12 +182,10 @@ def main(argv: list[str] | None = None) -> int:
             return refuse('windrow_centerline_eval', err)
         print(f'wrote the bag {folder} ({folder.name}.{fmt}: the clouds and {count} result messages)')
     if args.plots:
-        from windrow_centerline.evaluation.plots import evaluation_figures  # noqa: PLC0415
-
         for result in results[:len(args.bags)]:
             evaluation_figures(args.plots / Path(result['bag']).name, result)
         print(f'plots in {args.plots}')
-    return 2 if failed else 0
+    return None
 
 
 def evaluate(runner: Runner, args: argparse.Namespace, combos: list[dict]) -> tuple[list[dict], dict[str, str]]:

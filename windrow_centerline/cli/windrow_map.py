@@ -37,6 +37,7 @@ from windrow_centerline.evaluation.mapping import (
     map_error,
     on_reference,
 )
+from windrow_centerline.evaluation.plots import map_figure
 from windrow_centerline.evaluation.sweep import evaluate_chunk, plan_chunks
 from windrow_centerline.io.bag_poses import PoseError, read_pose_track
 from windrow_centerline.io.bagread import BagReadError, open_reader, read_paths
@@ -263,8 +264,6 @@ def main(argv: list[str] | None = None) -> int:
     write_atomically(args.out / 'map.geojson', json.dumps(geojson(track, mapped, summary)) + '\n')
     write_atomically(args.out / 'map.csv', csv_text(track, mapped))
     write_atomically(args.out / 'map.json', json.dumps(summary, indent=2, default=float) + '\n')
-    from windrow_centerline.evaluation.plots import map_figure  # noqa: PLC0415
-
     windrow = mapped.windrow
     known = np.isfinite(windrow.offset)
     stations, offsets = on_reference(track, windrow.reference)

@@ -38,7 +38,7 @@ class ClusterError(WindrowError):
 def worker_name() -> str:
     """The Dask worker this runs on (its address), else this machine's process."""
     try:
-        from distributed import get_worker  # noqa: PLC0415
+        from distributed import get_worker  # noqa: PLC0415 - Dask: optional, only with --cluster
 
         return get_worker().address
     except (ImportError, ValueError):
@@ -89,8 +89,8 @@ class Runner:
             msg = f"--cluster takes local, local:N, tcp://HOST:PORT or none, got {self.spec!r}"
             raise ClusterError(msg)
         try:
-            import dask  # noqa: PLC0415
-            from distributed import Client, LocalCluster  # noqa: PLC0415
+            import dask  # noqa: PLC0415 - Dask: optional, only with --cluster
+            from distributed import Client, LocalCluster  # noqa: PLC0415 - the same
         except ImportError as err:
             if spec is None:
                 self.spec, self.description = 'none', f'this process (Dask is not installed: {INSTALL_HINT})'
@@ -147,7 +147,7 @@ class Runner:
         futures = list(futures)
         if self.client is None:
             return iter(futures)
-        from distributed import as_completed  # noqa: PLC0415
+        from distributed import as_completed  # noqa: PLC0415 - the same
 
         return iter(as_completed(futures))
 

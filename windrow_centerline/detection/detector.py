@@ -352,16 +352,10 @@ def shadowed_rows(row_counts: np.ndarray, lateral: np.ndarray, cell_lateral: np.
     return (ground_mean > 0) & (crest_mean < ratio * ground_mean)  # NaN (no such cells) compares False
 
 
-def find_ridge_points(
-    region: RegionPoints, grid: HeightGrid, centerline: Centerline, settings: DetectorSettings
-) -> np.ndarray:
-    """Points within ridge_radius (in the ground plane) of a centerline point and at least as
-    high as the ridge_keep_percent highest points of the cell under it.
-
-    Like the reference, a point near two centerline points is listed under both.
-    """
-    if len(centerline) == 0 or region.points.shape[0] == 0:
-        return np.empty((0, 3), dtype=np.float32)
+def _ridge_z_floors(region: RegionPoints, grid: HeightGrid, centerline: Centerline,
+                    settings: DetectorSettings) -> np.ndarray:
+    """Per centerline point, the height a point must reach to be a ridge point: the
+    ridge_keep_percent-th highest of its cell's points (inf off the grid or in an empty cell)."""
     n_lateral, n_forward = settings.lateral_cells, settings.forward_cells
     cell_lateral = np.trunc((centerline.lateral - settings.lateral_min) / settings.lateral_resolution)
     cell_forward = np.trunc((centerline.forward - settings.forward_min) / settings.forward_resolution)
@@ -384,6 +378,22 @@ def find_ridge_points(
     found = on_grid & (n > 0)
     z_floor = np.full(len(centerline), np.inf, dtype=np.float32)
     z_floor[found] = sorted_height[(last - keep)[found]]
+    return z_floor
+
+
+def find_ridge_points(
+    region: RegionPoints, grid: HeightGrid, centerline: Centerline, settings: DetectorSettings
+) -> np.ndarray:
+    """Points within ridge_radius (in the ground plane) of a centerline point and at least as
+    high as the ridge_keep_percent highest points of the cell under it.
+
+    Like the reference, a point near two centerline points is listed under both.
+    """
+    if len(centerline) == 0 or region.points.shape[0] == 0:
+        return np.empty((0, 3), dtype=np.float32)
+    n_forward = settings.forward_cells
+    height32 = region.points[:, 2]
+    z_floor = _ridge_z_floors(region, grid, centerline, settings)
     # A centerline point lies in its row (at its middle, or where the row's points lie), so a
     # point can only be near those of its own row and, within half a row of radius, of the row
     # beside its nearer end; the radius reaches 0.7 rows on square cells: both rows beside it.
@@ -445,51 +455,58 @@ def detect(
     for the settings' cloud_filter.
     """
     clock = _StageClock(timings)
-    key = grid_key(settings)
-    if grids is not None and key in grids:
-        first_pass = grids[key]
-    else:
-        cloud_filter = settings.cloud_filter
-        region = region_points(points, transform, settings, with_index=cloud_filter is not None and alpha is not None)
-        clock.lap('transform')
-        filtered = None
-        if cloud_filter is not None:
-            region, filtered = filter_region(region, cloud_filter, transform,
-                                             (settings.lateral_axis_index, settings.forward_axis_index), alpha)
-            clock.lap('filter')
-        first_pass = FirstPass(region, build_grid(region, settings), filtered)
-        if grids is not None:
-            grids[key] = first_pass
+    first_pass = _first_pass(points, transform, settings, clock, grids, alpha)
     clock.lap('grid')
-    region, grid, filtered = first_pass.region, first_pass.grid, first_pass.filtered
-    points_in_grid = grid.points_in_grid
-
-    def line_of(grid: HeightGrid, region: RegionPoints, shared: FirstPass | None) -> tuple[np.ndarray | None, Centerline]:
-        """The grounds, row centroids and line of one pass (``shared``: the first pass, whose
-        grounds other settings may have made already)."""
-        def ground(kind: str, make: Callable[[HeightGrid, DetectorSettings], np.ndarray]) -> np.ndarray:
-            return make(grid, settings) if shared is None else shared.ground(kind, settings, make)
-
-        ground_line = ground('line', ground_lines) if uses_ground_line(settings) else None
-        slope_ground = ground('slope', grid_slope_ground) if uses_grid_slope(settings) else None
-        return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt, slope_ground),
-                                     settings)
-
-    ground_line, centerline = line_of(grid, region, first_pass)
+    region, grid = first_pass.region, first_pass.grid
+    ground_line, centerline = _line_of(grid, region, first_pass, settings, prior, lent_tilt)
     # a grid wider than line_window: again, over the points near that line (each row's ground
     # from beside the windrow, see points_near_line)
     if 0 < settings.line_window < settings.lateral_max - settings.lateral_min and len(centerline):
         first = centerline
         region = points_near_line(region, first, settings.line_window / 2)
         grid = build_grid(region, settings)
-        ground_line, centerline = line_of(grid, region, None)
+        ground_line, centerline = _line_of(grid, region, None, settings, prior, lent_tilt)
         centerline = with_neighbours(centerline, first)
     # only a LiDAR cloud's tilts are lent, and only to a stereo ground_model lidar_rows
     tilt = row_tilts(grid, ground_line, settings) if ground_line is not None and lends_ground(settings) else None
     clock.lap('centroid')
     ridge = find_ridge_points(region, grid, centerline, settings) if with_ridge else np.empty((0, 3), np.float32)
     clock.lap('ridge')
-    return Detection(centerline, ridge, points_in_grid, tilt, filtered)
+    return Detection(centerline, ridge, first_pass.grid.points_in_grid, tilt, first_pass.filtered)
+
+
+def _first_pass(points: np.ndarray, transform: RigidTransform, settings: DetectorSettings, clock: _StageClock,
+                grids: MutableMapping[tuple, FirstPass] | None, alpha: np.ndarray | None) -> FirstPass:
+    """The cloud's points near the grid (filtered by the settings' cloud_filter) and their grid,
+    shared through ``grids`` by settings equal in them (grid_key)."""
+    key = grid_key(settings)
+    if grids is not None and key in grids:
+        return grids[key]
+    cloud_filter = settings.cloud_filter
+    region = region_points(points, transform, settings, with_index=cloud_filter is not None and alpha is not None)
+    clock.lap('transform')
+    filtered = None
+    if cloud_filter is not None:
+        region, filtered = filter_region(region, cloud_filter, transform,
+                                         (settings.lateral_axis_index, settings.forward_axis_index), alpha)
+        clock.lap('filter')
+    first_pass = FirstPass(region, build_grid(region, settings), filtered)
+    if grids is not None:
+        grids[key] = first_pass
+    return first_pass
+
+
+def _line_of(grid: HeightGrid, region: RegionPoints, shared: FirstPass | None, settings: DetectorSettings,
+             prior: np.ndarray | None, lent_tilt: np.ndarray | None) -> tuple[np.ndarray | None, Centerline]:
+    """The ground line and the fitted line of one pass (``shared``: the first pass, whose grounds
+    other settings may have made already)."""
+    def ground(kind: str, make: Callable[[HeightGrid, DetectorSettings], np.ndarray]) -> np.ndarray:
+        return make(grid, settings) if shared is None else shared.ground(kind, settings, make)
+
+    ground_line = ground('line', ground_lines) if uses_ground_line(settings) else None
+    slope_ground = ground('slope', grid_slope_ground) if uses_grid_slope(settings) else None
+    return ground_line, fit_line(row_centroids(grid, settings, prior, region, ground_line, lent_tilt, slope_ground),
+                                 settings)
 
 
 def uses_ground_line(settings: DetectorSettings) -> bool:

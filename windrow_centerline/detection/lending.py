@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from windrow_centerline.choices import GroundModel
 from windrow_centerline.detection.detector import Detection, detect
 from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.settings import DetectorSettings
@@ -51,3 +52,11 @@ class GroundLender:
         """Remember a LiDAR cloud's row tilts (stereo clouds are not kept: they have none to lend)."""
         if sensor not in settings.stereo_sensors and detection.row_tilt is not None:
             self._stamp, self._tilt = stamp, detection.row_tilt
+
+    def ground_note(self, settings: DetectorSettings) -> str:
+        """The ground model the last cloud was detected with (``settings``: its sensor's), and
+        whether a LiDAR lent it."""
+        if settings.ground_model != GroundModel.LIDAR_ROWS:
+            return settings.ground_model
+        return ('lidar_rows (lent by a LiDAR)' if self.lent_last
+                else f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)')

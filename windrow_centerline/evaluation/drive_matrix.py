@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 import math
-from typing import Any, Sequence
+from typing import Any, Iterator, Sequence
 
 import numpy as np
 
@@ -32,14 +32,16 @@ from windrow_centerline.evaluation.steering_truth import (
     cross_track,
     tractor_figures,
 )
+from windrow_centerline.geometry import RigidTransform
+from windrow_centerline.guidance.follower import FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.guidance.windrow_state import NO_GUIDANCE, State
 from windrow_centerline.io.cloud import alpha_view, xyz_view
 from windrow_centerline.params import SPECS
 from windrow_centerline.settings import DetectorSettings, GuidanceSettings
 from windrow_centerline.sim.motion import Drive, SteeredDrive, SteeringActuator
-from windrow_centerline.sim.render import Renderer, frame_schedule
-from windrow_centerline.sim.scenarios import build
+from windrow_centerline.sim.render import RenderedFrame, Renderer, ScheduledFrame, frame_schedule
+from windrow_centerline.sim.scenarios import Scenario, build
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 from windrow_centerline.sim.slices import SliceOptions
 from windrow_centerline.sim.truth import truth_in_vehicle
@@ -198,41 +200,21 @@ def _controller_curvature(base: Drive, t: float, guidance_curvature: float | Non
 
 def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
     """One cell: ``case`` driven by ``rig`` in closed loop."""
-    scenario = _scenario(case)
-    base = scenario.drive
-    if not isinstance(base, Drive):
-        raise TypeError(f'{case.scenario}: a scripted drive to steer, got {type(base).__name__}')
-    driver_turns = case.steer_from == 0.0 and math.isfinite(base.turn_start) and case.scenario == 'headland'
-    steer_from = case.steer_from
-    if steer_from is None:
-        steer_from = base.turn_start + abs(base.turn_angle / base.turn_rate) if base.turn_rate else 0.0
-    steered = SteeredDrive(base, min(steer_from, case.seconds), SteeringActuator(lag=case.lag))
-    scenario = replace(scenario, drive=steered)
+    scenario, steered, driver_turns = _steered_scenario(case)
     sensors = RIGS[rig]
-    models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=512), 'zed': ZedModel(raw=case.raw_zed)}
-    renderer = Renderer(scenario, {s: models[s] for s in sensors})
     detector = DetectorSettings(**(WIDE_GRID if case.wide or case.scenario == 'next_windrow' else {}))
+    renderer, given_mount = _rig_of(case, scenario, sensors, detector)
     # without odometry the tractor's speed is vehicle_speed, as a user without odometry sets it
-    assumed_speed: dict[str, Any] = {} if case.odometry else {'vehicle_speed': base.speed}
+    assumed_speed: dict[str, Any] = {} if case.odometry else {'vehicle_speed': steered.base.speed}
     guidance_settings = GuidanceSettings(follow=case.follow, **assumed_speed)
     pipeline = CloudPipeline(sensors, detector, guidance_settings)
     mount_check = MountCheck(detector.stereo_sensors, MOUNT_CHECK_PERIOD, int(SPECS['mount_check_pairs'].default))
-    distance = guidance_settings.lookahead_distance
-    given_mount = {s: renderer.mounts[s] for s in sensors}
-    if case.zed_mount_off is not None and 'zed' in given_mount:
-        axes = (detector.lateral_axis_index, detector.forward_axis_index)
-        given_mount['zed'] = case.zed_mount_off.corrected(given_mount['zed'], axes)
-    silent = sensors[0]
     pending = sorted(case.selects)
     rng = np.random.default_rng(case.seed)
     frames: list[DriveFrame] = []
     result = CellResult(case.name, rig)
     switch_asked: float | None = None
-    for scheduled in frame_schedule(case.seconds, {s: RATES[s] for s in sensors}):
-        if scheduled.time < case.start:
-            continue
-        if case.outage is not None and scheduled.sensor == silent and case.outage[0] <= scheduled.time < case.outage[1]:
-            continue
+    for scheduled in _frames_sent(case, sensors):
         while pending and pending[0][0] <= scheduled.time:
             accepted, text = pipeline.follower.select(pending.pop(0)[1])
             result.selections.append(text)
@@ -248,30 +230,79 @@ def drive(case: Case, rig: str) -> tuple[list[DriveFrame], CellResult]:
         follow = processed.follow
         mount_check.on_cloud(frame.sensor, frame.time, points, mount, processed.detection.centerline,
                              detector.for_sensor(frame.sensor))
-        guidance, command = follow.guidance, processed.steering
+        command = processed.steering
         if command is not None:  # the controller engaged: every command is sent
             pipeline.steering.commanded(command)
         commanded = command.curvature if command is not None else None
+        base = steered.base
         curvature = _controller_curvature(base, frame.time, commanded) if driver_turns else (commanded or 0.0)
         steered.steer(frame.time, curvature, scenario.surface)
-        windrows = scenario.surface.windrows
-        truths = tuple(float(truth_in_vehicle(w, scenario.surface, frame.vehicle).lateral_at(np.array([distance]))[0])
-                       for w in windrows)
-        followed = truth_in_vehicle(windrows[case.windrow], scenario.surface, frame.vehicle).centre
-        course, hay = cross_track(windrows[case.windrow], scenario.surface, frame.vehicle)
-        if driver_turns and frame.time >= base.turn_start:  # the driver's turn off the windrow is not scored
-            course = hay = math.nan
-        frames.append(DriveFrame(sensor=frame.sensor, stamp=frame.time, state=follow.state,
-                                 guidance=guidance.lateral if guidance is not None else math.nan,
-                                 heading=guidance.heading if guidance is not None else math.nan, truths=truths,
-                                 in_view=followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
-                                 odometer=steered.speed * frame.time, cross_track=course, hay_cross_track=hay,
-                                 commanded=command is not None))
+        frames.append(_drive_frame(case, scenario, frame, follow, command is not None, steered, detector,
+                                   guidance_settings.lookahead_distance, driver_turns))
         result.switch_asked_s = switch_asked if switch_asked is not None else math.nan
         if switch_asked is not None and math.isnan(result.switch_s) and follow.state == State.DETECTED:
             result.switch_s = frame.time - switch_asked
     score_cell(case, frames, result, mount_check)
     return frames, result
+
+
+def _steered_scenario(case: Case) -> tuple[Scenario, SteeredDrive, bool]:
+    """The case's scenario with its drive steered from ``steer_from`` on, and whether a driver
+    takes the headland's turn (the commands then steer only up to it)."""
+    scenario = _scenario(case)
+    base = scenario.drive
+    if not isinstance(base, Drive):
+        raise TypeError(f'{case.scenario}: a scripted drive to steer, got {type(base).__name__}')
+    driver_turns = case.steer_from == 0.0 and math.isfinite(base.turn_start) and case.scenario == 'headland'
+    steer_from = case.steer_from
+    if steer_from is None:
+        steer_from = base.turn_start + abs(base.turn_angle / base.turn_rate) if base.turn_rate else 0.0
+    steered = SteeredDrive(base, min(steer_from, case.seconds), SteeringActuator(lag=case.lag))
+    return replace(scenario, drive=steered), steered, driver_turns
+
+
+def _rig_of(case: Case, scenario: Scenario, sensors: Sequence[str], detector: DetectorSettings
+            ) -> tuple[Renderer, dict[str, RigidTransform]]:
+    """The rig's sensors rendering the scenario, and the mounts the pipeline is given (the ZED's
+    off where the case says so)."""
+    models: dict[str, OusterModel | ZedModel] = {'ouster': OusterModel(columns=512), 'zed': ZedModel(raw=case.raw_zed)}
+    renderer = Renderer(scenario, {s: models[s] for s in sensors})
+    given_mount = {s: renderer.mounts[s] for s in sensors}
+    if case.zed_mount_off is not None and 'zed' in given_mount:
+        axes = (detector.lateral_axis_index, detector.forward_axis_index)
+        given_mount['zed'] = case.zed_mount_off.corrected(given_mount['zed'], axes)
+    return renderer, given_mount
+
+
+def _frames_sent(case: Case, sensors: Sequence[str]) -> Iterator[ScheduledFrame]:
+    """The rig's frames at the sensors' rates, from the case's start, but the first sensor's during its outage."""
+    silent = sensors[0]
+    for scheduled in frame_schedule(case.seconds, {s: RATES[s] for s in sensors}):
+        if scheduled.time < case.start:
+            continue
+        if case.outage is not None and scheduled.sensor == silent and case.outage[0] <= scheduled.time < case.outage[1]:
+            continue
+        yield scheduled
+
+
+def _drive_frame(case: Case, scenario: Scenario, frame: RenderedFrame, follow: FollowResult, commanded: bool,
+                 steered: SteeredDrive, detector: DetectorSettings, distance: float, driver_turns: bool) -> DriveFrame:
+    """What one frame did, against the truth: the guidance and every windrow's lateral at the
+    look-ahead ``distance``, the tractor's cross-track to the followed windrow."""
+    guidance = follow.guidance
+    windrows = scenario.surface.windrows
+    truths = tuple(float(truth_in_vehicle(w, scenario.surface, frame.vehicle).lateral_at(np.array([distance]))[0])
+                   for w in windrows)
+    followed = truth_in_vehicle(windrows[case.windrow], scenario.surface, frame.vehicle).centre
+    course, hay = cross_track(windrows[case.windrow], scenario.surface, frame.vehicle)
+    if driver_turns and frame.time >= steered.base.turn_start:  # the driver's turn off the windrow is not scored
+        course = hay = math.nan
+    return DriveFrame(sensor=frame.sensor, stamp=frame.time, state=follow.state,
+                      guidance=guidance.lateral if guidance is not None else math.nan,
+                      heading=guidance.heading if guidance is not None else math.nan, truths=truths,
+                      in_view=followed.shape[0] >= 2 and windrow_in_grid(followed, detector),
+                      odometer=steered.speed * frame.time, cross_track=course, hay_cross_track=hay,
+                      commanded=commanded)
 
 
 def score_cell(case: Case, frames: Sequence[DriveFrame], result: CellResult, mount_check: MountCheck) -> None:

@@ -103,29 +103,21 @@ def open_bag(destination: Path, fmt: str) -> Iterator[BagOutput]:
         msg = f'{destination} exists already; not writing over it (remove it or choose another name)'
         raise BagWriteError(msg)
     destination.parent.mkdir(parents=True, exist_ok=True)
-    partial = destination.with_name(f'.{destination.name}.partial-{os.getpid()}')
-    shutil.rmtree(partial, ignore_errors=True)
+    # written under its own name inside a hidden folder, so that the storage file and the metadata
+    # (also the copy mcap embeds) name it as it will be, and moved into place when complete
+    staging = destination.with_name(f'.{destination.name}.partial-{os.getpid()}')
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir()
+    partial = staging / destination.name
     writer = Writer(partial, version=BAG_VERSION, storage_plugin=FORMATS[fmt])
     try:
         writer.open()
         yield BagOutput(writer, {})
         writer.close()
-        _rename_storage(partial, destination)
+        partial.rename(destination)
     except BaseException:
         if writer.storage is not None:
             writer.abort()
-        shutil.rmtree(partial, ignore_errors=True)
         raise
-
-
-def _rename_storage(partial: Path, destination: Path) -> None:
-    """Move the finished bag into place; its storage file is named after the folder."""
-    metadata = partial / 'metadata.yaml'
-    text = metadata.read_text()
-    for item in sorted(partial.iterdir()):
-        if item.name.startswith(partial.name):
-            renamed = item.with_name(destination.name + item.name[len(partial.name):])
-            item.rename(renamed)
-            text = text.replace(item.name, renamed.name)
-    metadata.write_text(text)
-    partial.rename(destination)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)

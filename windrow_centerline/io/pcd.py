@@ -33,12 +33,34 @@ def read_pcd(path: str | Path) -> PcdCloud:
     except OSError as err:
         msg = f'cannot read PCD file {path}: {err.strerror or err}'
         raise CloudFormatError(msg) from err
+    header, position = _header(raw, path)
+    fields, point_step, height, width, data_kind = _layout_fields(header, path)
+    layout = CloudLayout.packed(fields, point_step, height, width)
+    body = raw[position:]
+    if data_kind == 'binary':
+        return PcdCloud(layout, body[: layout.height * layout.row_step])
+    if data_kind == 'ascii':
+        table = np.loadtxt(body.decode('ascii').splitlines(), dtype=np.float64, ndmin=2)
+        if table.shape != (layout.n_points, sum(field.count for field in fields)):
+            msg = f'{path}: ASCII data has shape {table.shape}, header claims {layout.n_points} points'
+            raise CloudFormatError(msg)
+        columns, start = {}, 0
+        for field in fields:
+            columns[field.name] = table[:, start] if field.count == 1 else table[:, start:start + field.count]
+            start += field.count
+        return PcdCloud(layout, encode_points(fields, point_step, columns))
+    msg = f"{path}: DATA {data_kind} is not supported (use 'binary' or 'ascii')"
+    raise CloudFormatError(msg)
+
+
+def _header(raw: bytes, path: Path) -> tuple[dict[str, list[str]], int]:
+    """The header's lines up to DATA (KEY -> values) and where the data starts."""
     header: dict[str, list[str]] = {}
     position = 0
     for _ in range(_MAX_HEADER_LINES):
         end = raw.find(b'\n', position)
-        if end < 0:
-            break
+        if end < 0:  # the file ends in the header: what is missing is named from what came
+            return header, position
         line = raw[position:end].decode('ascii', errors='replace').strip()
         position = end + 1
         if not line or line.startswith('#'):
@@ -46,10 +68,13 @@ def read_pcd(path: str | Path) -> PcdCloud:
         key, *values = line.split()
         header[key.upper()] = values
         if key.upper() == 'DATA':
-            break
-    else:
-        msg = f'{path}: no DATA line in the first {_MAX_HEADER_LINES} header lines'
-        raise CloudFormatError(msg)
+            return header, position
+    msg = f'{path}: no DATA line in the first {_MAX_HEADER_LINES} header lines'
+    raise CloudFormatError(msg)
+
+
+def _layout_fields(header: dict[str, list[str]], path: Path) -> tuple[list[CloudField], int, int, int, str]:
+    """(fields, point step, height, width, data kind) the header declares, each checked."""
     try:
         names = header['FIELDS']
         sizes = [int(v) for v in header['SIZE']]
@@ -72,20 +97,4 @@ def read_pcd(path: str | Path) -> PcdCloud:
             raise CloudFormatError(msg)
         fields.append(CloudField(name, offset, datatype, count))
         offset += size * count
-    layout = CloudLayout.packed(fields, offset, height, width)
-    body = raw[position:]
-    if data_kind == 'binary':
-        return PcdCloud(layout, body[: layout.height * layout.row_step])
-    if data_kind == 'ascii':
-        table = np.loadtxt(body.decode('ascii').splitlines(), dtype=np.float64, ndmin=2)
-        if table.shape != (layout.n_points, sum(counts)):
-            msg = f'{path}: ASCII data has shape {table.shape}, header claims {layout.n_points} points'
-            raise CloudFormatError(msg)
-
-        columns, start = {}, 0
-        for field in fields:
-            columns[field.name] = table[:, start] if field.count == 1 else table[:, start:start + field.count]
-            start += field.count
-        return PcdCloud(layout, encode_points(fields, offset, columns))
-    msg = f"{path}: DATA {data_kind} is not supported (use 'binary' or 'ascii')"
-    raise CloudFormatError(msg)
+    return fields, offset, height, width, data_kind

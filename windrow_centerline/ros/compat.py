@@ -39,9 +39,9 @@ def quiet_publisher_events() -> Any:
     subscriber with incompatible QoS is still warned of on its own side. None where rclpy has no
     way to leave them out (its defaults then)."""
     try:
-        from rclpy.event_handler import PublisherEventCallbacks  # noqa: PLC0415
+        from rclpy.event_handler import PublisherEventCallbacks  # noqa: PLC0415 - its module depends on the distro
     except ImportError:  # Humble
-        from rclpy.qos_event import PublisherEventCallbacks  # noqa: PLC0415
+        from rclpy.qos_event import PublisherEventCallbacks  # noqa: PLC0415 - Humble's name of it
     try:
         return PublisherEventCallbacks(use_default_callbacks=False)
     except TypeError:

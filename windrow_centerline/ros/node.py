@@ -21,44 +21,25 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSDurabilityPolicy, QoSHistoryPolicy, QoSProfile, QoSReliabilityPolicy
-from sensor_msgs.msg import PointCloud2
 from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
 from windrow_centerline import params, topics
-from windrow_centerline.choices import GroundModel, QosReliability
-from windrow_centerline.detection.detector import detect
-from windrow_centerline.detection.lending import LEND_MAX_AGE
 from windrow_centerline.detection.mount_correction import MountCheck
 from windrow_centerline.errors import CloudFormatError, UrdfError, WindrowError
-from windrow_centerline.geometry import RigidTransform
 from windrow_centerline.guidance.contract import RigStatus, SteeringContract
 from windrow_centerline.guidance.follower import FollowResult
 from windrow_centerline.guidance.pipeline import CloudPipeline
 from windrow_centerline.guidance.windrow_state import State
 from windrow_centerline.io.cdr import parse_pointcloud2
 from windrow_centerline.io.cloud import alpha_view, xyz_view
-from windrow_centerline.ros import compat, diagnostics
-from windrow_centerline.ros import rclpy_messages as messages
+from windrow_centerline.ros import diagnostics, inputs
 from windrow_centerline.ros.monitor import SensorMonitor
 from windrow_centerline.ros.node_parameters import NodeParameters, NodeSettings
 from windrow_centerline.ros.outputs import Outputs
 from windrow_centerline.ros.rig import Rig, WaitingForRig
-from windrow_centerline.settings import DetectorSettings
 
 _LOG_THROTTLE_S = 2.0
-
-
-def warm_up_cloud(settings: DetectorSettings) -> np.ndarray:
-    """A ridge 1.6 m wide and 0.3 m high along the grid's middle, a point every 10 cm (float32)."""
-    lateral, forward = np.meshgrid(np.arange(settings.lateral_min, settings.lateral_max, 0.1),
-                                   np.arange(settings.forward_min, settings.forward_max, 0.1))
-    points = np.zeros((lateral.size, 3), dtype=np.float32)
-    points[:, settings.lateral_axis_index] = lateral.ravel()
-    points[:, settings.forward_axis_index] = forward.ravel()
-    points[:, 2] = 0.3 * np.clip(1.0 - (lateral.ravel() / 0.8) ** 2, 0.0, None)
-    return points
 
 
 class WindrowCenterlineNode(Node):
@@ -84,7 +65,10 @@ class WindrowCenterlineNode(Node):
         self.monitors = {sensor: SensorMonitor() for sensor in self.sensor_names}
         self.last_result: FollowResult | None = None
         self.process_clock = diagnostics.ProcessClock()
-        self._subscribe_clouds(values)
+        topics_of = {sensor: self.parameters.input_topic or values[params.sensor_topic_param(sensor)]
+                     for sensor in self.sensor_names}
+        inputs.subscribe_clouds(self, topics_of, inputs.cloud_qos(values), settings.detector, self.monitors,
+                                self.on_cloud)
         unused = [spec.name for spec in params.PARAMETERS if spec.group == params.REFERENCE_GROUP
                   and spec.name != 'input_topic' and values[spec.name] != spec.default]
         if not reference and unused:
@@ -99,7 +83,7 @@ class WindrowCenterlineNode(Node):
         # a switch of windrow asked for on a topic is the follow parameter set: one way through
         self.create_subscription(String, topics.SELECT, self.on_select, 10)
         self.create_timer(values['diagnostics_period'], self.publish_diagnostics)
-        self._warm_up()
+        inputs.warm_up(settings.detector, self.get_clock().now().to_msg(), self.target_frame)
         self.parameters.listen(self.apply_settings, self.refusal)
         d = settings.detector
         rig = self.rig.tree.source if self.rig.tree else f'the {topics.ROBOT_DESCRIPTION} topic, when it comes'
@@ -142,39 +126,6 @@ class WindrowCenterlineNode(Node):
             self.get_logger().warning(said)
         self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
         return response
-
-    def _subscribe_clouds(self, values: dict[str, Any]) -> None:
-        qos = QoSProfile(
-            history=QoSHistoryPolicy.KEEP_LAST, depth=values['qos_depth'],
-            reliability=(QoSReliabilityPolicy.BEST_EFFORT if values['qos_reliability'] == QosReliability.BEST_EFFORT
-                         else QoSReliabilityPolicy.RELIABLE),
-            durability=QoSDurabilityPolicy.VOLATILE)
-        detector = self.settings.detector
-        for sensor in self.sensor_names:
-            topic = self.parameters.input_topic or values[params.sensor_topic_param(sensor)]
-            # raw: the serialized bytes, parsed in place (see cdr.py) instead of converted to Python
-            callback: Any  # rclpy types it as taking the message alone
-            if compat.has_message_info():
-                callback = lambda raw, info, s=sensor: self.on_cloud(s, raw, info)  # noqa: E731
-            else:  # Humble: the message only; its sequence numbers and transport time are not known
-                callback = lambda raw, s=sensor: self.on_cloud(s, raw)  # noqa: E731
-                self.monitors[sensor].message_info = False
-            self.create_subscription(PointCloud2, topic, callback, qos, raw=True)
-            kind = 'stereo' if sensor in detector.stereo_sensors else 'LiDAR'
-            self.get_logger().info(f'{sensor}: listening on {topic} ({kind}: ground_model '
-                                   f'{detector.for_sensor(sensor).ground_model})')
-        if detector.stereo_ground_model == GroundModel.LIDAR_ROWS and not set(self.sensor_names) - set(detector.stereo_sensors):
-            self.get_logger().info('no LiDAR among the sensors: lidar_rows works as grid_slope')
-
-    def _warm_up(self) -> None:
-        """Run the core and the message builders once, so the first real cloud is not the slow one;
-        nothing of it is published or kept."""
-        detection = detect(warm_up_cloud(self.settings.detector), RigidTransform.identity(), self.settings.detector)
-        header = messages.output_header(self.get_clock().now().to_msg(), self.target_frame)
-        messages.serialized_centerline_path(detection.centerline, header.stamp, header.frame_id)
-        messages.centerline_pose_array(detection.centerline, header)
-        messages.xyz_cloud(detection.ridge_points, header)
-        messages.centerline_markers('warmup', 0, detection.centerline, header, 1.0)
 
     # ----- parameters --------------------------------------------------------------------
 
@@ -233,7 +184,7 @@ class WindrowCenterlineNode(Node):
             received = self.now()
             detection = self.pipeline.detect(sensor, points, transform, cloud.stamp, received, timings=stages,
                                              with_ridge=with_ridge, alpha=alpha)
-            monitor.ground = self._ground_note(settings)
+            monitor.ground = self.pipeline.lender.ground_note(settings)
             lap = time.perf_counter()
             stamp = Time(sec=cloud.stamp_sec, nanosec=cloud.stamp_nanosec)
             row_sigma = self.outputs.publish_line(sensor, stamp, cloud.stamp, detection, with_ridge)
@@ -274,13 +225,6 @@ class WindrowCenterlineNode(Node):
             self.outputs.publish_command(command, stamp)
             self.pipeline.steering.commanded(command)
         self.outputs.publish_steering_state(self.contract.status, self.contract.reason)
-
-    def _ground_note(self, settings: DetectorSettings) -> str:
-        """The ground model the cloud was detected with, and whether a LiDAR lent it."""
-        if settings.ground_model != GroundModel.LIDAR_ROWS:
-            return settings.ground_model
-        return ('lidar_rows (lent by a LiDAR)' if self.pipeline.lender.lent_last
-                else f'lidar_rows (no LiDAR cloud within {LEND_MAX_AGE:g} s: grid_slope)')
 
     def _reject(self, sensor: str, reason: str, text: str) -> None:
         self.monitors[sensor].on_rejected(reason, text)

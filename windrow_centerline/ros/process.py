@@ -41,7 +41,7 @@ def single_threaded_blas() -> bool:
     OpenBLAS's idle workers spin. Measured here: the node's BLAS worker burned a third of a
     core during a 3x replay, slowing the callback it was meant to help."""
     try:
-        from threadpoolctl import threadpool_limits  # noqa: PLC0415
+        from threadpoolctl import threadpool_limits  # noqa: PLC0415 - optional: without it BLAS keeps its threads
     except ImportError:
         return False
     threadpool_limits(limits=1, user_api='blas')

@@ -121,8 +121,22 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
         raise ValueError(msg)
     check_irregularity(meander, section)
     rng = np.random.default_rng(seed)
-    speed = 10 / 3.6
     windrow = irregular_windrow(rng)
+    drive, surface = _base_drive(rng)
+    windrow, others = _shaped(name, rng, windrow, drive, surface, seconds)
+    if speed_kmh is not None:
+        drive['speed'] = speed_kmh / 3.6
+    if meander is not None:
+        windrow = replace(windrow, meander=windrow.meander.with_rms(meander))
+    if section is not None:
+        windrow = replace(windrow, width_wobble=windrow.width_wobble.with_rms(section),
+                          height_wobble=windrow.height_wobble.with_rms(section))
+    return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)
+
+
+def _base_drive(rng: np.random.Generator) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Every scenario's drive (10 km/h, wandering about the windrow) and surface, as Drive's and Field's fields."""
+    speed = 10 / 3.6
     drive: dict[str, Any] = dict(
         speed=speed,
         offset=Oscillation(0.0, 0.10, float(rng.uniform(6, 10)), float(rng.uniform(0, 6))),
@@ -132,8 +146,15 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
     )
     surface: dict[str, Any] = dict(slope_x=0.01, slope_y=0.005, roughness=Wobble.random(rng, 0.015, (1.5, 8.0), two_d=True),
                    stubble=0.04)
+    return drive, surface
+
+
+def _shaped(name: str, rng: np.random.Generator, windrow: Windrow, drive: dict[str, Any], surface: dict[str, Any],
+            seconds: float) -> tuple[Windrow, tuple[Windrow, ...]]:
+    """The scenario's own changes to the windrow, the drive and the surface (those two in place);
+    returns the followed windrow and the others."""
     others: tuple[Windrow, ...] = ()
-    travel = speed * seconds
+    travel = drive['speed'] * seconds
     if name == 'curve':
         windrow = replace(windrow, bend=2.0, bend_length=60.0)
         drive['speed'] = 8 / 3.6
@@ -168,11 +189,4 @@ def build(name: str, seconds: float = 10.0, seed: int = 0, speed_kmh: float | No
         windrow = replace(windrow, meander=Wobble.random(rng, 0.06, (2.0, 8.0)),
                           width_wobble=Wobble.random(rng, IRREGULAR_SECTION[name], (1.5, 6.0)),
                           height_wobble=Wobble.random(rng, IRREGULAR_SECTION[name], (1.0, 5.0)))
-    if speed_kmh is not None:
-        drive['speed'] = speed_kmh / 3.6
-    if meander is not None:
-        windrow = replace(windrow, meander=windrow.meander.with_rms(meander))
-    if section is not None:
-        windrow = replace(windrow, width_wobble=windrow.width_wobble.with_rms(section),
-                          height_wobble=windrow.height_wobble.with_rms(section))
-    return Scenario(name, Field((windrow, *others), **surface), Drive(windrow, **drive), seconds)
+    return windrow, others
