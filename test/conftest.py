@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import numpy  # noqa: F401 - loaded first, so that its BLAS can be held to one thread below
 import pytest
 
 from windrow_centerline.ros.dds import apply_loopback_environment
+from windrow_centerline.ros.process import single_threaded_blas
 
 # A domain of this run's own, so that parallel runs on one machine do not hear each other; under
 # pytest-xdist (make test -n 2) each worker one of its own too, so that their nodes never meet.
@@ -15,6 +17,9 @@ _RUN_DOMAIN = int(os.environ.get('WINDROW_TEST_DOMAIN_ID', 1 + os.getpid() % 100
 _WORKER = int(os.environ.get('PYTEST_XDIST_WORKER', 'gw0').removeprefix('gw') or 0)
 apply_loopback_environment(domain_id=1 + (_RUN_DOMAIN - 1 + 50 * _WORKER) % 100)
 assert os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+# One BLAS thread in each test process, as the node runs: with a worker per core, OpenBLAS's idle
+# threads spun against the other worker (test_follower on two workers: 110 s of CPU in 61 s, now 59 in 40)
+single_threaded_blas()
 
 REPO = Path(__file__).resolve().parent.parent
 REAL_DIR = Path(os.environ.get('WINDROW_REAL_DATA', REPO.parent / 'shared' / 'real'))

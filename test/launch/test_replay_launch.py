@@ -7,7 +7,6 @@ import json
 import os
 from pathlib import Path
 import tempfile
-import time
 import unittest
 
 import pytest
@@ -42,10 +41,10 @@ def generate_test_description():
 
 
 class TestTheReplay(unittest.TestCase):
-    def test_the_hil_report_is_written(self):
-        deadline = time.monotonic() + 120  # the replay starts 3 s after the node, and runs 1.2 s of bag
-        while time.monotonic() < deadline and not REPORT.exists():
-            time.sleep(0.5)
+    def test_the_hil_report_is_written(self, proc_info):
+        # the replay starts 3 s after the node, runs 1.2 s of bag and ends once its report is written:
+        # waited for, so that the launch's shutdown never interrupts it between the two
+        proc_info.assertWaitForShutdown(process='ros2', cmd_args=['windrow_centerline_replay'], timeout=120)
         report = json.loads(REPORT.read_text())
         for sensor in ('ouster', 'zed'):
             row = report['sensors'][sensor]
