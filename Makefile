@@ -27,8 +27,9 @@ check: $(STAMP)
 	$(VENV)/bin/ruff check windrow_centerline test launch scripts
 	$(VENV)/bin/mypy
 
-# On both cores: a pytest-xdist worker per core, each test file on one worker (its module fixtures made once).
-XDIST := -n 2 --dist loadfile
+# On both cores: a pytest-xdist worker per core, test by test but for the files with costly module
+# fixtures (xdist_group: each on one worker, its fixtures made once).
+XDIST := -n 2 --dist loadgroup
 
 test-main: $(STAMP)
 	$(PY) -m pytest $(XDIST)

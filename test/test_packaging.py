@@ -9,6 +9,9 @@ import zipfile
 
 import pytest
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_packaging')
+
 EXECUTABLES = {'windrow_centerline_node', 'windrow_centerline_demo', 'windrow_centerline_params',
                'windrow_centerline_benchmark', 'windrow_centerline_replay', 'windrow_centerline_make_slice',
                'windrow_centerline_pack_real', 'windrow_centerline_accuracy', 'windrow_centerline_guidance', 'windrow_centerline_eval',

@@ -12,6 +12,9 @@ import pytest
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_accuracy')
+
 
 def test_accuracy_command_sets_the_irregularity(tmp_path, capsys):
     # seen perfectly, the irregular windrow's error is mostly its meander and section (seeds 0-1,

@@ -21,6 +21,9 @@ from windrow_centerline.params import DEFAULT_SENSOR_FRAMES
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.settings import DetectorSettings
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_benchmark')
+
 
 def benchmark(*args: str, cache=None) -> subprocess.CompletedProcess:
     env = loopback_environment()

@@ -13,6 +13,9 @@ import pytest
 
 from windrow_centerline.cli_support.arguments import params_file_values
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_evaluate')
+
 
 def test_cluster_runs_equal_one_process(slices, tmp_path):
     pytest.importorskip('distributed', reason='Dask is not installed (requirements.txt pins it)')

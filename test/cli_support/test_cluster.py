@@ -6,6 +6,9 @@ import os
 
 import pytest
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_cluster')
+
 
 def _environment(names):
     return {name: os.environ.get(name) for name in names}

@@ -18,6 +18,9 @@ from windrow_centerline.settings import DetectorSettings
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import zed_cloud
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_cloud_filter')
+
 ON = CloudFilter(enabled=True, voxel=0.15, min_points=2, max_range=12.0)
 
 

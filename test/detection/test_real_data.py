@@ -12,6 +12,9 @@ from windrow_centerline.io.pcd import read_pcd
 from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.settings import DetectorSettings
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_real_data')
+
 FRAMES = {'ouster': ('ouster_frame_000.pcd', 'os_sensor', 34_603),
           'zed': ('zed2i_frame_000.pcd', 'zed_left_camera_frame', 65_390)}
 

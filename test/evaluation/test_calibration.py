@@ -31,6 +31,9 @@ from windrow_centerline.sim.render import Renderer, frame_schedule
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel, ZedModel
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_calibration')
+
 SETTINGS = DetectorSettings()
 AXES = (SETTINGS.lateral_axis_index, SETTINGS.forward_axis_index)
 FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}

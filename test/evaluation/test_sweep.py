@@ -19,6 +19,9 @@ from windrow_centerline.io.bagread import bag_extent
 from windrow_centerline.params import PAPER_VALUES
 from windrow_centerline.settings import DetectorSettings
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_sweep')
+
 COMBOS = [{}, dict(PAPER_VALUES), {'height_threshold_percentile': 0.6, 'min_ridge_height': 0.2}]
 
 

@@ -19,6 +19,9 @@ from windrow_centerline.sim.frames import sensor_cloud
 from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_faults')
+
 TOPICS = {'ouster': topics.sensor_topic_default('ouster'), 'zed': topics.sensor_topic_default('zed')}
 STAMPS = itertools.count(5000)
 ODOMETRY = '/faults/odom'

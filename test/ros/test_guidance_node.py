@@ -21,6 +21,9 @@ from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.slices import SliceOptions, write_scenario_slice
 from windrow_centerline.sim.truth import lateral_at
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_guidance_node')
+
 LOOKAHEAD = 6.0
 ZED_OFF = 2.0
 RUNS = {  # name: (scenario, seconds, seed, slice options, node parameters)

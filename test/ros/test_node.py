@@ -26,6 +26,9 @@ from windrow_centerline.sim.scenarios import build
 from windrow_centerline.sim.sensors import OusterModel
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud, zed_cloud
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_node')
+
 URDF = str(config_file(DEFAULT_URDF))
 TREE = load_urdf(URDF)
 FRAMES = {'ouster': 'os_sensor', 'zed': 'zed_left_camera_frame'}

@@ -14,6 +14,9 @@ from windrow_centerline.io.urdf import load_urdf
 from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.sim.synthetic import RidgeScene, into_sensor, ouster_cloud
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_steering_node')
+
 URDF = str(config_file(DEFAULT_URDF))
 FRAME = 'os_sensor'
 PERIOD = 0.05  # [s] between the test's clouds (the Ouster's 20 Hz)

@@ -33,6 +33,9 @@ from windrow_centerline.resources import DEFAULT_URDF, config_file
 from windrow_centerline.ros.dds import loopback_environment
 from windrow_centerline.settings import DetectorSettings
 
+# one worker for the whole file under pytest-xdist: its module fixtures are made once
+pytestmark = pytest.mark.xdist_group('test_bag_replay')
+
 URDF = config_file(DEFAULT_URDF)
 TOPICS = {topics.OUSTER_TOPIC: 'ouster', topics.ZED_TOPIC: 'zed'}
 
