@@ -59,7 +59,9 @@ def lookahead(tracker: LineTracker, distance: float, stamp: float) -> Guidance:
 
 
 @dataclass(frozen=True)
-class Odometry:
+class OdometryReading:
+    """The latest odometry the track is carried by (read from a nav_msgs/Odometry by the node)."""
+
     speed: float  # [m/s] forward
     yaw_rate: float  # [rad/s] CCW positive
     received: float  # [s] on the clock the lines are received by
@@ -71,7 +73,7 @@ class TrackedLine:
     def __init__(self, rows: GridRows, settings: GuidanceSettings) -> None:
         self.rows, self.settings = rows, settings
         self.tracker = self._new_tracker()
-        self.odometry: Odometry | None = None
+        self.odometry: OdometryReading | None = None
         self.odometer = 0.0  # [m] travelled along the stamps
         self.stamp: float | None = None  # the newest stamp of any sensor
 
@@ -96,7 +98,7 @@ class TrackedLine:
         self.stamp = None
 
     def on_odometry(self, speed: float, yaw_rate: float, received: float) -> None:
-        self.odometry = Odometry(speed, yaw_rate, received)
+        self.odometry = OdometryReading(speed, yaw_rate, received)
 
     def odometry_fresh(self, now: float) -> bool:
         return self.odometry is not None and now - self.odometry.received <= self.settings.odometry_timeout
